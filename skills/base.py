@@ -1,0 +1,33 @@
+"""The Skill interface shared by scripted experts and learned policies."""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+from skills.termination import TIME_LIMITS, is_option_done
+from when2ask_manip.env import PickPlaceEnv
+from when2ask_manip.options import Option
+from when2ask_manip.task import PrivilegedState
+
+
+class Skill(abc.ABC):
+    """Runs one option: reset at its start, then one 12-d action per step until done."""
+
+    def __init__(self, option: Option) -> None:
+        self.option = option
+        self.time_limit = TIME_LIMITS[option]
+
+    @abc.abstractmethod
+    def reset(self, env: PickPlaceEnv) -> None:
+        """Called when the option starts (recurrent state is cleared here)."""
+
+    @abc.abstractmethod
+    def act(self, obs: dict[str, np.ndarray], env: PickPlaceEnv) -> np.ndarray:
+        """The next (12,) action. Learned skills read only `obs`; experts read the env's
+        privileged state."""
+
+    def is_done(self, state: PrivilegedState, stop: bool) -> bool:
+        """The option's termination test (one implementation for every kind of skill)."""
+        return is_option_done(self.option, state, stop)

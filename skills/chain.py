@@ -1,0 +1,106 @@
+"""Runs skills in a fixed option order on PickPlaceEnv, with Reset Arm between options."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from skills.base import Skill
+from skills.experts import ResetArmExpert, scripted_skill
+from when2ask_manip.env import PickPlaceEnv
+from when2ask_manip.options import TASK_ORDER, Option
+
+
+@dataclass
+class EpisodeResult:
+    """What one chained episode achieved."""
+
+    spec_index: int  # episode spec in the env's split
+    seed: int  # reset seed
+    stage1: bool = False  # apple picked up
+    stage2: bool = False  # reached the sink holding it
+    stage3: bool = False  # placed in the sink (success)
+    steps: int = 0  # control steps taken
+    end: str = ""  # why it ended: success, apple_dropped, option_timeout:<option>, horizon, ...
+    option_steps: dict[str, int] = field(default_factory=dict)  # steps spent in each option
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def run_chain(env: PickPlaceEnv, seed: int, spec_index: int | None = None,
+              skills: dict[Option, Skill] | None = None,
+              order: Sequence[Option] = TASK_ORDER,
+              on_step: Callable[[PickPlaceEnv, str], None] | None = None) -> EpisodeResult:
+    """One episode: each option in `order` runs until its termination test fires; an option
+    that exceeds its time limit ends the episode (as in the paper). `on_step(env, label)` is
+    called after every step (e.g. to record video frames)."""
+    skills = skills or {o: scripted_skill(o) for o in order}
+    options = {} if spec_index is None else {"spec_index": spec_index}
+    obs, info = env.reset(seed=seed, options=options)
+    result = EpisodeResult(spec_index=info["spec_index"], seed=seed)
+    reset_arm = ResetArmExpert()
+
+    def advance(action: np.ndarray, label: str) -> bool:
+        nonlocal obs, info
+        obs, _, terminated, truncated, info = env.step(action)
+        result.steps += 1
+        result.option_steps[label] = result.option_steps.get(label, 0) + 1
+        for k in ("stage1", "stage2", "stage3"):
+            setattr(result, k, bool(info[k]))
+        if on_step is not None:
+            on_step(env, label)
+        if terminated or truncated:
+            result.end = ("success" if info["stage3"] else "sim_error" if "sim_error" in info
+                          else "apple_dropped" if terminated else "horizon")
+            return True
+        return False
+
+    for k, option in enumerate(order):
+        if k > 0:
+            for _ in range(reset_arm.max_steps):
+                if reset_arm.is_done(env.privileged_state()):
+                    break
+                if advance(reset_arm.act(env), "Reset Arm"):
+                    return result
+        skill = skills[option]
+        skill.reset(env)
+        for _ in range(skill.time_limit):
+            if advance(skill.act(obs, env), option.value):
+                return result
+            if skill.is_done(env.privileged_state(), info["stop"]):
+                break
+        else:
+            result.end = f"option_timeout:{option.value}"
+            return result
+    result.end = "plan_finished"
+    return result
+
+
+def summarize(results: Sequence[EpisodeResult]) -> dict:
+    """Stage success rates (with 95 % Wilson intervals) and mean steps over episodes."""
+    n = len(results)
+    out: dict = {"episodes": n}
+    for k in ("stage1", "stage2", "stage3"):
+        hits = sum(getattr(r, k) for r in results)
+        out[k] = hits / n if n else 0.0
+        out[f"{k}_ci95"] = wilson_interval(hits, n)
+    out["mean_steps"] = float(np.mean([r.steps for r in results])) if n else 0.0
+    ends: dict[str, int] = {}
+    for r in results:
+        ends[r.end] = ends.get(r.end, 0) + 1
+    out["ends"] = ends
+    return out
+
+
+def wilson_interval(hits: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = hits / n
+    denom = 1 + z**2 / n
+    center = (p + z**2 / (2 * n)) / denom
+    half = z * np.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / denom
+    return (float(max(0.0, center - half)), float(min(1.0, center + half)))

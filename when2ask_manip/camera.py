@@ -1,0 +1,57 @@
+"""Offscreen cameras: head depth (collision geometry) and RGB views (visual meshes)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+# Geom groups: robosuite puts robot collision geoms in 0 and visual meshes in 1; the kitchen uses
+# 2 for geoms that are both and 3 for decoration (see assets/kitchen.xml).
+DEPTH_GROUPS = (0, 2)
+RGB_GROUPS = (1, 2, 3)
+
+
+def _scene_option(groups: tuple[int, ...]) -> mujoco.MjvOption:
+    option = mujoco.MjvOption()
+    option.geomgroup[:] = 0
+    for g in groups:
+        option.geomgroup[g] = 1
+    option.sitegroup[:] = 0
+    return option
+
+
+class DepthCamera:
+    """Renders normalised depth (H, W, 1) float32 in [0, 1] from one named camera."""
+
+    def __init__(self, model: mujoco.MjModel, camera: str, size: int, depth_max: float) -> None:
+        self._renderer = mujoco.Renderer(model, size, size)
+        self._renderer.enable_depth_rendering()
+        self._camera = model.camera(camera).id
+        self._option = _scene_option(DEPTH_GROUPS)
+        self._scale = 1.0 / depth_max
+        self._depth_max = depth_max
+
+    def render(self, data: mujoco.MjData) -> np.ndarray:
+        self._renderer.update_scene(data, camera=self._camera, scene_option=self._option)
+        depth = self._renderer.render()  # (H, W) metres
+        np.clip(depth, 0.0, self._depth_max, out=depth)
+        depth *= self._scale
+        return depth[..., None]
+
+    def close(self) -> None:
+        self._renderer.close()
+
+
+class RGBCamera:
+    """Renders uint8 RGB (H, W, 3) frames with visual meshes from a named camera."""
+
+    def __init__(self, model: mujoco.MjModel, width: int, height: int) -> None:
+        self._renderer = mujoco.Renderer(model, height, width)
+        self._option = _scene_option(RGB_GROUPS)
+
+    def render(self, data: mujoco.MjData, camera: str | int) -> np.ndarray:
+        self._renderer.update_scene(data, camera=camera, scene_option=self._option)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        self._renderer.close()

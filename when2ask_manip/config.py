@@ -1,0 +1,73 @@
+"""Configuration of PickPlaceEnv, validated at construction."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+from when2ask_manip.specs import SPLIT_SIZES, SPLITS
+
+RENDER_MODES = (None, "rgb_array")
+
+
+@dataclass(frozen=True)
+class PickPlaceConfig:
+    """Every knob of the Pick&Place task; `gymnasium.make` takes these as keyword arguments."""
+
+    depth_size: int = 256  # head depth image side in pixels (the paper's 256)
+    use_depth: bool = True  # render the head depth camera; False drops "depth" from observations
+    split: str = "train"  # episode spec split: "train" (32 specs) or "test" (100 held out)
+    spec_index: int | None = None  # fixed spec; None draws one per reset from the reset seed
+    grasp_assist: bool = True  # attach the apple when the closed fingers hold it (magic grasp)
+    render_mode: str | None = None  # None or "rgb_array" (third-person RGB with visual meshes)
+    render_width: int = 640  # RGB frame width
+    render_height: int = 480  # RGB frame height
+    max_episode_steps: int = 1500  # horizon in control steps (75 s at 20 Hz); then truncation
+    control_hz: float = 20.0  # control (action) frequency
+    physics_timestep: float = 0.005  # MuJoCo timestep; control_hz * timestep must divide 1
+    depth_max: float = 10.0  # depth is clipped to [0, depth_max] m then divided by it
+    head_camera_fovy: float = 90.0  # vertical field of view of the head camera (degrees)
+    head_camera_pitch: float = 0.5  # downward tilt of the head camera (rad)
+    max_base_speed: float = 0.6  # m/s at |action| = 1 (forward and lateral)
+    max_yaw_rate: float = 1.2  # rad/s at |action| = 1
+    max_joint_delta: float = 0.06  # rad per control step at |action| = 1
+
+    def __post_init__(self) -> None:
+        for name in ("depth_size", "render_width", "render_height", "max_episode_steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+                raise ValueError(f"{name}={value!r} is not allowed; it must be a positive int")
+        if self.split not in SPLITS:
+            raise ValueError(f"split={self.split!r} is not allowed; use one of {SPLITS}")
+        n = SPLIT_SIZES[self.split]
+        if self.spec_index is not None and (
+                isinstance(self.spec_index, bool) or not isinstance(self.spec_index, int)
+                or not 0 <= self.spec_index < n):
+            raise ValueError(f"spec_index={self.spec_index!r} is not allowed for split "
+                             f"{self.split!r}; use None or an int in [0, {n - 1}]")
+        if self.render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode={self.render_mode!r} is not allowed; "
+                             f"use one of {RENDER_MODES}")
+        for name in ("control_hz", "physics_timestep", "depth_max", "head_camera_fovy",
+                     "max_base_speed", "max_yaw_rate", "max_joint_delta"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not value > 0:
+                raise ValueError(f"{name}={value!r} is not allowed; it must be a positive number")
+        substeps = 1.0 / (self.control_hz * self.physics_timestep)
+        if abs(substeps - round(substeps)) > 1e-6:
+            raise ValueError(f"physics_timestep={self.physics_timestep!r} does not divide the "
+                             f"control period 1/{self.control_hz:g} s into whole substeps")
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control step."""
+        return int(round(1.0 / (self.control_hz * self.physics_timestep)))
+
+    @classmethod
+    def from_kwargs(cls, **kwargs: object) -> PickPlaceConfig:
+        """Builds a config, naming any unknown keyword and listing the allowed ones."""
+        allowed = {f.name for f in fields(cls)}
+        unknown = sorted(set(kwargs) - allowed)
+        if unknown:
+            raise ValueError(f"unknown PickPlaceEnv option(s) {unknown}; "
+                             f"allowed: {sorted(allowed)}")
+        return cls(**kwargs)  # type: ignore[arg-type]
