@@ -8,7 +8,7 @@
   <asset>
     <texture name="floor_tex" type="2d" builtin="checker" rgb1="0.72 0.66 0.58" rgb2="0.62 0.56 0.48"
              width="256" height="256"/>
-    <material name="floor_mat" texture="floor_tex" texrepeat="6 6" reflectance="0.05"/>
+    <material name="floor_mat" texture="floor_tex" texrepeat="6 6"/>
     <material name="wall_mat" rgba="0.88 0.87 0.84 1"/>
     <material name="wood_mat" rgba="0.55 0.38 0.22 1"/>
     <material name="counter_mat" rgba="0.80 0.80 0.78 1"/>
@@ -70,7 +70,7 @@
             rgba="0.35 0.22 0.1 1" group="3" contype="0" conaffinity="0"/>
     </body>
 
-    <camera name="third_person" pos="0 -3.6 3.4" xyaxes="1 0 0 0 0.62 0.78" fovy="60"/>
+    <camera name="third_person" pos="0 -2.95 3.6" xyaxes="1 0 0 0 0.7 0.71" fovy="70"/>
     <camera name="overhead" pos="0 0 7.2" xyaxes="1 0 0 0 1 0" fovy="50"/>
   </worldbody>
 </mujoco>

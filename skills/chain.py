@@ -33,10 +33,11 @@ class EpisodeResult:
 def run_chain(env: PickPlaceEnv, seed: int, spec_index: int | None = None,
               skills: dict[Option, Skill] | None = None,
               order: Sequence[Option] = TASK_ORDER,
-              on_step: Callable[[PickPlaceEnv, str], None] | None = None) -> EpisodeResult:
+              on_step: Callable[[PickPlaceEnv, str, float, dict], None] | None = None,
+              ) -> EpisodeResult:
     """One episode: each option in `order` runs until its termination test fires; an option
-    that exceeds its time limit ends the episode (as in the paper). `on_step(env, label)` is
-    called after every step (e.g. to record video frames)."""
+    that exceeds its time limit ends the episode (as in the paper). `on_step(env, label, reward,
+    info)` is called after every step (e.g. to record video frames)."""
     skills = skills or {o: scripted_skill(o) for o in order}
     options = {} if spec_index is None else {"spec_index": spec_index}
     obs, info = env.reset(seed=seed, options=options)
@@ -45,13 +46,13 @@ def run_chain(env: PickPlaceEnv, seed: int, spec_index: int | None = None,
 
     def advance(action: np.ndarray, label: str) -> bool:
         nonlocal obs, info
-        obs, _, terminated, truncated, info = env.step(action)
+        obs, reward, terminated, truncated, info = env.step(action)
         result.steps += 1
         result.option_steps[label] = result.option_steps.get(label, 0) + 1
         for k in ("stage1", "stage2", "stage3"):
             setattr(result, k, bool(info[k]))
         if on_step is not None:
-            on_step(env, label)
+            on_step(env, label, reward, info)
         if terminated or truncated:
             result.end = ("success" if info["stage3"] else "sim_error" if "sim_error" in info
                           else "apple_dropped" if terminated else "horizon")

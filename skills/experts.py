@@ -67,13 +67,13 @@ class NavigateExpert(Skill):
         self._goal = np.zeros(3)
 
     def _goals(self, env: PickPlaceEnv) -> tuple[np.ndarray, np.ndarray]:
-        spec = env.spec
+        spec = env.episode_spec
         if self.option is Option.NAVIGATE_TABLE:
             return spec.table_approach(PRE_APPROACH_STANDOFF), spec.table_approach()
         return spec.sink_approach(PRE_APPROACH_STANDOFF), spec.sink_approach()
 
     def reset(self, env: PickPlaceEnv) -> None:
-        self._plan = env.spec.floor_plan()
+        self._plan = env.episode_spec.floor_plan()
         self._final = False
         self._replan(env)
 

@@ -11,6 +11,15 @@ DEPTH_GROUPS = (0, 2)
 RGB_GROUPS = (1, 2, 3)
 
 
+def _renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    try:
+        return mujoco.Renderer(model, height, width)
+    except mujoco.FatalError as err:
+        raise RuntimeError(
+            f"MuJoCo could not open an OpenGL context ({err}); on a headless machine set "
+            "MUJOCO_GL=egl (or osmesa) before anything imports mujoco") from err
+
+
 def _scene_option(groups: tuple[int, ...]) -> mujoco.MjvOption:
     option = mujoco.MjvOption()
     option.geomgroup[:] = 0
@@ -24,7 +33,7 @@ class DepthCamera:
     """Renders normalised depth (H, W, 1) float32 in [0, 1] from one named camera."""
 
     def __init__(self, model: mujoco.MjModel, camera: str, size: int, depth_max: float) -> None:
-        self._renderer = mujoco.Renderer(model, size, size)
+        self._renderer = _renderer(model, size, size)
         self._renderer.enable_depth_rendering()
         self._camera = model.camera(camera).id
         self._option = _scene_option(DEPTH_GROUPS)
@@ -46,11 +55,12 @@ class RGBCamera:
     """Renders uint8 RGB (H, W, 3) frames with visual meshes from a named camera."""
 
     def __init__(self, model: mujoco.MjModel, width: int, height: int) -> None:
-        self._renderer = mujoco.Renderer(model, height, width)
+        self._renderer = _renderer(model, height, width)
         self._option = _scene_option(RGB_GROUPS)
 
     def render(self, data: mujoco.MjData, camera: str | int) -> np.ndarray:
         self._renderer.update_scene(data, camera=camera, scene_option=self._option)
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = 0  # the room hides it
         return self._renderer.render()
 
     def close(self) -> None:

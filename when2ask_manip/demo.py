@@ -22,6 +22,7 @@ class DemoConfig:
     out_dir: Path = Path("results/demo")  # where results.json and the video go
     video: bool = True  # record an RGB mp4 of the first episode
     camera: str = "third_person"  # camera for the video
+    video_stride: int = 2  # record every n-th control step (20 Hz / 2 = a 10 fps video)
 
 
 def run_demo(config: DemoConfig) -> dict:
@@ -35,10 +36,11 @@ def run_demo(config: DemoConfig) -> dict:
     env = PickPlaceEnv(split="test", use_depth=False, render_mode="rgb_array")
     frames = []
 
-    def record(env: PickPlaceEnv, label: str) -> None:
-        info = env.privileged_state()
-        frames.append(overlay(env.render_camera(config.camera),
-                              [f"option: {label}", f"step {info.step}  stage {info.stage}/3"]))
+    def record(env: PickPlaceEnv, label: str, reward: float, info: dict) -> None:
+        step = env.privileged_state().step
+        if step % config.video_stride == 0:
+            frames.append(overlay(env.render_camera(config.camera),
+                                  [f"option: {label}", f"step {step}  stage {info['stage']}/3"]))
 
     results = []
     start = time.perf_counter()
@@ -49,7 +51,8 @@ def run_demo(config: DemoConfig) -> dict:
     wall = time.perf_counter() - start
     env.close()
     config.out_dir.mkdir(parents=True, exist_ok=True)
-    video = write_mp4(config.out_dir / "episode_000.mp4", frames, 20) if frames else None
+    fps = max(1, round(env.config.control_hz / config.video_stride))
+    video = write_mp4(config.out_dir / "episode_000.mp4", frames, fps) if frames else None
     summary = {
         "actor": "scripted", "split": "test", **summarize(results), "wall_time_s": wall,
         "machine": platform.platform(), "per_episode": [r.to_dict() for r in results],

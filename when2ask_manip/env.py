@@ -23,6 +23,7 @@ from when2ask_manip.task import (
     sensor_vector,
 )
 
+SENSOR_BOUND = 10.0  # |sensor| bound: positions in a 6 m room, angles within pi
 START_CLEARANCE = 0.1  # m of free space around the robot's footprint disc at its start pose
 
 
@@ -62,7 +63,7 @@ class PickPlaceEnv(gym.Env):
         self.specs = load_specs(c.split)
         self.sim = KitchenSim(c)
         obs_spaces: dict[str, spaces.Space] = {
-            "sensors": spaces.Box(-np.inf, np.inf, (SENSOR_DIM,), np.float32)}
+            "sensors": spaces.Box(-SENSOR_BOUND, SENSOR_BOUND, (SENSOR_DIM,), np.float32)}
         if c.use_depth:
             obs_spaces = {"depth": spaces.Box(0.0, 1.0, (c.depth_size, c.depth_size, 1),
                                               np.float32), **obs_spaces}
@@ -71,7 +72,7 @@ class PickPlaceEnv(gym.Env):
         self._depth = (DepthCamera(self.sim.model, HEAD_CAMERA, c.depth_size, c.depth_max)
                        if c.use_depth else None)
         self._rgb: RGBCamera | None = None
-        self.spec: EpisodeSpec = self.specs[c.spec_index or 0]
+        self.episode_spec: EpisodeSpec = self.specs[c.spec_index or 0]
         self._stages = StageTracker()
         self._steps = 0
         self._last_obs: dict[str, np.ndarray] | None = None
@@ -92,8 +93,8 @@ class PickPlaceEnv(gym.Env):
                 0 <= index < len(self.specs)):
             raise ValueError(f"spec_index={index!r} is not allowed for split "
                              f"{self.config.split!r}; use an int in [0, {len(self.specs) - 1}]")
-        self.spec = self.specs[int(index)]
-        self.sim.reset(self.spec, self._sample_start_pose())
+        self.episode_spec = self.specs[int(index)]
+        self.sim.reset(self.episode_spec, self._sample_start_pose())
         self._stages = StageTracker()
         self._steps = 0
         obs = self._observe()
@@ -144,7 +145,7 @@ class PickPlaceEnv(gym.Env):
         """Ground truth for scripted experts, the translator and tests; not for learned policies."""
         sim = self.sim
         return PrivilegedState(
-            spec=self.spec, step=self._steps, base_pose=sim.base_pose(),
+            spec=self.episode_spec, step=self._steps, base_pose=sim.base_pose(),
             arm_qpos=sim.arm_qpos(), arm_target=sim.arm_target.copy(), ee_pos=sim.ee_pos(),
             ee_rest_pos=sim.ee_rest_pos(),
             ee_xmat=sim.data.site_xmat[sim.grip_site].reshape(3, 3).copy(),
@@ -155,6 +156,20 @@ class PickPlaceEnv(gym.Env):
             placed=apple_placed(sim),
             on_floor=apple_on_floor(sim), stage=self._stages.stage,
         )
+
+    def teleport_base(self, pose: np.ndarray) -> dict[str, np.ndarray]:
+        """Moves the base to (x, y, yaw) at once and returns the new observation.
+
+        For tests, demonstrations and skill-specific start distributions; the arm, the
+        gripper and a held apple move with the base."""
+        import mujoco
+
+        pose = np.asarray(pose, dtype=np.float64)
+        if pose.shape != (3,) or not np.isfinite(pose).all():
+            raise ValueError(f"pose {pose.tolist()} must be three finite numbers (x, y, yaw)")
+        self.sim.set_base_pose(pose)
+        mujoco.mj_forward(self.sim.model, self.sim.data)
+        return self._observe()
 
     def arm_jacobian(self) -> np.ndarray:
         """(6, 7) world-frame [linear; angular] Jacobian of the grip site w.r.t. the arm joints."""
@@ -180,13 +195,14 @@ class PickPlaceEnv(gym.Env):
                 "stage": self._stages.stage, "is_success": done[2]}
 
     def _info(self, stop: bool) -> dict[str, Any]:
-        return {"stop": stop, "holding": self.sim.holding, "spec_index": self.spec.index,
+        return {"stop": stop, "holding": self.sim.holding, "spec_index": self.episode_spec.index,
                 **self._stage_info()}
 
     def _sample_start_pose(self) -> np.ndarray:
-        plan = self.spec.floor_plan()
+        plan = self.episode_spec.floor_plan()
         for _ in range(10_000):
             xy = self.np_random.uniform(-2.6, 2.6, size=2)
             if plan.is_free(xy, START_CLEARANCE):
                 return np.array([xy[0], xy[1], self.np_random.uniform(-np.pi, np.pi)])
-        raise RuntimeError(f"no free start pose found in spec {self.spec.split}/{self.spec.index}")
+        spec = self.episode_spec
+        raise RuntimeError(f"no free start pose found in spec {spec.split}/{spec.index}")

@@ -94,7 +94,8 @@ def _add_scene_elements(xml: str, head_camera_fovy: float, head_camera_pitch: fl
     if visual is None:
         visual = ET.SubElement(root, "visual")
     for tag, attrs in (("map", {"znear": "0.01", "zfar": "20"}),
-                       ("global", {"offwidth": "1280", "offheight": "1280"})):
+                       ("global", {"offwidth": "1280", "offheight": "1280"}),
+                       ("headlight", {"ambient": "0.35 0.35 0.35", "diffuse": "0.4 0.4 0.4"})):
         element = visual.find(tag)
         if element is None:
             element = ET.SubElement(visual, tag)

@@ -1,0 +1,162 @@
+"""PickPlaceEnv: Gymnasium conformance, determinism, observations, depth, bad input."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from when2ask_manip import ENV_ID
+from when2ask_manip.env import PickPlaceEnv
+from when2ask_manip.floorplan import ROOM_HALF
+from when2ask_manip.task import SENSOR_DIM, SENSOR_NAMES
+
+
+def test_check_env_on_registered_id():
+    env = gym.make(ENV_ID, depth_size=64, render_mode="rgb_array", render_width=160,
+                   render_height=120)
+    check_env(env.unwrapped)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8 and frame.std() > 5
+    env.close()
+
+
+def test_make_accepts_config_fields():
+    env = gym.make(ENV_ID, depth_size=32, split="test", spec_index=7, grasp_assist=False)
+    obs, info = env.reset(seed=3)
+    assert obs["depth"].shape == (32, 32, 1) and obs["depth"].dtype == np.float32
+    assert obs["sensors"].shape == (SENSOR_DIM,) and len(SENSOR_NAMES) == SENSOR_DIM
+    assert info["spec_index"] == 7 and env.unwrapped.config.grasp_assist is False
+    env.close()
+
+
+def test_same_seed_same_actions_identical_observations():
+    envs = [PickPlaceEnv(split="train", depth_size=64) for _ in range(2)]
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, size=(50, 12))
+    traces = []
+    for env in envs:
+        obs, _ = env.reset(seed=123)
+        trace = [obs]
+        for a in actions:
+            obs, *_ = env.step(a)
+            trace.append(obs)
+        traces.append(trace)
+        env.close()
+    for a, b in zip(*traces, strict=True):
+        np.testing.assert_array_equal(a["depth"], b["depth"])
+        np.testing.assert_array_equal(a["sensors"], b["sensors"])
+
+
+def test_reset_seed_controls_spec_and_start_pose(physics_env):
+    poses = []
+    for seed in (1, 1, 2):
+        physics_env.reset(seed=seed)
+        poses.append((physics_env.episode_spec.index, physics_env.privileged_state().base_pose))
+    assert poses[0][0] == poses[1][0]
+    np.testing.assert_array_equal(poses[0][1], poses[1][1])
+    assert not np.allclose(poses[0][1], poses[2][1])
+
+
+def test_observation_in_space_and_sensor_layout(small_env):
+    obs, _ = small_env.reset(seed=0)
+    assert small_env.observation_space.contains(obs)
+    s, state = obs["sensors"], small_env.privileged_state()
+    np.testing.assert_allclose(s[0:7], state.arm_qpos, atol=1e-6)
+    assert s[10] == 0.0  # not holding at the start
+    np.testing.assert_allclose(s[21:24], 0.0, atol=1e-3)  # arm starts at rest
+    d = state.apple_pos[:2] - state.base_pose[:2]
+    assert s[17] == pytest.approx(np.linalg.norm(d), abs=1e-5)
+
+
+def test_out_of_range_actions_are_clipped():
+    results = []
+    for scale in (1.0, 7.5):
+        env = PickPlaceEnv(split="test", use_depth=False)
+        env.reset(seed=5)
+        a = np.zeros(12)
+        a[0], a[4], a[10] = scale, -scale, -scale
+        for _ in range(5):
+            obs, *_ = env.step(a)
+        results.append(obs["sensors"])
+        env.close()
+    np.testing.assert_array_equal(results[0], results[1])
+
+
+def _pixel_ray(data, cam: int, row: int, col: int, size: int, fovy_deg: float) -> np.ndarray:
+    """World direction of a pixel's ray, scaled so its camera-frame z component is -1."""
+    f = (size / 2) / np.tan(np.radians(fovy_deg) / 2)
+    local = np.array([(col + 0.5 - size / 2) / f, -(row + 0.5 - size / 2) / f, -1.0])
+    return data.cam_xmat[cam].reshape(3, 3) @ local
+
+
+def test_depth_matches_distance_to_a_wall(small_env):
+    small_env.reset(seed=0)
+    obstacles = small_env.episode_spec.obstacles()
+    m, d = small_env.sim.model, small_env.sim.data
+    cam, size, row, col = m.camera("head_depth").id, 64, 32, 4  # left of the arm, mid-height
+
+    def clear(x0: float, y: float) -> bool:  # nothing but the wall along this pixel's ray
+        small_env.teleport_base(np.array([x0, y, 0.0]))
+        ray = _pixel_ray(d, cam, row, col, size, small_env.config.head_camera_fovy)
+        t = (ROOM_HALF - d.cam_xpos[cam][0]) / ray[0]
+        pts = [d.cam_xpos[cam][:2] + s * t * ray[:2] for s in np.linspace(0.05, 1.0, 30)]
+        return all(o.distance(p) > 0.1 for o in obstacles for p in pts)
+
+    y = next(y for y in np.linspace(-2.4, 1.2, 37) if clear(1.2, y) and clear(1.7, y))
+    depths = []
+    for x in (1.2, 1.7):
+        obs = small_env.teleport_base(np.array([x, y, 0.0]))
+        ray = _pixel_ray(d, cam, row, col, size, small_env.config.head_camera_fovy)
+        expected = (ROOM_HALF - d.cam_xpos[cam][0]) / ray[0]  # planar depth of the wall point
+        measured = float(obs["depth"][row, col, 0]) * small_env.config.depth_max
+        assert measured == pytest.approx(expected, rel=0.02)
+        depths.append(measured)
+    # Half a metre closer to the wall: this pixel's planar depth shrinks by 0.5 / ray_x.
+    assert depths[0] - depths[1] == pytest.approx(0.5 / ray[0], rel=0.05)
+
+
+@pytest.mark.parametrize("kwargs, fragment", [
+    ({"depth_size": 0}, "depth_size=0"),
+    ({"depth_size": 64.0}, "depth_size=64.0"),
+    ({"split": "val"}, "split='val'"),
+    ({"split": "train", "spec_index": 32}, "spec_index=32"),
+    ({"render_mode": "human"}, "render_mode='human'"),
+    ({"physics_timestep": 0.003}, "physics_timestep=0.003"),
+    ({"colour": "red"}, "colour"),
+])
+def test_bad_config_raises_naming_the_value(kwargs, fragment):
+    with pytest.raises(ValueError, match="allowed|must|divide") as err:
+        PickPlaceEnv(**kwargs)
+    assert fragment in str(err.value)
+
+
+def test_bad_actions_raise(physics_env):
+    physics_env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(11,\)"):
+        physics_env.step(np.zeros(11))
+    bad = np.zeros(12)
+    bad[3] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        physics_env.step(bad)
+    with pytest.raises(ValueError, match="spec_index=100"):
+        physics_env.reset(seed=0, options={"spec_index": 100})
+
+
+def test_physics_blow_up_truncates_with_sim_error(physics_env):
+    obs0, _ = physics_env.reset(seed=0)
+    physics_env.sim.data.qvel[:] = 1e30  # unit test of the error path: corrupt the state
+    obs, reward, terminated, truncated, info = physics_env.step(np.zeros(12))
+    assert truncated and not terminated and reward == 0.0
+    assert "sim_error" in info and "t=" in info["sim_error"]
+    assert np.isfinite(obs["sensors"]).all()
+
+
+def test_horizon_truncates():
+    env = PickPlaceEnv(split="test", use_depth=False, max_episode_steps=5)
+    env.reset(seed=0)
+    flags = [env.step(np.zeros(12))[3] for _ in range(5)]
+    assert flags == [False] * 4 + [True]
+    env.close()
