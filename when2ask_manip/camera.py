@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.util
+
 import mujoco
 import numpy as np
 
@@ -11,7 +13,16 @@ DEPTH_GROUPS = (0, 2)
 RGB_GROUPS = (1, 2, 3)
 
 
+def _load_triton_first() -> None:
+    """Imports triton (torch's GPU compiler, pulled in later by transformers/peft) before the
+    first OpenGL context: Mesa's software renderer and triton each load their own LLVM, and
+    loading triton's second segfaults the process (seen here with Mesa llvmpipe + triton 3.8)."""
+    if importlib.util.find_spec("triton") is not None:
+        import triton  # noqa: F401
+
+
 def _renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    _load_triton_first()
     try:
         return mujoco.Renderer(model, height, width)
     except mujoco.FatalError as err:

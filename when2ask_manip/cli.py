@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -35,6 +36,168 @@ def _render_scene(args: argparse.Namespace) -> int:
     return 0
 
 
+def _planner_config(args: argparse.Namespace):
+    from when2ask_manip.planner import PlannerConfig
+
+    return PlannerConfig(backend=args.backend, model=args.model, tuned=not args.untuned,
+                         adapter=args.adapter, template=args.template, choice=args.choice,
+                         max_retries=args.max_retries, strict=not args.lenient,
+                         cache_path=args.cache, log_prompts=args.log_prompts,
+                         base_url=args.base_url, api_key=args.api_key, timeout_s=args.timeout,
+                         dtype=args.dtype, threads=args.threads)
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from when2ask_manip.options import Option
+    from when2ask_manip.planner import Planner
+    from when2ask_manip.planner.vocabulary import validate_facts
+
+    try:
+        facts = json.loads(args.facts)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"--facts {args.facts!r} is not a JSON list of strings ({err})") from err
+    current = Option.from_name(args.current) if args.current else None
+    validate_facts(facts, strict=not args.lenient)  # before the model loads: fail fast
+    planner = Planner(_planner_config(args))
+    result = planner.plan(facts, current)
+    if args.log_prompts:
+        print(result.prompt)
+    record = result.to_dict()
+    record["prompt"] = result.prompt if args.log_prompts else None
+    if args.json:
+        print(json.dumps(record))
+    else:
+        print(result.option.value)
+        print(f"raw={result.raw!r} latency={result.latency_s * 1000:.1f} ms "
+              f"prompt_tokens={result.prompt_tokens} completion_tokens="
+              f"{result.completion_tokens} cache_hit={result.cache_hit} "
+              f"fallback={result.fallback}")
+    return 0
+
+
+def _planner_eval(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from when2ask_manip.planner import Planner
+    from when2ask_manip.planner.evaluate import (
+        evaluate_planner,
+        format_report,
+        load_training_facts,
+    )
+    from when2ask_manip.specs import write_json_atomic
+
+    with tempfile.TemporaryDirectory() as tmp:
+        config = _planner_config(args)
+        # A fresh cache file: the first pass must be uncached, the second all hits.
+        from dataclasses import replace
+
+        planner = Planner(replace(config, cache_path=str(Path(tmp) / "cache.json")))
+        adapter = planner._local.name if planner._local is not None else None  # noqa: SLF001
+        from when2ask_manip.paths import assets_dir
+        from when2ask_manip.planner.planner import ADAPTER_DIR
+
+        trained = (load_training_facts(Path(args.adapter or assets_dir() / ADAPTER_DIR))
+                   if adapter and "+" in adapter else None)
+        report = evaluate_planner(planner, trained)
+    print(format_report(report))
+    if args.out:
+        write_json_atomic(args.out, report)
+        print(f"wrote {args.out}")
+    if args.json:
+        print(json.dumps(report))
+    return 0
+
+
+def _serve_llm(args: argparse.Namespace) -> int:
+    import logging
+
+    from when2ask_manip.planner.local_model import LocalModel
+    from when2ask_manip.planner.server import LLMServer
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    from when2ask_manip.paths import assets_dir
+    from when2ask_manip.planner.planner import ADAPTER_DIR
+
+    adapter = args.adapter
+    if adapter is None and args.model is None and not args.untuned:
+        shipped = assets_dir() / ADAPTER_DIR
+        adapter = str(shipped) if (shipped / "adapter_config.json").is_file() else None
+    model = LocalModel(args.model, dtype=args.dtype, adapter=adapter, threads=args.threads)
+    server = LLMServer(model, args.host, args.port)
+    print(f"serving {model.name} at http://{args.host}:{server.server_port}/v1", flush=True)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.server_close()
+    return 0
+
+
+def _add_planner_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("planner")
+    g.add_argument("--backend", default="transformers", choices=["transformers", "http"])
+    g.add_argument("--model", default=None, help="local model folder or server model name")
+    g.add_argument("--untuned", action="store_true", help="bundled model without the adapter")
+    g.add_argument("--adapter", default=None, help="a LoRA adapter folder")
+    g.add_argument("--template", default=None, help="prompt file under assets/prompts/")
+    g.add_argument("--choice", default="score", choices=["score", "generate"])
+    g.add_argument("--max-retries", type=int, default=2)
+    g.add_argument("--lenient", action="store_true", help="pass unknown facts through")
+    g.add_argument("--cache", default=None, help="JSON cache file shared by processes")
+    g.add_argument("--log-prompts", action="store_true", help="print the exact prompt")
+    g.add_argument("--base-url", default=None, help="http: server URL ($WHEN2ASK_LLM_URL)")
+    g.add_argument("--api-key", default=None, help="http: token ($WHEN2ASK_LLM_API_KEY)")
+    g.add_argument("--timeout", type=float, default=30.0, help="http: seconds per request")
+    g.add_argument("--dtype", default="bfloat16", choices=["float32", "bfloat16", "float16"])
+    g.add_argument("--threads", type=int, default=None)
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from mediator.baselines import AlwaysMediator, HardCodedMediator, RandomMediator
+    from mediator.checkpoint import WhenToAskMediator
+    from mediator.env import MediatorConfig, MediatorEnv
+    from mediator.evaluate import evaluate
+    from when2ask_manip.planner import Planner
+    from when2ask_manip.specs import write_json_atomic
+
+    policies = {"hardcoded": HardCodedMediator, "always": AlwaysMediator,
+                "random": lambda: RandomMediator(0.5, args.seed),
+                "when2ask": lambda: WhenToAskMediator(args.checkpoint)}
+    if args.method not in policies:
+        raise ValueError(f"--method {args.method!r} is not available yet; available: "
+                         f"{sorted(policies)} (the Never baseline is not built yet)")
+    if args.method == "when2ask" and not Path(args.checkpoint).is_file():
+        raise ValueError(f"--checkpoint {str(args.checkpoint)!r} does not exist; train one with "
+                         "scripts/train_mediator.py")
+    planner = Planner(_planner_config(args))
+    env = MediatorEnv(planner.plan, MediatorConfig(split=args.split, penalty=args.penalty))
+    report = evaluate(env, policies[args.method](), args.episodes, args.seed)
+    env.close()
+    report["planner"] = {"model": planner.model_name, "interactions": planner.interactions,
+                         "cache_hits": planner.cache_hits}
+    s = report["summary"]
+    print(f"{args.method}: Stage1 {s['stage1_success']['mean']:.1%}  Stage2 "
+          f"{s['stage2_success']['mean']:.1%}  Stage3 {s['stage3_success']['mean']:.1%}  "
+          f"interactions {s['interactions']['mean']:.2f}  steps {s['steps']['mean']:.0f}")
+    if args.json:
+        write_json_atomic(args.json, report)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _table(args: argparse.Namespace) -> int:
+    from when2ask_manip.results_table import results_table
+
+    markdown, csv_text = results_table([json.loads(Path(p).read_text()) for p in args.results])
+    print(markdown)
+    if args.csv:
+        args.csv.parent.mkdir(parents=True, exist_ok=True)
+        args.csv.write_text(csv_text)
+        print(f"wrote {args.csv}")
+    return 0
+
+
 def _positive_int(text: str) -> int:
     value = int(text)
     if value <= 0:
@@ -64,6 +227,48 @@ def build_parser() -> argparse.ArgumentParser:
     scene.add_argument("--height", type=_positive_int, default=720)
     scene.add_argument("--out", type=Path, default=Path("results/scene.png"))
     scene.set_defaults(func=_render_scene)
+
+    plan = sub.add_parser("plan", help="ask the planner for the next option once")
+    plan.add_argument("--facts", required=True, help='JSON list, e.g. \'["apple is visible"]\'')
+    plan.add_argument("--current", default=None, help="the running option (fallback)")
+    plan.add_argument("--json", action="store_true", help="one JSON object as the last line")
+    _add_planner_args(plan)
+    plan.set_defaults(func=_plan)
+
+    peval = sub.add_parser("planner-eval", help="accuracy and latency over every situation")
+    peval.add_argument("--json", action="store_true", help="one JSON object as the last line")
+    peval.add_argument("--out", type=Path, default=None, help="also write the report here")
+    _add_planner_args(peval)
+    peval.set_defaults(func=_planner_eval)
+
+    serve = sub.add_parser("serve-llm", help="OpenAI-compatible server around the local model")
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8000, help="0 picks a free port")
+    serve.add_argument("--model", default=None)
+    serve.add_argument("--untuned", action="store_true")
+    serve.add_argument("--adapter", default=None)
+    serve.add_argument("--dtype", default="bfloat16", choices=["float32", "bfloat16", "float16"])
+    serve.add_argument("--threads", type=int, default=None)
+    serve.set_defaults(func=_serve_llm)
+
+    ev = sub.add_parser("evaluate", help="run an asking policy on seeded held-out episodes")
+    ev.add_argument("--method", required=True,
+                    choices=["hardcoded", "always", "random", "never", "when2ask"])
+    ev.add_argument("--episodes", type=_positive_int, default=20)
+    ev.add_argument("--split", default="test", choices=["train", "test"])
+    ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--penalty", type=float, default=0.1, help="lambda of eq. 1")
+    ev.add_argument("--json", type=Path, default=None, help="write episodes and summary here")
+    ev.add_argument("--checkpoint", type=Path,
+                    default=Path(__file__).resolve().parent.parent / "assets" / "checkpoints"
+                    / "when2ask_asking_policy.pt", help="when2ask: asking-policy checkpoint")
+    _add_planner_args(ev)
+    ev.set_defaults(func=_evaluate)
+
+    table = sub.add_parser("table", help="combine evaluate JSON files into the paper's Table 2")
+    table.add_argument("results", nargs="+", help="JSON files written by evaluate --json")
+    table.add_argument("--csv", type=Path, default=None)
+    table.set_defaults(func=_table)
     return parser
 
 
@@ -71,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ValueError as err:  # bad input: one clear line, no traceback
+    except (ValueError, FileNotFoundError) as err:  # bad input: one clear line, no traceback
         print(f"when2ask-manip {args.command}: error: {err}", file=sys.stderr)
         return 2
 

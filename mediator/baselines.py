@@ -1,0 +1,60 @@
+"""Asking policies behind one interface: Hard-coded, Always, Random (and the learned one)."""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+from mediator.env import ASK, NOT_ASK
+
+
+class AskingPolicy(abc.ABC):
+    """Decides, from the mediator's observation and last info, whether to ask the planner."""
+
+    name = "policy"
+
+    def reset(self, seed: int | None = None) -> None:  # noqa: B027 (optional hook)
+        """Called at every episode start; stateless policies need nothing."""
+
+    @abc.abstractmethod
+    def act(self, obs: dict[str, np.ndarray], info: dict) -> int:
+        """0 = keep the current option, 1 = ask."""
+
+
+class HardCodedMediator(AskingPolicy):
+    """Asks only when the current option's termination test fires (or no option is running).
+    A time limit that passes ends the episode, as in the paper, so there is nothing to ask."""
+
+    name = "hardcoded"
+
+    def act(self, obs: dict[str, np.ndarray], info: dict) -> int:
+        return ASK if info.get("option") is None or info.get("option_done") else NOT_ASK
+
+
+class AlwaysMediator(AskingPolicy):
+    """Asks at every step."""
+
+    name = "always"
+
+    def act(self, obs: dict[str, np.ndarray], info: dict) -> int:
+        return ASK
+
+
+class RandomMediator(AskingPolicy):
+    """Asks with probability p at every step (seeded per episode)."""
+
+    name = "random"
+
+    def __init__(self, p: float = 0.5, seed: int = 0) -> None:
+        if not 0.0 <= p <= 1.0:
+            raise ValueError(f"p={p!r}; it must lie in [0, 1]")
+        self.p = p
+        self._rng = np.random.default_rng(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+
+    def act(self, obs: dict[str, np.ndarray], info: dict) -> int:
+        return ASK if self._rng.random() < self.p else NOT_ASK

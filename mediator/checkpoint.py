@@ -1,0 +1,75 @@
+"""Self-describing checkpoints of the asking policy and the learned When2Ask mediator."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from mediator.baselines import AskingPolicy
+
+FORMAT_VERSION = 1
+KIND = "when2ask_asking_policy"
+
+
+def save_asking_policy(policy, path: Path, config: dict, step: int, git_sha: str) -> None:
+    """A dict of plain values (fp16 weights), loadable with torch.load(weights_only=True)."""
+    space = policy.observation_space
+    payload = {
+        "format_version": FORMAT_VERSION, "kind": KIND,
+        "state_dict": {k: v.half() if v.is_floating_point() else v
+                       for k, v in policy.state_dict().items()},
+        "observation_shapes": {k: list(s.shape) for k, s in space.spaces.items()},
+        "features_dim": policy.features_extractor.features_dim,
+        "net_arch": {"pi": [64, 64], "vf": [64, 64]},
+        "config": config, "step": step, "git_sha": git_sha,
+    }
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    os.close(fd)
+    torch.save(payload, tmp)
+    os.replace(tmp, path)
+
+
+def load_asking_policy(path: Path):
+    """Rebuilds the SB3 actor-critic from a checkpoint, without the training script."""
+    from stable_baselines3.common.policies import MultiInputActorCriticPolicy
+
+    from mediator.policy import AskingFeatures
+
+    payload = torch.load(path, map_location="cpu", weights_only=True)
+    if payload.get("kind") != KIND or payload.get("format_version") != FORMAT_VERSION:
+        raise ValueError(f"{path} is not a when2ask asking-policy checkpoint (kind="
+                         f"{payload.get('kind')!r}, format_version="
+                         f"{payload.get('format_version')!r}; expected {KIND!r}, "
+                         f"{FORMAT_VERSION})")
+    shapes = payload["observation_shapes"]
+    space = gym.spaces.Dict({
+        k: gym.spaces.Box(-10.0 if k == "sensors" else 0.0, 10.0 if k == "sensors" else 1.0,
+                          tuple(v), np.float32) for k, v in shapes.items()})
+    policy = MultiInputActorCriticPolicy(
+        space, gym.spaces.Discrete(2), lr_schedule=lambda _: 0.0,
+        net_arch=payload["net_arch"], features_extractor_class=AskingFeatures,
+        features_extractor_kwargs={"features_dim": payload["features_dim"]})
+    policy.load_state_dict({k: v.float() if v.is_floating_point() else v
+                            for k, v in payload["state_dict"].items()})
+    policy.eval()
+    return policy, payload
+
+
+class WhenToAskMediator(AskingPolicy):
+    """The learned asking policy (deterministic actions)."""
+
+    name = "when2ask"
+
+    def __init__(self, path: Path) -> None:
+        self.policy, self.meta = load_asking_policy(path)
+
+    def act(self, obs: dict[str, np.ndarray], info: dict) -> int:
+        action, _ = self.policy.predict(obs, deterministic=True)
+        return int(action)

@@ -1,0 +1,158 @@
+"""PPO training of the asking policy (When2Ask) with SB3: checkpoints, resume, learning curves."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class TrainMediatorConfig:
+    """One training run of the asking policy."""
+
+    seed: int = 0  # PPO and environment seed
+    penalty: float = 0.1  # lambda of eq. 1
+    total_steps: int = 20_000  # mediator steps
+    n_envs: int = 2  # vectorised environments (subprocesses when > 1)
+    n_steps: int = 256  # rollout length per env
+    batch_size: int = 128  # PPO minibatch
+    lr: float = 3e-4  # Adam learning rate
+    ent_coef: float = 0.01  # entropy bonus
+    depth_size: int = 64  # depth frames of the asking policy
+    out_dir: str = "runs/mediator"  # checkpoints, TensorBoard logs, curves
+    checkpoint_every: int = 4096  # steps between atomic checkpoints
+    resume: bool = False  # continue from out_dir/last.zip
+
+
+def _git_sha() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                              cwd=Path(__file__).parent, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def _make_env(config: TrainMediatorConfig, rank: int):
+    def thunk():
+        from mediator.env import MediatorConfig, MediatorEnv
+        from when2ask_manip.planner import Planner, PlannerConfig
+
+        planner = Planner(PlannerConfig(threads=1))
+        env = MediatorEnv(planner.plan, MediatorConfig(penalty=config.penalty, split="train",
+                                                       depth_size=config.depth_size))
+        env.reset(seed=config.seed * 1000 + rank)
+        return env
+
+    return thunk
+
+
+def train_mediator(config: TrainMediatorConfig) -> dict:
+    """Trains (or resumes) PPO; writes last.zip atomically, curves.json and curves.png."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    from mediator.policy import POLICY_KWARGS
+
+    out = Path(config.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    thunks = [_make_env(config, k) for k in range(config.n_envs)]
+    venv = SubprocVecEnv(thunks) if config.n_envs > 1 else DummyVecEnv(thunks)
+    last = out / "last.zip"
+    curves_path = out / "curves.json"
+    curves: list[dict] = json.loads(curves_path.read_text()) if (
+        config.resume and curves_path.is_file()) else []
+    if config.resume and last.is_file():
+        model = PPO.load(last, env=venv, device="cpu")
+    else:
+        model = PPO("MultiInputPolicy", venv, n_steps=config.n_steps,
+                    batch_size=config.batch_size, learning_rate=config.lr,
+                    ent_coef=config.ent_coef, seed=config.seed, policy_kwargs=POLICY_KWARGS,
+                    tensorboard_log=str(out / "tb"), device="cpu", verbose=0)
+
+    class Curves(BaseCallback):
+        """Per finished episode: stage flags and interactions; checkpoints on a schedule."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.episodes: list[dict] = []
+            self.next_save = model.num_timesteps + config.checkpoint_every
+
+        def _on_step(self) -> bool:
+            for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
+                if done:
+                    self.episodes.append({k: float(info.get(k, 0)) for k in
+                                          ("stage1", "stage2", "stage3", "interactions")})
+            if self.num_timesteps >= self.next_save:
+                self._save()
+                self.next_save += config.checkpoint_every
+            return True
+
+        def _on_rollout_end(self) -> None:
+            if self.episodes:
+                mean = {k: float(np.mean([e[k] for e in self.episodes])) for k in self.episodes[0]}
+                curves.append({"step": int(self.num_timesteps), "episodes": len(self.episodes),
+                               **mean})
+                for k, v in mean.items():
+                    self.logger.record(f"mediator/{k}", v)
+                self.episodes = []
+
+        def _save(self) -> None:
+            fd, tmp = tempfile.mkstemp(dir=out, prefix=".last.", suffix=".zip")
+            os.close(fd)
+            model.save(tmp)
+            os.replace(tmp, last)
+            _write_json(curves_path, curves)
+
+    callback = Curves()
+    start = time.perf_counter()
+    remaining = max(0, config.total_steps - model.num_timesteps)
+    model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=False,
+                progress_bar=True)
+    callback._save()
+    venv.close()
+    from mediator.checkpoint import save_asking_policy
+
+    sha = _git_sha()
+    save_asking_policy(model.policy, out / "asking_policy.pt", asdict(config),
+                       int(model.num_timesteps), sha)
+    meta = {"config": asdict(config), "steps": int(model.num_timesteps),
+            "wall_time_s": time.perf_counter() - start, "git_sha": sha}
+    _write_json(out / "training.json", meta)
+    plot_curves(curves, out / "curves.png")
+    return meta
+
+
+def _write_json(path: Path, payload: object) -> None:
+    from when2ask_manip.specs import write_json_atomic
+
+    write_json_atomic(path, payload)
+
+
+def plot_curves(curves: list[dict], path: Path) -> None:
+    """Interactions per episode and Stage1/2/3 success against training steps (paper figs)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.5))
+    steps = [c["step"] for c in curves]
+    for k in ("stage1", "stage2", "stage3"):
+        ax1.plot(steps, [c[k] for c in curves], label=k.capitalize())
+    ax1.set(xlabel="mediator steps", ylabel="success rate", ylim=(0, 1.05))
+    ax1.legend()
+    ax2.plot(steps, [c["interactions"] for c in curves], color="tab:red")
+    ax2.set(xlabel="mediator steps", ylabel="interactions / episode")
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    tmp.replace(path)

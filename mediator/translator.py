@@ -1,0 +1,47 @@
+"""The expert translator: privileged simulator state -> the planner's facts (a Python list)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from when2ask_manip.planner import vocabulary as V
+from when2ask_manip.specs import TABLE_HALF, TABLE_HEIGHT
+from when2ask_manip.task import SINK_REACH_RADIUS, PrivilegedState
+
+NEAR_TABLE_DISTANCE = 1.2  # m from the base pivot to the table's footprint
+REACH_DISTANCE = (0.3, 0.85)  # m, base pivot to apple (xy) that the arm covers from rest
+REACH_BEARING = 0.6  # rad either side of straight ahead
+ON_TABLE_TOLERANCE = 0.05  # m above resting height that still counts as "on the table"
+
+
+def _table_distance(state: PrivilegedState) -> float:
+    d = np.abs(state.base_pose[:2] - np.asarray(state.spec.table_xy)) - np.asarray(TABLE_HALF)
+    return float(np.linalg.norm(np.maximum(d, 0.0)))
+
+
+def translate(state: PrivilegedState) -> list[str]:
+    """Facts that hold in `state`, in vocabulary order (see vocabulary.FACT_MEANINGS)."""
+    x, y, yaw = state.base_pose
+    rel = state.apple_pos[:2] - np.array([x, y])
+    dist = float(np.linalg.norm(rel))
+    bearing = float((np.arctan2(rel[1], rel[0]) - yaw + np.pi) % (2 * np.pi) - np.pi)
+    near_table = _table_distance(state) < NEAR_TABLE_DISTANCE
+    on_table = state.apple_pos[2] < TABLE_HEIGHT + 0.04 + ON_TABLE_TOLERANCE and not state.in_sink
+    in_reach = (not state.holding and on_table and near_table
+                and REACH_DISTANCE[0] <= dist <= REACH_DISTANCE[1]
+                and abs(bearing) <= REACH_BEARING)
+    near_sink = float(np.linalg.norm(state.base_pose[:2] - state.sink_center[:2])) \
+        < SINK_REACH_RADIUS
+    facts = []
+    if state.apple_visible:
+        facts.append(V.APPLE_VISIBLE)
+    if in_reach:
+        facts.append(V.APPLE_IN_REACH)
+    facts.append(V.HOLDING if state.holding else V.NOT_HOLDING)
+    if near_table:
+        facts.append(V.NEAR_TABLE)
+    elif near_sink:
+        facts.append(V.NEAR_SINK)
+    if state.in_sink and not state.holding:
+        facts.append(V.APPLE_IN_SINK)
+    return facts

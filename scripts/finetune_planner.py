@@ -1,0 +1,54 @@
+"""Fine-tunes the bundled planner (LoRA) on observations from the training specs only."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from mediator.translator import translate
+from skills.chain import run_chain
+from when2ask_manip.env import PickPlaceEnv
+from when2ask_manip.paths import assets_dir
+from when2ask_manip.planner.finetune import FinetuneConfig, train_lora
+from when2ask_manip.planner.planner import ADAPTER_DIR
+from when2ask_manip.planner.vocabulary import correct_option
+from when2ask_manip.specs import SPLIT_SIZES
+
+
+def training_observations(every: int = 5) -> list:
+    """Distinct translator outputs along scripted episodes on every training spec."""
+    env = PickPlaceEnv(split="train", use_depth=False)
+    seen: dict[tuple[str, ...], None] = {}
+
+    def record(env, label, reward, info):
+        state = env.privileged_state()
+        if state.step % every == 0:
+            seen.setdefault(tuple(translate(state)))
+
+    for k in range(SPLIT_SIZES["train"]):
+        run_chain(env, seed=k, spec_index=k, on_step=record)
+    env.close()
+    return [(list(f), correct_option(f)) for f in seen]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    defaults = FinetuneConfig()
+    parser.add_argument("--steps", type=int, default=defaults.steps)
+    parser.add_argument("--lr", type=float, default=defaults.lr)
+    parser.add_argument("--rank", type=int, default=defaults.rank)
+    parser.add_argument("--seed", type=int, default=defaults.seed)
+    parser.add_argument("--out", type=Path, default=assets_dir() / ADAPTER_DIR)
+    args = parser.parse_args()
+    observations = training_observations()
+    for facts, answer in observations:
+        print(f"{answer.value:<20} {facts}")
+    config = FinetuneConfig(steps=args.steps, lr=args.lr, rank=args.rank, seed=args.seed)
+    meta = train_lora(observations, args.out, config)
+    print(json.dumps(meta, indent=1))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

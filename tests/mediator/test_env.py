@@ -1,0 +1,113 @@
+"""The mediator MDP: eq. 1 rewards, option switching, frame stacking, baseline asking patterns.
+
+The planner here is the ground-truth rule (a stand-in for unit tests of the MDP's own logic);
+the real LLM planner runs in test_evaluate.py."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from mediator.baselines import AlwaysMediator, HardCodedMediator, RandomMediator
+from mediator.env import ASK, NOT_ASK, MediatorConfig, MediatorEnv
+from mediator.evaluate import run_episode
+from when2ask_manip.options import Option
+from when2ask_manip.planner.vocabulary import correct_option
+
+
+@dataclass
+class _Plan:
+    option: Option
+
+
+class ScriptedPlanner:
+    """Answers from a fixed list (then the ground truth); records what it was asked."""
+
+    def __init__(self, answers=()):
+        self.answers = list(answers)
+        self.calls = []
+
+    def __call__(self, facts, current):
+        self.calls.append((facts, current))
+        return _Plan(self.answers.pop(0) if self.answers else correct_option(facts))
+
+
+@pytest.fixture
+def make_env():
+    envs = []
+
+    def make(planner, penalty=0.25):
+        env = MediatorEnv(planner, MediatorConfig(penalty=penalty, depth_size=32, split="test"))
+        envs.append(env)
+        return env
+
+    yield make
+    for env in envs:
+        env.close()
+
+
+def test_eq1_reward_on_hand_made_sequence(make_env):
+    planner = ScriptedPlanner([Option.NAVIGATE_TABLE, Option.NAVIGATE_TABLE, Option.PICK])
+    env = make_env(planner)
+    obs, info = env.reset(seed=0, options={"spec_index": 0})
+    assert info["option"] is None
+    # No option yet: the first step asks even when told not to; a new option costs nothing.
+    _, r, *_, info = env.step(NOT_ASK)
+    assert info["asked"] and info["option"] == "Navigate(table)" and r == 0.0
+    # Ask, same answer: penalised by lambda.
+    _, r, *_, info = env.step(ASK)
+    assert r == pytest.approx(-0.25) and info["interactions"] == 2
+    # Not asking keeps the option and costs nothing.
+    _, r, *_, info = env.step(NOT_ASK)
+    assert r == 0.0 and info["option"] == "Navigate(table)" and not info["asked"]
+    # Ask, new answer: no penalty, the option switches.
+    _, r, *_, info = env.step(ASK)
+    assert r == 0.0 and info["option"] == "Pick(apple)" and info["option_steps"] == 1
+    assert [c[1] for c in planner.calls] == [None, Option.NAVIGATE_TABLE, Option.NAVIGATE_TABLE]
+
+
+def test_frame_stack_resets_at_episode_start(make_env):
+    env = make_env(ScriptedPlanner())
+    obs, _ = env.reset(seed=1)
+    assert obs["depth"].shape == (5, 32, 32) and obs["sensors"].shape == (5 * 24,)
+    assert all(np.array_equal(obs["sensors"][:24], obs["sensors"][24 * k:24 * (k + 1)])
+               for k in range(5))
+    for _ in range(3):
+        obs, *_ = env.step(ASK)
+    assert not np.array_equal(obs["sensors"][:24], obs["sensors"][-24:])
+    obs, _ = env.reset(seed=2)
+    assert all(np.array_equal(obs["sensors"][:24], obs["sensors"][24 * k:24 * (k + 1)])
+               for k in range(5))
+    assert env.observation_space.contains(obs)
+
+
+def test_bad_action(make_env):
+    env = make_env(ScriptedPlanner())
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action 2"):
+        env.step(2)
+
+
+def test_hardcoded_asks_exactly_at_terminations(make_env):
+    env = make_env(ScriptedPlanner())
+    policy = HardCodedMediator()
+    obs, info = env.reset(seed=3, options={"spec_index": 3})
+    asks, done_before = [], []
+    terminated = truncated = False
+    while not (terminated or truncated):
+        action = policy.act(obs, info)
+        done_before.append(info["option"] is None or info["option_done"])
+        obs, r, terminated, truncated, info = env.step(action)
+        asks.append(info["asked"])
+    assert asks == done_before
+    assert info["stage3"] and sum(asks) == 4  # one ask per option of the task
+
+
+def test_always_and_random_patterns(make_env):
+    env = make_env(ScriptedPlanner())
+    always = run_episode(env, AlwaysMediator(), seed=4, spec_index=4)
+    assert always["interactions"] == always["steps"] and always["stage3"]
+    rand = run_episode(env, RandomMediator(0.5, seed=0), seed=5, spec_index=5)
+    assert 0.4 < rand["interactions"] / rand["steps"] < 0.6

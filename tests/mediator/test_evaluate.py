@@ -1,0 +1,32 @@
+"""`when2ask-manip evaluate` with the real bundled planner, and `table`."""
+
+from __future__ import annotations
+
+import json
+
+from when2ask_manip.cli import main
+
+
+def test_evaluate_writes_valid_json_and_table(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    out = tmp_path / "hardcoded.json"
+    assert main(["evaluate", "--method", "hardcoded", "--episodes", "2", "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert len(report["episodes"]) == 2
+    summary = report["summary"]
+    for k in ("stage1_success", "stage2_success", "stage3_success"):
+        lo, hi = summary[k]["ci95"]
+        assert 0.0 <= lo <= summary[k]["mean"] <= hi <= 1.0
+    assert summary["interactions"]["mean"] >= 1 and summary["steps"]["mean"] > 0
+    assert all({"stage3", "interactions", "steps", "llm_wall_s", "end"} <= set(e)
+               for e in report["episodes"])
+    capsys.readouterr()
+    assert main(["table", str(out), "--csv", str(tmp_path / "t.csv")]) == 0
+    table = capsys.readouterr().out
+    assert "| hardcoded | 2 |" in table and (tmp_path / "t.csv").read_text().count("\n") == 2
+
+
+def test_evaluate_rejects_missing_checkpoint(tmp_path, capsys):
+    code = main(["evaluate", "--method", "when2ask", "--episodes", "1",
+                 "--checkpoint", str(tmp_path / "nope.pt")])
+    assert code == 2 and "nope.pt" in capsys.readouterr().err

@@ -1,0 +1,29 @@
+"""A PPO smoke run of the asking policy: trains, checkpoints atomically, resumes, reloads."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import torch
+
+from mediator.checkpoint import WhenToAskMediator
+from mediator.train import TrainMediatorConfig, train_mediator
+
+
+def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
+    config = TrainMediatorConfig(total_steps=128, n_envs=1, n_steps=64, batch_size=32,
+                                 depth_size=32, out_dir=str(tmp_path), checkpoint_every=64)
+    meta = train_mediator(config)
+    assert meta["steps"] >= 128 and (tmp_path / "last.zip").is_file()
+    resumed = train_mediator(TrainMediatorConfig(**{**config.__dict__, "total_steps": 192,
+                                                    "resume": True}))
+    assert 192 <= resumed["steps"] < 128 + 192  # continued, not restarted
+    payload = torch.load(tmp_path / "asking_policy.pt", weights_only=True)
+    assert payload["kind"] == "when2ask_asking_policy" and payload["step"] == resumed["steps"]
+    mediator = WhenToAskMediator(tmp_path / "asking_policy.pt")
+    obs = {"depth": np.zeros((5, 32, 32), np.float32), "sensors": np.zeros(120, np.float32),
+           "option": np.eye(5, dtype=np.float32)[0]}
+    assert mediator.act(obs, {}) in (0, 1)
+    assert isinstance(json.loads((tmp_path / "curves.json").read_text()), list)
+    assert (tmp_path / "curves.png").is_file()

@@ -1,0 +1,31 @@
+"""The expert translator on real states of a scripted episode."""
+
+from __future__ import annotations
+
+from mediator.translator import translate
+from skills.chain import run_chain
+from when2ask_manip.options import Option
+from when2ask_manip.planner import vocabulary as V
+
+
+def test_facts_follow_the_episode(physics_env):
+    seen: dict[str, list[list[str]]] = {}
+
+    def record(env, label, reward, info):
+        seen.setdefault(label, []).append(translate(env.privileged_state()))
+
+    result = run_chain(physics_env, seed=2, spec_index=2, on_step=record)
+    assert result.stage3
+    known = set(V.FACTS)
+    assert all(set(f) <= known for facts in seen.values() for f in facts)
+    nav_table, pick = seen[Option.NAVIGATE_TABLE.value], seen[Option.PICK.value]
+    place = seen[Option.PLACE.value]
+    assert V.NOT_HOLDING in nav_table[0] and V.NEAR_SINK not in nav_table[-1]
+    assert V.NEAR_TABLE in nav_table[-1] and V.APPLE_IN_REACH in pick[0]
+    assert V.HOLDING in pick[-1] and V.APPLE_IN_REACH not in pick[-1]
+    assert V.NEAR_SINK in seen[Option.NAVIGATE_SINK.value][-1]
+    assert V.APPLE_IN_SINK in place[-1] and V.NOT_HOLDING in place[-1]
+    # The facts at each hand-off make the ground-truth planner choose the next option.
+    assert V.correct_option(nav_table[-1]) is Option.PICK
+    assert V.correct_option(pick[-1]) is Option.NAVIGATE_SINK
+    assert V.correct_option(seen[Option.NAVIGATE_SINK.value][-1]) is Option.PLACE

@@ -1,0 +1,105 @@
+"""The bundled LLM for real: offline load, constrained choice, serve-llm over HTTP, the CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+
+import pytest
+
+from when2ask_manip.options import Option
+from when2ask_manip.planner import Planner, PlannerConfig
+from when2ask_manip.planner import vocabulary as V
+
+CLEAR = [
+    ([V.NOT_HOLDING], Option.NAVIGATE_TABLE),
+    ([V.APPLE_VISIBLE, V.APPLE_IN_REACH, V.NOT_HOLDING, V.NEAR_TABLE], Option.PICK),
+    ([V.HOLDING, V.NEAR_TABLE], Option.NAVIGATE_SINK),
+    ([V.APPLE_VISIBLE, V.HOLDING, V.NEAR_SINK], Option.PLACE),
+]
+
+
+@pytest.fixture(scope="module")
+def local_planner():
+    return Planner(PlannerConfig())
+
+
+def test_bundled_model_plans_clear_observations(local_planner):
+    assert "+" in local_planner.model_name, "the shipped adapter should be loaded"
+    for facts, answer in CLEAR:
+        result = local_planner.plan(facts)
+        assert result.option is answer, (facts, result)
+        assert not result.cache_hit and result.prompt_tokens > 0
+
+
+def test_repeated_observation_is_a_cache_hit_and_still_an_interaction(local_planner):
+    before = (local_planner.interactions, local_planner.cache_hits)
+    first = local_planner.plan([V.HOLDING])
+    second = local_planner.plan([V.HOLDING])
+    assert second.cache_hit and second.option is first.option and second.prompt_tokens == 0
+    assert local_planner.interactions == before[0] + 2
+    assert local_planner.cache_hits >= before[1] + 1
+
+
+@pytest.fixture(scope="module")
+def served():
+    proc = subprocess.Popen([sys.executable, "-m", "when2ask_manip.cli", "serve-llm",
+                             "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            text=True, env={**os.environ, "HF_HUB_OFFLINE": "1"})
+    try:
+        line = proc.stdout.readline()
+        match = re.search(r"http://127\.0\.0\.1:(\d+)/v1", line)
+        assert match, f"serve-llm printed {line!r}"
+        yield match.group(0)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def test_http_backend_against_serve_llm_matches_local(served, local_planner):
+    remote = Planner(PlannerConfig(backend="http", base_url=served))
+    for facts, _ in CLEAR + [([V.APPLE_VISIBLE, V.NOT_HOLDING, V.NEAR_SINK], None)]:
+        assert remote.plan(facts).option is local_planner.plan(facts).option
+    free = Planner(PlannerConfig(backend="http", base_url=served, choice="generate"))
+    result = free.plan(CLEAR[0][0])
+    assert result.completion_tokens > 0 and result.raw
+
+
+def test_plan_cli_json_last_line():
+    out = subprocess.run([sys.executable, "-m", "when2ask_manip.cli", "plan", "--facts",
+                          json.dumps([V.HOLDING, V.NEAR_SINK]), "--json"],
+                         capture_output=True, text=True, check=True).stdout
+    record = json.loads(out.strip().splitlines()[-1])
+    assert record["option"] == "Place(apple, sink)"
+    assert {"raw", "latency_s", "cache_hit", "fallback"} <= set(record)
+
+
+def test_plan_cli_rejects_unknown_facts():
+    proc = subprocess.run([sys.executable, "-m", "when2ask_manip.cli", "plan", "--facts",
+                           '["robot is dancing"]'], capture_output=True, text=True)
+    assert proc.returncode == 2 and "robot is dancing" in proc.stderr
+
+
+def test_cached_batched_scores_equal_a_plain_forward():
+    import torch
+
+    from when2ask_manip.planner.local_model import LocalModel
+    from when2ask_manip.planner.prompts import PromptTemplate
+
+    lm = LocalModel(dtype="float32")  # exact arithmetic: bf16 rounding differs by path
+    messages = PromptTemplate.load().messages([V.APPLE_VISIBLE, V.NOT_HOLDING])
+    names = [o.value for o in Option]
+    scores, _ = lm.score(messages, names)
+    prefix, query = lm.split_prompt(messages)
+    for name, score in zip(names, scores, strict=True):
+        parts = [lm._ids(t)[0] for t in (prefix, query, name + lm.answer_suffix())]  # noqa: SLF001
+        ids = torch.cat(parts)[None]
+        with torch.no_grad():
+            logp = torch.log_softmax(lm.model(ids).logits[0].float(), -1)
+        n = len(parts[2])
+        start = ids.shape[1] - n
+        plain = sum(float(logp[start - 1 + j, ids[0, start + j]]) for j in range(n))
+        assert score == pytest.approx(plain, abs=1e-3)

@@ -1,0 +1,130 @@
+"""LoRA fine-tuning of the bundled planner model on (facts -> option) prompts."""
+
+from __future__ import annotations
+
+import json
+import random
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from when2ask_manip.options import Option
+from when2ask_manip.planner.local_model import LocalModel
+from when2ask_manip.planner.prompts import PromptTemplate
+from when2ask_manip.planner.vocabulary import APPLE_VISIBLE, AUGMENT_PHRASINGS
+
+
+@dataclass(frozen=True)
+class FinetuneConfig:
+    """LoRA hyper-parameters and the schedule."""
+
+    template: str = "pickplace_tuned_v1"  # prompt the adapter is tuned for (and used with)
+    steps: int = 220  # optimiser steps
+    batch_size: int = 8  # prompts per step
+    lr: float = 1e-3  # AdamW learning rate
+    rank: int = 8  # LoRA rank
+    alpha: int = 16  # LoRA scale numerator
+    dropout: float = 0.05  # LoRA dropout
+    shuffles: int = 6  # random fact orders per distinct training observation
+    paraphrases: int = 10  # random re-wordings (from AUGMENT_PHRASINGS) per observation
+    seed: int = 0  # data order and initialisation
+
+
+def build_examples(observations: list[tuple[list[str], Option]], shuffles: int,
+                   paraphrases: int, seed: int) -> list[tuple[list[str], Option]]:
+    """Each distinct observation as listed, in `shuffles` random fact orders, and in
+    `paraphrases` random re-wordings (each fact canonical or one of its augment phrases).
+
+    Every observation also comes with "apple is visible" toggled: the head camera's view of
+    the apple is the one fact the plan never depends on, and the arm hides or shows the apple
+    at random, so the tuned planner must not read anything into it."""
+    rng = random.Random(seed)
+    out, seen = [], set()
+    toggled = [([f for f in facts if f != APPLE_VISIBLE] if APPLE_VISIBLE in facts
+                else [APPLE_VISIBLE, *facts], answer) for facts, answer in observations]
+    for facts, answer in [*observations, *toggled]:
+        variants = [list(facts)] + [rng.sample(list(facts), len(facts)) for _ in range(shuffles)]
+        for _ in range(paraphrases):
+            worded = [rng.choice((f, *AUGMENT_PHRASINGS[f])) for f in facts]
+            variants.append(rng.sample(worded, len(worded)))
+        for v in variants:
+            if tuple(v) not in seen:
+                seen.add(tuple(v))
+                out.append((v, answer))
+    return out
+
+
+def train_lora(observations: list[tuple[list[str], Option]], out_dir: Path,
+               config: FinetuneConfig, log=print) -> dict:
+    """Tunes a LoRA adapter on the bundled model; saves it (fp16) with its training facts."""
+    import torch
+    from peft import LoraConfig, get_peft_model
+
+    torch.manual_seed(config.seed)
+    examples = build_examples(observations, config.shuffles, config.paraphrases, config.seed)
+    lm = LocalModel(dtype="float32")
+    template = PromptTemplate.load(config.template)
+    rows = []
+    for facts, answer in examples:
+        prefix, query = lm.split_prompt(template.messages(facts))
+        # Tokenised exactly as LocalModel.score reads them: prefix, query, answer apart.
+        p = (lm.tokenizer(prefix, add_special_tokens=False).input_ids
+             + lm.tokenizer(query, add_special_tokens=False).input_ids)
+        a = lm.tokenizer(answer.value + lm.answer_suffix(), add_special_tokens=False).input_ids
+        rows.append((p, a))
+    peft_config = LoraConfig(r=config.rank, lora_alpha=config.alpha,
+                             lora_dropout=config.dropout, task_type="CAUSAL_LM",
+                             target_modules=["q_proj", "k_proj", "v_proj", "o_proj",
+                                             "gate_proj", "up_proj", "down_proj"])
+    model = get_peft_model(lm.model, peft_config)
+    model.train()
+    optimizer = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad],
+                                  lr=config.lr)
+    rng = random.Random(config.seed)
+    pad = lm.tokenizer.pad_token_id or 0
+    start = time.perf_counter()
+    losses = []
+    for step in range(config.steps):
+        batch = rng.sample(rows, min(config.batch_size, len(rows)))
+        length = max(len(p) + len(a) for p, a in batch)
+        keep = max(len(a) for _, a in batch) + 1
+        # Left padding puts every answer at the end, so only the last `keep` positions need
+        # logits (the 49k-word output layer is a fifth of the model's cost); explicit position
+        # ids keep each prompt's positions as they are at inference.
+        ids = torch.full((len(batch), length), pad)
+        mask = torch.zeros((len(batch), length), dtype=torch.long)
+        targets = torch.full((len(batch), keep), -100)
+        for i, (p, a) in enumerate(batch):
+            seq = p + a
+            ids[i, length - len(seq):] = torch.tensor(seq)
+            mask[i, length - len(seq):] = 1
+            targets[i, keep - len(a):] = torch.tensor(a)
+        positions = (mask.cumsum(1) - 1).clamp(min=0)
+        logits = model(input_ids=ids, attention_mask=mask, position_ids=positions,
+                       logits_to_keep=keep + 1).logits[:, :-1]  # predictions of the last keep
+        loss = torch.nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]).float(),
+                                                 targets.reshape(-1), ignore_index=-100)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+        if step % 10 == 0 or step == config.steps - 1:
+            log(f"step {step:4d}  loss {losses[-1]:.4f}  {time.perf_counter() - start:.0f} s",
+                flush=True)
+    model.eval()
+    out_dir = Path(out_dir)
+    tmp = out_dir.with_name(f".{out_dir.name}.tmp")
+    model.half()  # the adapter ships in fp16 (a few MB)
+    model.save_pretrained(tmp)
+    (tmp / "README.md").unlink(missing_ok=True)  # peft's empty model-card template
+    (tmp / "training_facts.json").write_text(json.dumps([f for f, _ in examples], indent=0))
+    meta = {"config": asdict(config), "examples": len(examples),
+            "distinct_observations": len(observations), "final_loss": losses[-1],
+            "wall_time_s": time.perf_counter() - start, "base_model": lm.name}
+    (tmp / "training.json").write_text(json.dumps(meta, indent=1))
+    if out_dir.exists():
+        import shutil
+
+        shutil.rmtree(out_dir)
+    tmp.rename(out_dir)
+    return meta

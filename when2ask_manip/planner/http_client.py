@@ -1,0 +1,79 @@
+"""A minimal OpenAI-compatible HTTP client (vLLM, llama.cpp server, Ollama, serve-llm)."""
+
+from __future__ import annotations
+
+import json
+import time
+import urllib.error
+import urllib.request
+
+from when2ask_manip.planner.prompts import Message
+
+
+class PlannerUnavailable(RuntimeError):
+    """The LLM server could not be reached, or answered something that is not a completion."""
+
+
+class OpenAIClient:
+    """POSTs /v1/chat/completions with bounded retries and exponential backoff."""
+
+    def __init__(self, base_url: str, model: str, api_key: str | None = None,
+                 timeout_s: float = 30.0, retries: int = 2, backoff_s: float = 0.5) -> None:
+        if not base_url.startswith(("http://", "https://")):
+            raise ValueError(f"base_url={base_url!r}; it must start with http:// or https://")
+        self.base_url = base_url.rstrip("/")
+        if not self.base_url.endswith("/v1"):
+            self.base_url += "/v1"
+        self.model, self.api_key = model, api_key
+        self.timeout_s, self.retries, self.backoff_s = timeout_s, retries, backoff_s
+
+    def chat(self, messages: list[Message], max_tokens: int = 16,
+             guided_choice: list[str] | None = None) -> tuple[str, dict]:
+        """(reply text, usage). guided_choice is vLLM's constrained-choice extension; servers
+        that do not know it ignore it and the reply is parsed as free text."""
+        body = {"model": self.model, "messages": messages, "max_tokens": max_tokens,
+                "temperature": 0.0, "seed": 0}
+        if guided_choice:
+            body["guided_choice"] = guided_choice
+        reply = self._post("/chat/completions", body)
+        try:
+            text = reply["choices"][0]["message"]["content"]
+            if not isinstance(text, str):
+                raise TypeError("content is not a string")
+        except (KeyError, IndexError, TypeError) as err:
+            raise PlannerUnavailable(
+                f"LLM server at {self.base_url} answered JSON that is not a chat completion "
+                f"({err}): {json.dumps(reply)[:200]}") from err
+        return text, reply.get("usage", {}) or {}
+
+    def _post(self, path: str, body: dict) -> dict:
+        url = self.base_url + path
+        headers = {"Content-Type": "application/json"}
+        if self.api_key:
+            headers["Authorization"] = f"Bearer {self.api_key}"
+        data = json.dumps(body).encode()
+        last: Exception | None = None
+        for attempt in range(self.retries + 1):
+            if attempt:
+                time.sleep(self.backoff_s * 2 ** (attempt - 1))
+            request = urllib.request.Request(url, data=data, headers=headers, method="POST")
+            try:
+                with urllib.request.urlopen(request, timeout=self.timeout_s) as response:
+                    raw = response.read()
+            except urllib.error.HTTPError as err:
+                last = err
+                if err.code < 500:  # the request itself is wrong: retrying will not help
+                    detail = err.read()[:200].decode(errors="replace")
+                    raise PlannerUnavailable(f"LLM server at {url} refused the request: HTTP "
+                                             f"{err.code} {detail}") from err
+                continue
+            except (urllib.error.URLError, TimeoutError, ConnectionError, OSError) as err:
+                last = err
+                continue
+            try:
+                return json.loads(raw)
+            except json.JSONDecodeError as err:
+                raise PlannerUnavailable(f"LLM server at {url} answered non-JSON: "
+                                         f"{raw[:200]!r}") from err
+        raise PlannerUnavailable(f"LLM server at {url} failed {self.retries + 1} time(s); "
+                                 f"last error: {last}") from last

@@ -1,0 +1,160 @@
+"""The LLM planner: facts in, next option out, with a cost record for every interaction."""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from dataclasses import asdict, dataclass
+
+from when2ask_manip.options import TASK_ORDER, Option
+from when2ask_manip.paths import assets_dir
+from when2ask_manip.planner.cache import ResponseCache, cache_key
+from when2ask_manip.planner.parsing import parse_option
+from when2ask_manip.planner.prompts import PromptTemplate, render_plain
+from when2ask_manip.planner.vocabulary import validate_facts
+
+BACKENDS = ("transformers", "http")
+CHOICES = ("score", "generate")
+ADAPTER_DIR = "planner/smollm2_lora_v1"  # under assets/: the shipped fine-tuned adapter
+OPTION_NAMES = [o.value for o in Option]
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """How the planner reaches its LLM and decides."""
+
+    backend: str = "transformers"  # "transformers" (local) or "http" (OpenAI-compatible server)
+    model: str | None = None  # local model folder / server model name; None = bundled SmolLM2
+    tuned: bool = True  # with the bundled model: load the shipped LoRA adapter and its prompt
+    adapter: str | None = None  # a LoRA adapter folder to apply instead of the shipped one
+    template: str | None = None  # prompt file under assets/prompts/; None = the model's default
+    choice: str = "score"  # "score": likelihood over the options; "generate": parse free text
+    max_retries: int = 2  # re-asks after a reply that names no option, then the fallback
+    strict: bool = True  # reject facts outside the vocabulary (False: pass them through)
+    cache_path: str | None = None  # JSON file shared by processes; None = in memory only
+    log_prompts: bool = False  # log (and return) the exact prompt of every query
+    base_url: str | None = None  # http: server URL; default $WHEN2ASK_LLM_URL
+    api_key: str | None = None  # http: bearer token; default $WHEN2ASK_LLM_API_KEY
+    timeout_s: float = 30.0  # http: per-request timeout
+    http_retries: int = 2  # http: retries after a transport error or HTTP 5xx
+    dtype: str = "bfloat16"  # transformers: weight dtype
+    threads: int | None = None  # transformers: torch threads (None = torch's default)
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend={self.backend!r}; allowed: {BACKENDS}")
+        if self.choice not in CHOICES:
+            raise ValueError(f"choice={self.choice!r}; allowed: {CHOICES}")
+        if not isinstance(self.max_retries, int) or self.max_retries < 0:
+            raise ValueError(f"max_retries={self.max_retries!r}; it must be an int >= 0")
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """One interaction with the planner and what it cost."""
+
+    option: Option  # the chosen option
+    raw: str  # the model's reply (for scoring: the best-scoring option's name)
+    latency_s: float  # wall time of this call, cache lookups included
+    prompt_tokens: int  # tokens read (0 on a cache hit)
+    completion_tokens: int  # tokens produced or scored (0 on a cache hit)
+    cache_hit: bool  # answered from the cache
+    fallback: bool  # no valid option after the retries: kept the current option
+    attempts: int  # model calls made (0 on a cache hit)
+    prompt: str | None = None  # the exact prompt, when log_prompts is on
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["option"] = self.option.value
+        return d
+
+
+class Planner:
+    """`plan(facts, current)` -> PlanResult; every call counts as one interaction."""
+
+    def __init__(self, config: PlannerConfig | None = None) -> None:
+        self.config = config or PlannerConfig()
+        c = self.config
+        self.interactions = 0
+        self.cache_hits = 0
+        self.cache = ResponseCache(c.cache_path)
+        self._local = self._http = None
+        adapter = c.adapter
+        if c.backend == "transformers":
+            from when2ask_manip.planner.local_model import LocalModel
+
+            if adapter is None and c.model is None and c.tuned:
+                shipped = assets_dir() / ADAPTER_DIR
+                adapter = str(shipped) if (shipped / "adapter_config.json").is_file() else None
+                if adapter is None:
+                    log.warning("no shipped planner adapter at %s: using the untuned model",
+                                shipped)
+            self._local = LocalModel(c.model, dtype=c.dtype, adapter=adapter, threads=c.threads)
+            self.model_name = self._local.name
+        else:
+            from when2ask_manip.planner.http_client import OpenAIClient
+
+            url = c.base_url or os.environ.get("WHEN2ASK_LLM_URL")
+            if not url:
+                raise ValueError("the http backend needs a server URL: --base-url or "
+                                 "$WHEN2ASK_LLM_URL (e.g. http://127.0.0.1:8000/v1)")
+            self.model_name = c.model or os.environ.get("WHEN2ASK_LLM_MODEL", "default")
+            self._http = OpenAIClient(url, self.model_name,
+                                      c.api_key or os.environ.get("WHEN2ASK_LLM_API_KEY"),
+                                      timeout_s=c.timeout_s, retries=c.http_retries)
+        # The tuned prompt goes with the bundled model and its adapter, locally or served by
+        # `serve-llm` (http without --model); any other model gets the few-shot prompt.
+        tuned_default = c.model is None and (adapter is not None if c.backend == "transformers"
+                                             else c.tuned)
+        self.template = PromptTemplate.load(
+            c.template or ("pickplace_tuned_v1" if tuned_default else "pickplace_v1"))
+
+    def plan(self, facts: list[str], current: Option | None = None) -> PlanResult:
+        """The next option for an observation. A reply naming no option is re-asked up to
+        max_retries times; then the current option is kept (Navigate(table) before any) and
+        the result says fallback=True."""
+        start = time.perf_counter()
+        facts = validate_facts(facts, strict=self.config.strict)
+        self.interactions += 1
+        messages = self.template.messages(facts)
+        prompt = render_plain(messages)
+        if self.config.log_prompts:
+            log.info("planner prompt:\n%s", prompt)
+        key = cache_key(self.config.backend, f"{self.model_name}/{self.template.name}/"
+                        f"{self.config.choice}", prompt)
+        hit = self.cache.get(key)
+        if hit is not None:
+            self.cache_hits += 1
+            return PlanResult(Option.from_name(hit["option"]), hit["raw"],
+                              time.perf_counter() - start, 0, 0, True, hit["fallback"], 0,
+                              prompt if self.config.log_prompts else None)
+        option, raw, n_prompt, n_completion, attempts = None, "", 0, 0, 0
+        for attempt in range(self.config.max_retries + 1):
+            attempts += 1
+            ask = messages if attempt == 0 else [*messages[:-1], {
+                "role": "user", "content": messages[-1]["content"] + " Answer with exactly one "
+                f"of: {', '.join(OPTION_NAMES)}."}]
+            raw, p, q = self._ask(ask)
+            n_prompt, n_completion = n_prompt + p, n_completion + q
+            option = parse_option(raw)
+            if option is not None:
+                break
+        fallback = option is None
+        if fallback:
+            option = current or TASK_ORDER[0]
+        self.cache.put(key, {"option": option.value, "raw": raw, "fallback": fallback})
+        return PlanResult(option, raw, time.perf_counter() - start, n_prompt, n_completion,
+                          False, fallback, attempts, prompt if self.config.log_prompts else None)
+
+    def _ask(self, messages: list[dict]) -> tuple[str, int, int]:
+        if self._local is not None:
+            if self.config.choice == "score":
+                scores, n_prompt = self._local.score(messages, OPTION_NAMES)
+                best = max(range(len(scores)), key=scores.__getitem__)
+                return OPTION_NAMES[best], n_prompt, len(OPTION_NAMES)
+            return self._local.generate(messages)
+        guided = OPTION_NAMES if self.config.choice == "score" else None
+        text, usage = self._http.chat(messages, guided_choice=guided)  # type: ignore[union-attr]
+        return text, int(usage.get("prompt_tokens", 0)), int(usage.get("completion_tokens", 0))

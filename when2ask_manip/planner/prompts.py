@@ -1,0 +1,47 @@
+"""Prompt templates: task instruction, few-shot turns, and the observation as a Python list."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+from when2ask_manip.options import Option
+from when2ask_manip.paths import asset_path
+
+Message = dict[str, str]
+
+
+@dataclass(frozen=True)
+class PromptTemplate:
+    """A chat prompt: system instruction, example turns, then the current observation."""
+
+    name: str  # file stem under assets/prompts/
+    instruction: str  # the task instruction (system message)
+    examples: tuple[tuple[tuple[str, ...], str], ...]  # (facts, answer option name) pairs
+
+    @classmethod
+    def load(cls, name: str = "pickplace_v1") -> PromptTemplate:
+        data = json.loads(asset_path("prompts", f"{name}.json").read_text())
+        examples = tuple((tuple(e["facts"]), Option.from_name(e["answer"]).value)
+                         for e in data["examples"])
+        return cls(name=name, instruction=data["instruction"], examples=examples)
+
+    @staticmethod
+    def observation(facts: list[str]) -> str:
+        """The user turn: the observation as a Python list literal (the paper's format)."""
+        return f"Observation: {list(facts)!r}\nNext skill:"
+
+    def messages(self, facts: list[str]) -> list[Message]:
+        """Chat messages ending with the user turn that asks for the next skill."""
+        out: list[Message] = [{"role": "system", "content": self.instruction}]
+        for example_facts, answer in self.examples:
+            out.append({"role": "user", "content": self.observation(list(example_facts))})
+            out.append({"role": "assistant", "content": answer})
+        out.append({"role": "user", "content": self.observation(facts)})
+        return out
+
+
+def render_plain(messages: list[Message]) -> str:
+    """A template-free rendering for models without a chat template (and for logs)."""
+    parts = [f"{m['role'].capitalize()}: {m['content']}" for m in messages]
+    return "\n".join(parts) + "\nAssistant:"

@@ -1,0 +1,130 @@
+"""The fact vocabulary the translator emits and the planner reads, with the correct plan for it."""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+from when2ask_manip.options import Option
+
+# Canonical fact strings (what the translator emits). One place; the translator, the prompts,
+# the ground truth and the tests all read these names.
+APPLE_VISIBLE = "apple is visible"
+APPLE_IN_REACH = "apple is within reach"
+HOLDING = "robot is holding the apple"
+NOT_HOLDING = "robot is not holding the apple"
+NEAR_TABLE = "robot is near the table"
+NEAR_SINK = "robot is near the sink"
+APPLE_IN_SINK = "apple is in the sink"
+
+FACTS = (APPLE_VISIBLE, APPLE_IN_REACH, HOLDING, NOT_HOLDING, NEAR_TABLE, NEAR_SINK, APPLE_IN_SINK)
+FACT_MEANINGS = {
+    APPLE_VISIBLE: "the apple's centre is in the head camera's view, not occluded",
+    APPLE_IN_REACH: "the apple lies on the table within the arm's reach from where the base is",
+    HOLDING: "the gripper holds the apple (always stated, as this or its negation)",
+    NOT_HOLDING: "the gripper does not hold the apple",
+    NEAR_TABLE: "the base is within 1.2 m of the table's edge",
+    NEAR_SINK: "the base is within 1.0 m of the sink basin's centre",
+    APPLE_IN_SINK: "the apple lies inside the sink basin",
+}
+
+# Paraphrases: fine-tuning reads the "train" wording and the "augment" ones (so it learns
+# meanings, not strings); planner-eval asks in "train" and "heldout" wording, and no "heldout"
+# phrase is ever seen in fine-tuning, so it measures more than memorised strings.
+AUGMENT_PHRASINGS = {
+    APPLE_VISIBLE: ("the camera sees the apple", "apple in view", "the apple is in sight",
+                    "the apple is visible to the robot"),
+    APPLE_IN_REACH: ("the arm can reach the apple", "apple reachable",
+                     "the apple is within arm's length", "the robot can grasp the apple"),
+    HOLDING: ("the apple is held by the robot", "robot holds the apple",
+              "the apple is in the robot's hand", "the robot is carrying the apple",
+              "the gripper grasps the apple"),
+    NOT_HOLDING: ("the robot holds nothing", "no apple in hand", "nothing in the gripper",
+                  "the robot carries nothing", "the hand is empty",
+                  "the robot does not have the apple"),
+    NEAR_TABLE: ("the robot stands by the table", "table is close", "the table is nearby",
+                 "the robot is close to the table"),
+    NEAR_SINK: ("the robot stands by the sink", "sink is close", "the sink is nearby",
+                "the robot is close to the sink"),
+    APPLE_IN_SINK: ("the apple lies in the sink", "apple placed in sink",
+                    "the sink contains the apple", "the apple is now in the sink"),
+}
+PHRASINGS = {
+    APPLE_VISIBLE: ("the camera sees the apple", "apple in view", "the apple is in sight"),
+    APPLE_IN_REACH: ("the arm can reach the apple", "apple reachable",
+                     "the apple is within arm's length"),
+    HOLDING: ("the apple is held by the robot", "robot holds the apple",
+              "the apple is in the robot's hand"),
+    NOT_HOLDING: ("the robot holds nothing", "no apple in hand", "nothing in the gripper"),
+    NEAR_TABLE: ("the robot stands by the table", "table is close", "the table is nearby"),
+    NEAR_SINK: ("the robot stands by the sink", "sink is close", "the sink is nearby"),
+    APPLE_IN_SINK: ("the apple lies in the sink", "apple placed in sink",
+                    "the sink contains the apple"),
+}
+PHRASINGS = {
+    "train": {f: f for f in FACTS},
+    "heldout": {
+        APPLE_VISIBLE: "the apple can be seen",
+        APPLE_IN_REACH: "the apple is close enough to grasp",
+        HOLDING: "the robot has the apple in its gripper",
+        NOT_HOLDING: "the robot's gripper is empty",
+        NEAR_TABLE: "the robot is next to the table",
+        NEAR_SINK: "the robot is next to the sink",
+        APPLE_IN_SINK: "the apple is inside the sink",
+    },
+}
+
+
+@dataclass(frozen=True)
+class Situation:
+    """A consistent world situation, the facts describing it, and the option a planner must pick."""
+
+    facts: tuple[str, ...]  # canonical facts, in vocabulary order
+    answer: Option
+
+
+def correct_option(facts: list[str] | tuple[str, ...]) -> Option:
+    """The ground-truth plan: the next option that makes progress toward the apple in the sink."""
+    facts = set(facts)
+    if APPLE_IN_SINK in facts:
+        return Option.PLACE  # finishing the placement (its termination test fires at once)
+    if HOLDING in facts:
+        return Option.PLACE if NEAR_SINK in facts else Option.NAVIGATE_SINK
+    return Option.PICK if APPLE_IN_REACH in facts else Option.NAVIGATE_TABLE
+
+
+def consistent_situations() -> list[Situation]:
+    """Every combination of facts that can describe a real state of the task."""
+    out = []
+    for visible, reach, holding, place, in_sink in itertools.product(
+            (False, True), (False, True), (False, True), ("table", "sink", "elsewhere"),
+            (False, True)):
+        if reach and (holding or in_sink or place != "table"):
+            continue  # in reach means lying on the table, from beside it (the arm may hide it)
+        if in_sink and (holding or place != "sink"):
+            continue  # the apple only gets into the sink by being placed there
+        facts = [f for f, on in ((APPLE_VISIBLE, visible), (APPLE_IN_REACH, reach),
+                                 (HOLDING, holding), (NOT_HOLDING, not holding),
+                                 (NEAR_TABLE, place == "table"), (NEAR_SINK, place == "sink"),
+                                 (APPLE_IN_SINK, in_sink)) if on]
+        out.append(Situation(tuple(facts), correct_option(facts)))
+    return out
+
+
+def validate_facts(facts: list[str], strict: bool = True) -> list[str]:
+    """Checks facts against the vocabulary (any phrasing); strict mode rejects unknown ones."""
+    if not isinstance(facts, (list, tuple)) or not all(isinstance(f, str) for f in facts):
+        raise ValueError(f"facts must be a list of strings, got {facts!r}")
+    known = {p for table in PHRASINGS.values() for p in table.values()}
+    known |= {p for options in AUGMENT_PHRASINGS.values() for p in options}
+    unknown = [f for f in facts if f not in known]
+    if unknown and strict:
+        raise ValueError(f"unknown fact(s) {unknown}; the vocabulary is {list(FACTS)} "
+                         "(pass strict=False / --lenient to send them anyway)")
+    return list(facts)
+
+
+def rephrase(facts: tuple[str, ...], phrasing: str) -> list[str]:
+    if phrasing not in PHRASINGS:
+        raise ValueError(f"unknown phrasing {phrasing!r}; allowed: {sorted(PHRASINGS)}")
+    return [PHRASINGS[phrasing][f] for f in facts]
