@@ -19,10 +19,17 @@ KIND = "when2ask_asking_policy"
 def save_asking_policy(policy, path: Path, config: dict, step: int, git_sha: str) -> None:
     """A dict of plain values (fp16 weights), loadable with torch.load(weights_only=True)."""
     space = policy.observation_space
+    # SB3 lists a shared features extractor under three names; convert each tensor once so
+    # the copies stay one storage in the file.
+    halves: dict[int, torch.Tensor] = {}
+    state = {}
+    for k, v in policy.state_dict().items():
+        if v.is_floating_point():
+            v = halves.setdefault(v.data_ptr(), v.half())
+        state[k] = v
     payload = {
         "format_version": FORMAT_VERSION, "kind": KIND,
-        "state_dict": {k: v.half() if v.is_floating_point() else v
-                       for k, v in policy.state_dict().items()},
+        "state_dict": state,
         "observation_shapes": {k: list(s.shape) for k, s in space.spaces.items()},
         "features_dim": policy.features_extractor.features_dim,
         "net_arch": {"pi": [64, 64], "vf": [64, 64]},
@@ -63,13 +70,19 @@ def load_asking_policy(path: Path):
 
 
 class WhenToAskMediator(AskingPolicy):
-    """The learned asking policy (deterministic actions)."""
+    """The learned asking policy. By default it samples its action (seeded per episode), as
+    during training; deterministic=True takes the most likely action instead."""
 
     name = "when2ask"
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, deterministic: bool = False) -> None:
         self.policy, self.meta = load_asking_policy(path)
+        self.deterministic = deterministic
+
+    def reset(self, seed: int | None = None) -> None:
+        if seed is not None:
+            torch.manual_seed(seed)  # SB3 samples from torch's global generator
 
     def act(self, obs: dict[str, np.ndarray], info: dict) -> int:
-        action, _ = self.policy.predict(obs, deterministic=True)
+        action, _ = self.policy.predict(obs, deterministic=self.deterministic)
         return int(action)

@@ -163,7 +163,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     policies = {"hardcoded": HardCodedMediator, "always": AlwaysMediator,
                 "random": lambda: RandomMediator(0.5, args.seed),
-                "when2ask": lambda: WhenToAskMediator(args.checkpoint)}
+                "when2ask": lambda: WhenToAskMediator(args.checkpoint, args.deterministic)}
     if args.method not in policies:
         raise ValueError(f"--method {args.method!r} is not available yet; available: "
                          f"{sorted(policies)} (the Never baseline is not built yet)")
@@ -173,6 +173,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     planner = Planner(_planner_config(args))
     env = MediatorEnv(planner.plan, MediatorConfig(split=args.split, penalty=args.penalty))
     report = evaluate(env, policies[args.method](), args.episodes, args.seed)
+    if args.method == "when2ask":
+        report["method"] = "when2ask (argmax)" if args.deterministic else "when2ask (sampled)"
     env.close()
     report["planner"] = {"model": planner.model_name, "interactions": planner.interactions,
                          "cache_hits": planner.cache_hits}
@@ -262,6 +264,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--checkpoint", type=Path,
                     default=Path(__file__).resolve().parent.parent / "assets" / "checkpoints"
                     / "when2ask_asking_policy.pt", help="when2ask: asking-policy checkpoint")
+    ev.add_argument("--deterministic", action="store_true",
+                    help="when2ask: most likely action instead of a seeded sample")
     _add_planner_args(ev)
     ev.set_defaults(func=_evaluate)
 
