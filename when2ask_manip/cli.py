@@ -77,6 +77,7 @@ def _plan(args: argparse.Namespace) -> int:
 
 def _planner_eval(args: argparse.Namespace) -> int:
     import tempfile
+    from dataclasses import replace
 
     from when2ask_manip.planner import Planner
     from when2ask_manip.planner.evaluate import (
@@ -87,17 +88,10 @@ def _planner_eval(args: argparse.Namespace) -> int:
     from when2ask_manip.specs import write_json_atomic
 
     with tempfile.TemporaryDirectory() as tmp:
-        config = _planner_config(args)
         # A fresh cache file: the first pass must be uncached, the second all hits.
-        from dataclasses import replace
-
-        planner = Planner(replace(config, cache_path=str(Path(tmp) / "cache.json")))
-        adapter = planner._local.name if planner._local is not None else None  # noqa: SLF001
-        from when2ask_manip.paths import assets_dir
-        from when2ask_manip.planner.planner import ADAPTER_DIR
-
-        trained = (load_training_facts(Path(args.adapter or assets_dir() / ADAPTER_DIR))
-                   if adapter and "+" in adapter else None)
+        config = replace(_planner_config(args), cache_path=str(Path(tmp) / "cache.json"))
+        planner = Planner(config)
+        trained = load_training_facts(Path(planner.adapter)) if planner.adapter else None
         report = evaluate_planner(planner, trained)
     print(format_report(report))
     if args.out:

@@ -106,6 +106,7 @@ class Planner:
                                       timeout_s=c.timeout_s, retries=c.http_retries)
         # The tuned prompt goes with the bundled model and its adapter, locally or served by
         # `serve-llm` (http without --model); any other model gets the few-shot prompt.
+        self.adapter = adapter if c.backend == "transformers" else None  # LoRA folder in use
         tuned_default = c.model is None and (adapter is not None if c.backend == "transformers"
                                              else c.tuned)
         self.template = PromptTemplate.load(
