@@ -44,6 +44,7 @@ def _planner_config(args: argparse.Namespace):
                          max_retries=args.max_retries, strict=not args.lenient,
                          cache_path=args.cache, log_prompts=args.log_prompts,
                          base_url=args.base_url, api_key=args.api_key, timeout_s=args.timeout,
+                         http_scoring=args.http_scoring,
                          dtype=args.dtype, threads=args.threads)
 
 
@@ -143,6 +144,8 @@ def _add_planner_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--base-url", default=None, help="http: server URL ($WHEN2ASK_LLM_URL)")
     g.add_argument("--api-key", default=None, help="http: token ($WHEN2ASK_LLM_API_KEY)")
     g.add_argument("--timeout", type=float, default=30.0, help="http: seconds per request")
+    g.add_argument("--http-scoring", default="guided_choice", choices=["guided_choice", "logprobs"],
+                   help="http + score: vLLM guided_choice, or /v1/completions log-probabilities")
     g.add_argument("--dtype", default="bfloat16", choices=["float32", "bfloat16", "float16"])
     g.add_argument("--threads", type=int, default=None)
 

@@ -63,6 +63,21 @@ def test_http_backend_against_serve_llm_matches_local(served, local_planner):
     remote = Planner(PlannerConfig(backend="http", base_url=served))
     for facts, _ in CLEAR + [([V.APPLE_VISIBLE, V.NOT_HOLDING, V.NEAR_SINK], None)]:
         assert remote.plan(facts).option is local_planner.plan(facts).option
+    # The log-probability path scores a plain-text prompt: it must agree with the server's own
+    # likelihood of the same text (a direct forward pass below) and return valid options.
+    scored = Planner(PlannerConfig(backend="http", base_url=served, http_scoring="logprobs"))
+    result = scored.plan(CLEAR[2][0])
+    assert result.option in Option and not result.fallback and result.prompt_tokens > 0
+    prompt = "Observation: ['robot is holding the apple']\nNext skill:"
+    names = [" " + o.value for o in Option]
+    remote, _ = scored._http.score(prompt, names)  # noqa: SLF001 (plumbing check)
+    lm = local_planner._local  # noqa: SLF001
+    for name, value in zip(names, remote, strict=True):
+        tokens, logps, offsets = lm.prompt_logprobs(prompt + name)
+        local = sum(v for o, v in zip(offsets, logps, strict=True)
+                    if o >= len(prompt) and v is not None)
+        assert any(o == len(prompt) for o in offsets)  # a token starts where the option does
+        assert value == pytest.approx(local, abs=1e-4)
     free = Planner(PlannerConfig(backend="http", base_url=served, choice="generate"))
     result = free.plan(CLEAR[0][0])
     assert result.completion_tokens > 0 and result.raw

@@ -46,6 +46,26 @@ class OpenAIClient:
                 f"({err}): {json.dumps(reply)[:200]}") from err
         return text, reply.get("usage", {}) or {}
 
+    def score(self, prompt: str, candidates: list[str]) -> tuple[list[float], int]:
+        """Log-likelihood of each candidate after a plain-text prompt, from /v1/completions
+        with echo=true, max_tokens=0, logprobs=1 (llama.cpp's server, vLLM, serve-llm)."""
+        scores, n_prompt = [], 0
+        for cand in candidates:
+            reply = self._post("/completions", {"model": self.model, "prompt": prompt + cand,
+                                                "max_tokens": 0, "echo": True, "logprobs": 1,
+                                                "temperature": 0.0})
+            try:
+                lp = reply["choices"][0]["logprobs"]
+                pairs = zip(lp["text_offset"], lp["token_logprobs"], strict=True)
+                total = sum(v for off, v in pairs if off >= len(prompt) and v is not None)
+            except (KeyError, IndexError, TypeError, ValueError) as err:
+                raise PlannerUnavailable(
+                    f"LLM server at {self.base_url} gave no prompt log-probabilities ({err}): "
+                    f"{json.dumps(reply)[:200]}") from err
+            scores.append(float(total))
+            n_prompt = max(n_prompt, len(lp["token_logprobs"]))
+        return scores, n_prompt
+
     def _post(self, path: str, body: dict) -> dict:
         url = self.base_url + path
         headers = {"Content-Type": "application/json"}

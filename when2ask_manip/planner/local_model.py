@@ -194,6 +194,19 @@ class LocalModel:
             self._truncate(cache, n_prefix)
         return scores, n_prefix + len(q)
 
+    def prompt_logprobs(self, text: str) -> tuple[list[str], list[float | None], list[int]]:
+        """Tokens of `text`, each one's log-probability given the text before it (None for the
+        first), and each token's character offset (for /v1/completions echo)."""
+        torch = self._torch
+        enc = self.tokenizer(text, add_special_tokens=False, return_offsets_mapping=True)
+        ids = torch.tensor([enc.input_ids], device=self.device)
+        with self._lock, torch.no_grad():
+            logp = torch.log_softmax(self.model(ids).logits[0].float(), -1)
+        values: list[float | None] = [None] + [
+            float(logp[i - 1, t]) for i, t in enumerate(enc.input_ids) if i > 0]
+        tokens = [self.tokenizer.decode([t]) for t in enc.input_ids]
+        return tokens, values, [int(a) for a, _ in enc.offset_mapping]
+
     def generate(self, messages: list[Message], max_new_tokens: int = 16) -> tuple[str, int, int]:
         """Greedy continuation of the prompt: (text, prompt tokens, completion tokens)."""
         torch = self._torch

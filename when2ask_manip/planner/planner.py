@@ -16,6 +16,7 @@ from when2ask_manip.planner.vocabulary import validate_facts
 
 BACKENDS = ("transformers", "http")
 CHOICES = ("score", "generate")
+HTTP_SCORING = ("guided_choice", "logprobs")
 ADAPTER_DIR = "planner/smollm2_lora_v1"  # under assets/: the shipped fine-tuned adapter
 OPTION_NAMES = [o.value for o in Option]
 log = logging.getLogger(__name__)
@@ -39,6 +40,8 @@ class PlannerConfig:
     api_key: str | None = None  # http: bearer token; default $WHEN2ASK_LLM_API_KEY
     timeout_s: float = 30.0  # http: per-request timeout
     http_retries: int = 2  # http: retries after a transport error or HTTP 5xx
+    http_scoring: str = "guided_choice"  # http + score: vLLM's guided_choice, or "logprobs"
+    # (/v1/completions echo log-probabilities of a plain-text prompt, for llama.cpp and others)
     dtype: str = "bfloat16"  # transformers: weight dtype
     threads: int | None = None  # transformers: torch threads (None = torch's default)
 
@@ -47,6 +50,8 @@ class PlannerConfig:
             raise ValueError(f"backend={self.backend!r}; allowed: {BACKENDS}")
         if self.choice not in CHOICES:
             raise ValueError(f"choice={self.choice!r}; allowed: {CHOICES}")
+        if self.http_scoring not in HTTP_SCORING:
+            raise ValueError(f"http_scoring={self.http_scoring!r}; allowed: {HTTP_SCORING}")
         if not isinstance(self.max_retries, int) or self.max_retries < 0:
             raise ValueError(f"max_retries={self.max_retries!r}; it must be an int >= 0")
 
@@ -156,6 +161,13 @@ class Planner:
                 best = max(range(len(scores)), key=scores.__getitem__)
                 return OPTION_NAMES[best], n_prompt, len(OPTION_NAMES)
             return self._local.generate(messages)
+        if self.config.choice == "score" and self.config.http_scoring == "logprobs":
+            # The space opens each candidate, so the first option token (" Navigate") starts
+            # at the prompt's end and is counted (byte-pair tokens carry their leading space).
+            scores, n_prompt = self._http.score(  # type: ignore[union-attr]
+                render_plain(messages), [" " + name for name in OPTION_NAMES])
+            best = max(range(len(scores)), key=scores.__getitem__)
+            return OPTION_NAMES[best], n_prompt, len(OPTION_NAMES)
         guided = OPTION_NAMES if self.config.choice == "score" else None
         text, usage = self._http.chat(messages, guided_choice=guided)  # type: ignore[union-attr]
         return text, int(usage.get("prompt_tokens", 0)), int(usage.get("completion_tokens", 0))

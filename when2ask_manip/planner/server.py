@@ -90,9 +90,18 @@ class LLMServer(ThreadingHTTPServer):
                                 n_prompt, n_completion)
 
     def complete(self, body: dict) -> dict:
+        """Greedy text, or with echo=true and max_tokens=0 the prompt's own token
+        log-probabilities (the OpenAI legacy `logprobs` object), which clients use to score
+        candidate answers on servers without guided choice."""
         prompt = body.get("prompt")
         if not isinstance(prompt, str):
             raise ValueError("prompt must be a string")
+        if body.get("echo") and not body.get("max_tokens"):
+            tokens, logprobs, offsets = self.model.prompt_logprobs(prompt)
+            choice = {"index": 0, "text": prompt, "finish_reason": "length",
+                      "logprobs": {"tokens": tokens, "token_logprobs": logprobs,
+                                   "text_offset": offsets}}
+            return self._completion("text_completion", choice, len(tokens), 0)
         messages: list[Message] = [{"role": "user", "content": prompt}]
         text, n_prompt, n_completion = self.model.generate(messages,
                                                            int(body.get("max_tokens") or 16))
