@@ -107,16 +107,13 @@ def _serve_llm(args: argparse.Namespace) -> int:
     import logging
 
     from when2ask_manip.planner.local_model import LocalModel
+    from when2ask_manip.planner.planner import shipped_adapter
     from when2ask_manip.planner.server import LLMServer
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
-    from when2ask_manip.paths import assets_dir
-    from when2ask_manip.planner.planner import ADAPTER_DIR
-
     adapter = args.adapter
     if adapter is None and args.model is None and not args.untuned:
-        shipped = assets_dir() / ADAPTER_DIR
-        adapter = str(shipped) if (shipped / "adapter_config.json").is_file() else None
+        adapter = shipped_adapter()
     model = LocalModel(args.model, dtype=args.dtype, adapter=adapter, threads=args.threads)
     server = LLMServer(model, args.host, args.port)
     print(f"serving {model.name} at http://{args.host}:{server.server_port}/v1", flush=True)

@@ -110,13 +110,13 @@ class PickPlaceEnv(gym.Env):
         action = np.clip(action, -1.0, 1.0)
         error = self.sim.step(action)
         self._steps += 1
-        info = self._info(stop=bool(action[11] > 0.0))
+        stop = bool(action[11] > 0.0)
         if error is not None:
             # The last good observation stands in: the state that produced the error is garbage.
-            info["sim_error"] = error
+            info = {**self._info(stop), "sim_error": error}
             return self._last_obs, 0.0, False, True, info  # type: ignore[return-value]
         reward = self._stages.update(self.sim)
-        info.update(self._stage_info())
+        info = self._info(stop)
         terminated = self._stages.stage == 3 or apple_on_floor(self.sim)
         truncated = not terminated and self._steps >= self.config.max_episode_steps
         return self._observe(), reward, terminated, truncated, info

@@ -22,6 +22,15 @@ OPTION_NAMES = [o.value for o in Option]
 log = logging.getLogger(__name__)
 
 
+def shipped_adapter() -> str | None:
+    """The LoRA adapter shipped for the bundled model, or None (with a warning) if absent."""
+    shipped = assets_dir() / ADAPTER_DIR
+    if (shipped / "adapter_config.json").is_file():
+        return str(shipped)
+    log.warning("no shipped planner adapter at %s: using the untuned model", shipped)
+    return None
+
+
 @dataclass(frozen=True)
 class PlannerConfig:
     """How the planner reaches its LLM and decides."""
@@ -91,11 +100,7 @@ class Planner:
             from when2ask_manip.planner.local_model import LocalModel
 
             if adapter is None and c.model is None and c.tuned:
-                shipped = assets_dir() / ADAPTER_DIR
-                adapter = str(shipped) if (shipped / "adapter_config.json").is_file() else None
-                if adapter is None:
-                    log.warning("no shipped planner adapter at %s: using the untuned model",
-                                shipped)
+                adapter = shipped_adapter()
             self._local = LocalModel(c.model, dtype=c.dtype, adapter=adapter, threads=c.threads)
             self.model_name = self._local.name
         else:
