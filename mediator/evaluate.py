@@ -9,7 +9,7 @@ from tqdm import tqdm
 
 from mediator.baselines import AskingPolicy
 from mediator.env import MediatorEnv
-from skills.chain import wilson_interval
+from skills.chain import episode_end, wilson_interval
 
 
 def run_episode(env: MediatorEnv, policy: AskingPolicy, seed: int,
@@ -24,14 +24,11 @@ def run_episode(env: MediatorEnv, policy: AskingPolicy, seed: int,
         obs, reward, terminated, truncated, info = env.step(policy.act(obs, info))
         if info["plan"] is not None:
             llm_wall += info["plan"]["latency_s"]
-    end = ("success" if info.get("stage3") else "sim_error" if "sim_error" in info
-           else f"option_timeout:{info['option_timeout']}" if "option_timeout" in info
-           else "apple_dropped" if terminated else "horizon")
     return {"seed": seed, "spec_index": env.env.episode_spec.index,
             "stage1": bool(info.get("stage1")), "stage2": bool(info.get("stage2")),
             "stage3": bool(info.get("stage3")), "interactions": env.interactions,
             "steps": env.steps, "llm_wall_s": llm_wall, "wall_s": time.perf_counter() - start,
-            "end": end}
+            "end": episode_end(info, terminated)}
 
 
 def summarize_episodes(records: list[dict]) -> dict:

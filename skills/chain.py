@@ -30,6 +30,18 @@ class EpisodeResult:
         return asdict(self)
 
 
+def episode_end(info: dict, terminated: bool) -> str:
+    """Why an episode stopped, from its last step: success, sim_error, option_timeout:<option>,
+    apple_dropped (the other termination) or horizon."""
+    if info.get("stage3"):
+        return "success"
+    if "sim_error" in info:
+        return "sim_error"
+    if "option_timeout" in info:
+        return f"option_timeout:{info['option_timeout']}"
+    return "apple_dropped" if terminated else "horizon"
+
+
 def run_chain(env: PickPlaceEnv, seed: int, spec_index: int | None = None,
               skills: dict[Option, Skill] | None = None,
               order: Sequence[Option] = TASK_ORDER,
@@ -54,8 +66,7 @@ def run_chain(env: PickPlaceEnv, seed: int, spec_index: int | None = None,
         if on_step is not None:
             on_step(env, label, reward, info)
         if terminated or truncated:
-            result.end = ("success" if info["stage3"] else "sim_error" if "sim_error" in info
-                          else "apple_dropped" if terminated else "horizon")
+            result.end = episode_end(info, terminated)
             return True
         return False
 

@@ -161,6 +161,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.method not in policies:
         raise ValueError(f"--method {args.method!r} is not available yet; available: "
                          f"{sorted(policies)} (the Never baseline is not built yet)")
+    if args.checkpoint is None:
+        from when2ask_manip.paths import assets_dir
+
+        args.checkpoint = assets_dir() / "checkpoints" / "when2ask_asking_policy.pt"
     if args.method == "when2ask" and not Path(args.checkpoint).is_file():
         raise ValueError(f"--checkpoint {str(args.checkpoint)!r} does not exist; train one with "
                          "scripts/train_mediator.py")
@@ -255,9 +259,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--penalty", type=float, default=0.1, help="lambda of eq. 1")
     ev.add_argument("--json", type=Path, default=None, help="write episodes and summary here")
-    ev.add_argument("--checkpoint", type=Path,
-                    default=Path(__file__).resolve().parent.parent / "assets" / "checkpoints"
-                    / "when2ask_asking_policy.pt", help="when2ask: asking-policy checkpoint")
+    ev.add_argument("--checkpoint", type=Path, default=None,
+                    help="when2ask: asking-policy checkpoint (default: the shipped one)")
     ev.add_argument("--deterministic", action="store_true",
                     help="when2ask: most likely action instead of a seeded sample")
     _add_planner_args(ev)
