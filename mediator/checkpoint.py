@@ -1,9 +1,8 @@
-"""Self-describing checkpoints of the asking policy and the learned When2Ask mediator."""
+"""Self-describing checkpoints of the mediator's PPO policies: When2Ask's asking policy and the
+Never baseline's option policy."""
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import gymnasium as gym
@@ -11,6 +10,7 @@ import numpy as np
 import torch
 
 from mediator.baselines import AskingPolicy
+from when2ask_manip.atomic import torch_save_atomic
 
 FORMAT_VERSION = 1
 KIND = "when2ask_asking_policy"
@@ -33,14 +33,10 @@ def save_asking_policy(policy, path: Path, config: dict, step: int, git_sha: str
         "observation_shapes": {k: list(s.shape) for k, s in space.spaces.items()},
         "features_dim": policy.features_extractor.features_dim,
         "net_arch": {"pi": [64, 64], "vf": [64, 64]},
+        "n_actions": int(policy.action_space.n),  # 2: {keep, ask}; 4: the options (Never)
         "config": config, "step": step, "git_sha": git_sha,
     }
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    os.close(fd)
-    torch.save(payload, tmp)
-    os.replace(tmp, path)
+    torch_save_atomic(Path(path), payload)
 
 
 def load_asking_policy(path: Path):
@@ -60,7 +56,7 @@ def load_asking_policy(path: Path):
         k: gym.spaces.Box(-10.0 if k == "sensors" else 0.0, 10.0 if k == "sensors" else 1.0,
                           tuple(v), np.float32) for k, v in shapes.items()})
     policy = MultiInputActorCriticPolicy(
-        space, gym.spaces.Discrete(2), lr_schedule=lambda _: 0.0,
+        space, gym.spaces.Discrete(payload.get("n_actions", 2)), lr_schedule=lambda _: 0.0,
         net_arch=payload["net_arch"], features_extractor_class=AskingFeatures,
         features_extractor_kwargs={"features_dim": payload["features_dim"]})
     policy.load_state_dict({k: v.float() if v.is_floating_point() else v
@@ -86,3 +82,15 @@ class WhenToAskMediator(AskingPolicy):
     def act(self, obs: dict[str, np.ndarray], info: dict) -> int:
         action, _ = self.policy.predict(obs, deterministic=self.deterministic)
         return int(action)
+
+
+class NeverMediator(WhenToAskMediator):
+    """The Never baseline: a PPO policy that picks the option itself from the same stacked
+    observations and never consults the LLM (run it in MediatorEnv mode "options")."""
+
+    name = "never"
+
+    def __init__(self, path: Path, deterministic: bool = False) -> None:
+        super().__init__(path, deterministic)
+        if self.meta.get("n_actions", 2) != 4:
+            raise ValueError(f"{path} is an asking policy, not a Never option policy")

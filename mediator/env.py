@@ -20,6 +20,7 @@ from when2ask_manip.task import SENSOR_DIM
 
 OPTIONS = list(Option)
 NOT_ASK, ASK = 0, 1
+MODES = ("ask", "options")
 # A planner is anything that maps (facts, current option) to a result with an .option (and,
 # for the cost record, .to_dict()): when2ask_manip.planner.Planner, or a stand-in in tests.
 PlanFn = Callable[[list[str], Option | None], Any]
@@ -34,6 +35,11 @@ class MediatorConfig:
     depth_size: int = 64  # side of the head depth frames the asking policy sees (rendered so)
     split: str = "train"  # episode specs
     max_episode_steps: int = 1500  # PickPlaceEnv horizon
+    mode: str = "ask"  # "ask": {keep, ask the planner}; "options": pick the option, no LLM (Never)
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"mode={self.mode!r} is not allowed; use one of {MODES}")
 
 
 class MediatorEnv(gym.Env):
@@ -43,15 +49,20 @@ class MediatorEnv(gym.Env):
     On ask, the translator describes the state, the planner answers; a new option starts after
     Reset Arm. Reward = stage rewards (1, 1, 5) - penalty * [ask and the option did not change]
     (paper eq. 1). Episodes end as PickPlaceEnv's do, or when an option exceeds its time limit.
+
+    In mode "options" (the Never baseline) the action is the option itself (Discrete(4), in
+    Option order), no planner is consulted, and the reward is the stage rewards alone.
     """
 
     metadata = {"render_modes": []}
 
-    def __init__(self, planner: PlanFn, config: MediatorConfig | None = None,
+    def __init__(self, planner: PlanFn | None, config: MediatorConfig | None = None,
                  skills: dict[Option, Skill] | None = None) -> None:
         self.config = c = config or MediatorConfig()
         self.env = PickPlaceEnv(split=c.split, depth_size=c.depth_size,
                                 max_episode_steps=c.max_episode_steps)
+        if planner is None and c.mode == "ask":
+            raise ValueError("mode 'ask' needs a planner; only mode 'options' runs without one")
         self.planner = planner
         self.skills = skills or {o: scripted_skill(o) for o in OPTIONS}
         self.reset_arm = ResetArmExpert()
@@ -60,9 +71,11 @@ class MediatorEnv(gym.Env):
             "sensors": spaces.Box(-10.0, 10.0, (c.frames * SENSOR_DIM,), np.float32),
             "option": spaces.Box(0.0, 1.0, (len(OPTIONS) + 1,), np.float32),
         })
-        self.action_space = spaces.Discrete(2)
+        self.action_space = spaces.Discrete(2 if c.mode == "ask" else len(OPTIONS))
         self._frames: deque = deque(maxlen=c.frames)
         self.option: Option | None = None
+        # Called after every PickPlaceEnv step (Reset Arm steps included), e.g. to record video.
+        self.on_env_step: Callable[[], None] | None = None
 
     # --------------------------------------------------------------------------------- API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -79,10 +92,16 @@ class MediatorEnv(gym.Env):
         return self._observation(), self._info(info, asked=False, plan=None, done_test=False)
 
     def step(self, action: int):
-        if action not in (NOT_ASK, ASK):
-            raise ValueError(f"action {action!r}; allowed: 0 (not ask), 1 (ask)")
-        reward, plan = 0.0, None
-        asked = bool(action == ASK) or self.option is None  # no option yet: must ask
+        reward, plan, chosen = 0.0, None, None
+        if self.config.mode == "options":
+            if not (isinstance(action, (int, np.integer)) and 0 <= action < len(OPTIONS)):
+                raise ValueError(f"action {action!r}; allowed: 0-{len(OPTIONS) - 1}, the "
+                                 f"options {[o.value for o in OPTIONS]}")
+            asked, chosen = False, OPTIONS[int(action)]
+        else:
+            if action not in (NOT_ASK, ASK):
+                raise ValueError(f"action {action!r}; allowed: 0 (not ask), 1 (ask)")
+            asked = bool(action == ASK) or self.option is None  # no option yet: must ask
         info: dict = {}
         if asked:
             plan = self.planner(translate(self.env.privileged_state()), self.option)
@@ -90,14 +109,16 @@ class MediatorEnv(gym.Env):
             if plan.option is self.option:
                 reward -= self.config.penalty
             else:
-                previous, self.option = self.option, plan.option
-                if previous is not None:
-                    reward_arm, ended, info = self._reset_arm()
-                    reward += reward_arm
-                    if ended:
-                        return self._finish(reward, info, asked, plan, ended)
-                self.skills[self.option].reset(self.env)
-                self.option_steps = 0
+                chosen = plan.option
+        if chosen is not None and chosen is not self.option:
+            previous, self.option = self.option, chosen
+            if previous is not None:
+                reward_arm, ended, info = self._reset_arm()
+                reward += reward_arm
+                if ended:
+                    return self._finish(reward, info, asked, plan, ended)
+            self.skills[self.option].reset(self.env)
+            self.option_steps = 0
         skill = self.skills[self.option]
         obs, r, terminated, truncated, info = self.env.step(skill.act(self._obs, self.env))
         self._push(obs)
@@ -136,6 +157,8 @@ class MediatorEnv(gym.Env):
     def _push(self, obs: dict) -> None:
         self._obs = obs
         self._frames.append(obs)
+        if self.on_env_step is not None:
+            self.on_env_step()
 
     def _observation(self) -> dict[str, np.ndarray]:
         one_hot = np.zeros(len(OPTIONS) + 1, dtype=np.float32)

@@ -29,6 +29,14 @@ class TrainMediatorConfig:
     out_dir: str = "runs/mediator"  # checkpoints, TensorBoard logs, curves
     checkpoint_every: int = 4096  # steps between atomic checkpoints
     resume: bool = False  # continue from out_dir/last.zip
+    method: str = "when2ask"  # when2ask: learn when to ask the LLM; never: pick options, no LLM
+    actor: str = "scripted"  # skills: scripted experts or the shipped learned checkpoints
+
+    def __post_init__(self) -> None:
+        if self.method not in ("when2ask", "never"):
+            raise ValueError(f"method={self.method!r} is not allowed; use 'when2ask' or 'never'")
+        if self.actor not in ("scripted", "learned"):
+            raise ValueError(f"actor={self.actor!r} is not allowed; use 'scripted' or 'learned'")
 
 
 def _git_sha() -> str:
@@ -42,11 +50,15 @@ def _git_sha() -> str:
 def _make_env(config: TrainMediatorConfig, rank: int):
     def thunk():
         from mediator.env import MediatorConfig, MediatorEnv
+        from skills.actor import make_actor
         from when2ask_manip.planner import Planner, PlannerConfig
 
-        planner = Planner(PlannerConfig(threads=1))
-        env = MediatorEnv(planner.plan, MediatorConfig(penalty=config.penalty, split="train",
-                                                       depth_size=config.depth_size))
+        never = config.method == "never"
+        planner = None if never else Planner(PlannerConfig(threads=1)).plan
+        env = MediatorEnv(planner, MediatorConfig(penalty=config.penalty, split="train",
+                                                  depth_size=config.depth_size,
+                                                  mode="options" if never else "ask"),
+                          skills=make_actor(config.actor))
         env.reset(seed=config.seed * 1000 + rank)
         return env
 
@@ -121,7 +133,8 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
     from mediator.checkpoint import save_asking_policy
 
     sha = _git_sha()
-    save_asking_policy(model.policy, out / "asking_policy.pt", asdict(config),
+    name = "never_policy.pt" if config.method == "never" else "asking_policy.pt"
+    save_asking_policy(model.policy, out / name, asdict(config),
                        int(model.num_timesteps), sha)
     meta = {"config": asdict(config), "steps": int(model.num_timesteps),
             "wall_time_s": time.perf_counter() - start, "git_sha": sha}

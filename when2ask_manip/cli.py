@@ -149,33 +149,39 @@ def _add_planner_args(p: argparse.ArgumentParser) -> None:
 
 def _evaluate(args: argparse.Namespace) -> int:
     from mediator.baselines import AlwaysMediator, HardCodedMediator, RandomMediator
-    from mediator.checkpoint import WhenToAskMediator
+    from mediator.checkpoint import NeverMediator, WhenToAskMediator
     from mediator.env import MediatorConfig, MediatorEnv
     from mediator.evaluate import evaluate
+    from skills.actor import make_actor
+    from when2ask_manip.paths import assets_dir
     from when2ask_manip.planner import Planner
     from when2ask_manip.specs import write_json_atomic
 
+    learned = args.method in ("when2ask", "never")
+    if learned and args.checkpoint is None:
+        name = "never_policy.pt" if args.method == "never" else "when2ask_asking_policy.pt"
+        args.checkpoint = assets_dir() / "checkpoints" / name
+    if learned and not Path(args.checkpoint).is_file():
+        raise ValueError(f"--checkpoint {str(args.checkpoint)!r} does not exist; train one with "
+                         f"scripts/train_mediator.py --method {args.method}")
     policies = {"hardcoded": HardCodedMediator, "always": AlwaysMediator,
                 "random": lambda: RandomMediator(0.5, args.seed),
-                "when2ask": lambda: WhenToAskMediator(args.checkpoint, args.deterministic)}
-    if args.method not in policies:
-        raise ValueError(f"--method {args.method!r} is not available yet; available: "
-                         f"{sorted(policies)} (the Never baseline is not built yet)")
-    if args.checkpoint is None:
-        from when2ask_manip.paths import assets_dir
-
-        args.checkpoint = assets_dir() / "checkpoints" / "when2ask_asking_policy.pt"
-    if args.method == "when2ask" and not Path(args.checkpoint).is_file():
-        raise ValueError(f"--checkpoint {str(args.checkpoint)!r} does not exist; train one with "
-                         "scripts/train_mediator.py")
-    planner = Planner(_planner_config(args))
-    env = MediatorEnv(planner.plan, MediatorConfig(split=args.split, penalty=args.penalty))
+                "when2ask": lambda: WhenToAskMediator(args.checkpoint, args.deterministic),
+                "never": lambda: NeverMediator(args.checkpoint, args.deterministic)}
+    never = args.method == "never"
+    planner = None if never else Planner(_planner_config(args))
+    env = MediatorEnv(None if never else planner.plan,
+                      MediatorConfig(split=args.split, penalty=args.penalty,
+                                     mode="options" if never else "ask"),
+                      skills=make_actor(args.actor))
     report = evaluate(env, policies[args.method](), args.episodes, args.seed)
-    if args.method == "when2ask":
-        report["method"] = "when2ask (argmax)" if args.deterministic else "when2ask (sampled)"
+    if learned and args.deterministic:
+        report["method"] += " (argmax)"
+    report["actor"] = args.actor
     env.close()
-    report["planner"] = {"model": planner.model_name, "interactions": planner.interactions,
-                         "cache_hits": planner.cache_hits}
+    report["planner"] = None if never else {
+        "model": planner.model_name, "interactions": planner.interactions,
+        "cache_hits": planner.cache_hits}
     s = report["summary"]
     print(f"{args.method}: Stage1 {s['stage1_success']['mean']:.1%}  Stage2 "
           f"{s['stage2_success']['mean']:.1%}  Stage3 {s['stage3_success']['mean']:.1%}  "
@@ -183,6 +189,28 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.json:
         write_json_atomic(args.json, report)
         print(f"wrote {args.json}")
+    return 0
+
+
+def _eval_skill(args: argparse.Namespace) -> int:
+    from skills.actor import shipped_skill_checkpoint
+    from skills.evaluate import evaluate_skill
+    from when2ask_manip.specs import write_json_atomic
+
+    if args.scripted and args.random:
+        raise ValueError("--scripted and --random are exclusive: pick one actor")
+    actor = ("scripted" if args.scripted else "random" if args.random
+             else args.checkpoint or shipped_skill_checkpoint(args.skill))
+    report = evaluate_skill(args.skill, actor, args.episodes, args.seed, args.split)
+    lo, hi = report["ci95"]
+    print(f"{args.skill} ({report['actor']}): success {report['success_rate']:.1%} "
+          f"[{lo:.1%}, {hi:.1%}] over {report['n']} {args.split} episodes, "
+          f"{report['mean_steps']:.0f} steps mean, {report['ms_per_step']:.1f} ms/step")
+    if args.out:
+        write_json_atomic(args.out, report)
+        print(f"wrote {args.out}")
+    if args.json:
+        print(json.dumps({k: v for k, v in report.items() if k != "episodes"}))
     return 0
 
 
@@ -260,11 +288,26 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--penalty", type=float, default=0.1, help="lambda of eq. 1")
     ev.add_argument("--json", type=Path, default=None, help="write episodes and summary here")
     ev.add_argument("--checkpoint", type=Path, default=None,
-                    help="when2ask: asking-policy checkpoint (default: the shipped one)")
+                    help="when2ask / never: policy checkpoint (default: the shipped one)")
     ev.add_argument("--deterministic", action="store_true",
-                    help="when2ask: most likely action instead of a seeded sample")
+                    help="when2ask, never: most likely action instead of a seeded sample")
+    ev.add_argument("--actor", default="scripted", choices=["scripted", "learned"],
+                    help="skills: scripted experts or the shipped learned checkpoints")
     _add_planner_args(ev)
     ev.set_defaults(func=_evaluate)
+
+    es = sub.add_parser("eval-skill", help="success rate of one skill on seeded test episodes")
+    es.add_argument("--skill", required=True, choices=["navigate", "pick", "place"])
+    es.add_argument("--checkpoint", type=Path, default=None,
+                    help="skill checkpoint (default: the shipped one)")
+    es.add_argument("--scripted", action="store_true", help="evaluate the scripted expert")
+    es.add_argument("--random", action="store_true", help="evaluate uniform random actions")
+    es.add_argument("--episodes", type=_positive_int, default=50)
+    es.add_argument("--seed", type=int, default=0, help="reset seed of the first episode")
+    es.add_argument("--split", default="test", choices=["train", "test"])
+    es.add_argument("--json", action="store_true", help="one JSON object as the last line")
+    es.add_argument("--out", type=Path, default=None, help="write the report with episodes")
+    es.set_defaults(func=_eval_skill)
 
     table = sub.add_parser("table", help="combine evaluate JSON files into the paper's Table 2")
     table.add_argument("results", nargs="+", help="JSON files written by evaluate --json")

@@ -171,6 +171,13 @@ class PickPlaceEnv(gym.Env):
         mujoco.mj_forward(self.sim.model, self.sim.data)
         return self._observe()
 
+    def start_holding(self) -> dict[str, np.ndarray]:
+        """Puts the apple in the closed gripper at once and returns the new observation.
+
+        For skill start distributions (Navigate(sink) and Place begin holding the apple)."""
+        self.sim.put_apple_in_gripper()
+        return self._observe()
+
     def arm_jacobian(self) -> np.ndarray:
         """(6, 7) world-frame [linear; angular] Jacobian of the grip site w.r.t. the arm joints."""
         import mujoco

@@ -126,3 +126,42 @@ class FloorPlan:
             if not free[self._cell(a + t * (b - a))]:
                 return False
         return True
+
+
+class GeodesicField:
+    """Shortest free-space distance (m) from every grid cell to one goal, for dense rewards."""
+
+    def __init__(self, plan: FloorPlan, goal: np.ndarray, margin: float = 0.0) -> None:
+        n = plan._n
+        free = plan.clearance_grid >= plan.robot_radius + margin
+        g = plan._cell(goal)
+        free[g] = True
+        dist = np.full((n, n), np.inf)
+        dist[g] = 0.0
+        frontier = [(0.0, g)]
+        steps = [(1, 0, 1.0), (-1, 0, 1.0), (0, 1, 1.0), (0, -1, 1.0),
+                 (1, 1, 1.414), (1, -1, 1.414), (-1, 1, 1.414), (-1, -1, 1.414)]
+        while frontier:
+            d, cell = heapq.heappop(frontier)
+            if d > dist[cell]:
+                continue
+            for dx, dy, length in steps:
+                nxt = (cell[0] + dx, cell[1] + dy)
+                if 0 <= nxt[0] < n and 0 <= nxt[1] < n and free[nxt]:
+                    nd = d + length * GRID_RES
+                    if nd < dist[nxt]:
+                        dist[nxt] = nd
+                        heapq.heappush(frontier, (nd, nxt))
+        # Cells the robot cannot occupy get their Euclidean distance plus a detour allowance,
+        # so a robot pressed against furniture still sees a gradient.
+        cells = plan._cells
+        euclid = np.linalg.norm(cells - np.asarray(goal)[:2], axis=-1)
+        self._dist = np.where(np.isfinite(dist), dist, euclid + 1.0)
+        self._plan = plan
+        self._goal = np.asarray(goal, dtype=np.float64)[:2]
+
+    def distance(self, xy: np.ndarray) -> float:
+        """Geodesic distance from xy; the exact Euclidean distance inside the goal's cell."""
+        xy = np.asarray(xy, dtype=np.float64)
+        near = float(np.linalg.norm(xy - self._goal))
+        return near if near < 2 * GRID_RES else float(self._dist[self._plan._cell(xy)])

@@ -181,6 +181,16 @@ class KitchenSim:
         d.eq_active[self._weld] = 1
         self.holding = True
 
+    def put_apple_in_gripper(self) -> None:
+        """Moves the apple between the fingers and attaches it (for start distributions)."""
+        d = self.data
+        d.qpos[self._apple_qadr:self._apple_qadr + 3] = d.site_xpos[self.grip_site]
+        d.qvel[self._apple_dadr:self._apple_dadr + 6] = 0.0
+        mujoco.mj_forward(self.model, d)
+        self.grip_closed = True
+        d.ctrl[self._finger_act] = 0.0
+        self._attach()
+
     def _release(self) -> None:
         self.data.eq_active[self._weld] = 0
         self.holding = False

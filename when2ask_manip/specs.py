@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from when2ask_manip.atomic import write_json_atomic  # noqa: F401 (re-exported)
 from when2ask_manip.floorplan import ROOM_HALF, FloorPlan, Obstacle
 from when2ask_manip.paths import asset_path
 
@@ -158,19 +157,3 @@ def _spec_from_dict(d: dict) -> EpisodeSpec:
         counter_y=float(d["counter_y"]),
         furniture=tuple(None if f is None else tuple(f) for f in d["furniture"]),
     )
-
-
-def write_json_atomic(path: Path, payload: object) -> None:
-    """Writes JSON to a temp file in the same folder, then renames it over `path`."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(payload, f, indent=1)
-            f.write("\n")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise

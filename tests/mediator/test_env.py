@@ -111,3 +111,30 @@ def test_always_and_random_patterns(make_env):
     assert always["interactions"] == always["steps"] and always["stage3"]
     rand = run_episode(env, RandomMediator(0.5, seed=0), seed=5, spec_index=5)
     assert 0.4 < rand["interactions"] / rand["steps"] < 0.6
+
+
+def test_options_mode_picks_options_without_a_planner():
+    """The Never baseline's MDP: the action is the option; nothing asks the LLM."""
+    env = MediatorEnv(None, MediatorConfig(depth_size=32, split="test", mode="options"))
+    try:
+        assert env.action_space.n == 4
+        env.reset(seed=0, options={"spec_index": 0})
+        order = list(Option)
+        _, r, *_, info = env.step(order.index(Option.NAVIGATE_TABLE))
+        assert info["option"] == "Navigate(table)" and info["interactions"] == 0
+        _, _, *_, info = env.step(order.index(Option.NAVIGATE_TABLE))
+        assert info["option_steps"] == 2  # same option: it keeps running
+        _, _, *_, info = env.step(order.index(Option.PICK))
+        assert info["option"] == "Pick(apple)" and info["option_steps"] == 1
+        assert info["interactions"] == 0 and not info["asked"]
+        with pytest.raises(ValueError, match="allowed: 0-3"):
+            env.step(7)
+    finally:
+        env.close()
+
+
+def test_ask_mode_needs_a_planner():
+    with pytest.raises(ValueError, match="needs a planner"):
+        MediatorEnv(None, MediatorConfig(depth_size=32))
+    with pytest.raises(ValueError, match="mode='sometimes'"):
+        MediatorConfig(mode="sometimes")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 import torch
 
 from mediator.checkpoint import WhenToAskMediator
@@ -27,3 +28,19 @@ def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
     assert mediator.act(obs, {}) in (0, 1)
     assert isinstance(json.loads((tmp_path / "curves.json").read_text()), list)
     assert (tmp_path / "curves.png").is_file()
+
+
+def test_never_baseline_trains_and_loads(tmp_path):
+    from mediator.checkpoint import NeverMediator
+
+    config = TrainMediatorConfig(total_steps=64, n_envs=1, n_steps=64, batch_size=32,
+                                 depth_size=32, out_dir=str(tmp_path), method="never")
+    train_mediator(config)
+    never = NeverMediator(tmp_path / "never_policy.pt")
+    obs = {"depth": np.zeros((5, 32, 32), np.float32), "sensors": np.zeros(120, np.float32),
+           "option": np.eye(5, dtype=np.float32)[0]}
+    assert never.act(obs, {}) in (0, 1, 2, 3)
+    from when2ask_manip.paths import assets_dir
+
+    with pytest.raises(ValueError, match="not a Never option policy"):
+        NeverMediator(assets_dir() / "checkpoints" / "when2ask_asking_policy.pt")

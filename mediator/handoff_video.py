@@ -1,0 +1,90 @@
+"""Side-by-side RGB videos of one test episode under two asking policies, asks overlaid."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from mediator.baselines import AskingPolicy
+from mediator.env import MediatorEnv
+from mediator.evaluate import run_episode
+from when2ask_manip.video import overlay, write_mp4
+
+ASK_FLASH_FRAMES = 4  # recorded frames that show "ASK" after each query
+
+
+def record_episode(env: MediatorEnv, policy: AskingPolicy, seed: int, spec_index: int,
+                   stride: int = 2, camera: str = "third_person", title: str = ""
+                   ) -> tuple[list[np.ndarray], dict]:
+    """Runs one episode and returns its frames (every `stride`-th env step, Reset Arm steps
+    included) with the method, option, interactions and stages drawn on, plus its record."""
+    frames: list[np.ndarray] = []
+    count = {"steps": 0, "asks_seen": 0, "flash": 0}
+
+    def grab() -> None:
+        count["steps"] += 1
+        if env.interactions > count["asks_seen"]:
+            count["asks_seen"], count["flash"] = env.interactions, ASK_FLASH_FRAMES
+        if count["steps"] % stride:
+            return
+        stages = env.env._stages.done
+        lines = [title, f"option: {env.option.value if env.option else '-'}",
+                 f"interactions: {env.interactions}",
+                 "stages: " + " ".join(f"S{k + 1}{'+' if d else '-'}"
+                                       for k, d in enumerate(stages))]
+        if count["flash"] > 0:
+            lines.append(">> ASK")
+            count["flash"] -= 1
+        frames.append(overlay(env.env.render_camera(camera), lines))
+
+    env.on_env_step = grab
+    try:
+        record = run_episode(env, policy, seed, spec_index)
+    finally:
+        env.on_env_step = None
+    return frames, record
+
+
+def side_by_side(left: list[np.ndarray], right: list[np.ndarray]) -> list[np.ndarray]:
+    """Pairs frames; the shorter episode holds its last frame (darkened) until the other ends."""
+    def at(frames: list[np.ndarray], k: int) -> np.ndarray:
+        if k < len(frames):
+            return frames[k]
+        return (frames[-1] * 0.6).astype(np.uint8)
+
+    return [np.concatenate([at(left, k), at(right, k)], axis=1)
+            for k in range(max(len(left), len(right)))]
+
+
+def find_handoff_failure(env: MediatorEnv, baseline: AskingPolicy, candidate: AskingPolicy,
+                         seeds: list[int], progress: Callable[[str], None] = print
+                         ) -> tuple[int, int] | None:
+    """The first (seed, spec) among `seeds` where the baseline fails after a hand-off (an
+    option ended and the next one failed) and the candidate reaches a later stage; None if
+    there is none."""
+    n_specs = len(env.env.specs)
+    for seed in seeds:
+        spec = seed % n_specs
+        base = run_episode(env, baseline, seed, spec)
+        progress(f"seed {seed}: {baseline.name} end={base['end']} stage3={base['stage3']}")
+        if base["stage3"] or base["interactions"] < 2:
+            continue  # succeeded, or failed inside the first option (no hand-off yet)
+        cand = run_episode(env, candidate, seed, spec)
+        stage = lambda r: r["stage1"] + r["stage2"] + r["stage3"]  # noqa: E731
+        progress(f"seed {seed}: {candidate.name} end={cand['end']} stage3={cand['stage3']}")
+        if stage(cand) > stage(base):
+            return seed, spec
+    return None
+
+
+def write_handoff_video(path: Path, env: MediatorEnv, left: AskingPolicy, right: AskingPolicy,
+                        seed: int, spec_index: int, stride: int = 2) -> dict:
+    """Records both policies on the same episode and writes the side-by-side mp4."""
+    a, rec_a = record_episode(env, left, seed, spec_index, stride, title=left.name)
+    b, rec_b = record_episode(env, right, seed, spec_index, stride, title=right.name)
+    fps = max(1, round(env.env.config.control_hz / stride))
+    write_mp4(path, side_by_side(a, b), fps)
+    return {"video": str(path), "seed": seed, "spec_index": spec_index,
+            left.name: rec_a, right.name: rec_b}

@@ -1,0 +1,52 @@
+"""Side-by-side mp4 of one test episode under Hard-coded and When2Ask, options and asks overlaid.
+
+Without --spec it searches the test episodes for one where Hard-coded fails after a hand-off
+and When2Ask gets further, and renders that one."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from mediator.baselines import HardCodedMediator
+from mediator.checkpoint import WhenToAskMediator
+from mediator.env import MediatorConfig, MediatorEnv
+from mediator.handoff_video import find_handoff_failure, write_handoff_video
+from skills.actor import ACTORS, make_actor
+from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.paths import assets_dir
+from when2ask_manip.planner import Planner, PlannerConfig
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--spec", type=int, default=None, help="render this test spec index")
+    parser.add_argument("--seed", type=int, default=None, help="reset seed (default: --spec)")
+    parser.add_argument("--search", type=int, default=40, help="episodes to search (no --spec)")
+    parser.add_argument("--actor", default="learned", choices=ACTORS)
+    parser.add_argument("--checkpoint", type=Path,
+                        default=assets_dir() / "checkpoints" / "when2ask_asking_policy.pt")
+    parser.add_argument("--stride", type=int, default=2, help="record every n-th step")
+    parser.add_argument("--out", type=Path, default=Path("results/handoff.mp4"))
+    args = parser.parse_args()
+    planner = Planner(PlannerConfig())
+    env = MediatorEnv(planner.plan, MediatorConfig(split="test"), skills=make_actor(args.actor))
+    left, right = HardCodedMediator(), WhenToAskMediator(args.checkpoint)
+    if args.spec is not None:
+        seed, spec = (args.spec if args.seed is None else args.seed), args.spec
+    else:
+        found = find_handoff_failure(env, left, right, list(range(args.search)))
+        if found is None:
+            raise SystemExit(f"no episode among the first {args.search} where Hard-coded fails "
+                             "after a hand-off and When2Ask gets further; pass --spec to "
+                             "render one anyway")
+        seed, spec = found
+    report = write_handoff_video(args.out, env, left, right, seed, spec, args.stride)
+    env.close()
+    write_json_atomic(args.out.with_suffix(".json"), {**report, "actor": args.actor})
+    print(json.dumps({k: report[k] for k in ("video", "seed", "spec_index")}))
+
+
+if __name__ == "__main__":
+    main()

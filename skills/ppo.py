@@ -1,0 +1,150 @@
+"""Recurrent PPO (GAE, clipped objective) and the DAgger behaviour-cloning loss on skill policies.
+
+Own implementation rather than sb3-contrib's RecurrentPPO because the skill policy needs three
+things it does not offer together: a previous-action input, one 2-layer LSTM shared by actor
+and critic with the critic's gradient flowing into it (RecurrentPPO's `shared_lstm` detaches it),
+and the same module trained by behaviour cloning first (the DAgger warm start).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from skills.policy import SkillPolicy
+from skills.rollout import Rollout
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO hyper-parameters (CleanRL's defaults where they fit a short CPU budget)."""
+
+    gamma: float = 0.99  # discount
+    gae_lambda: float = 0.95  # GAE's lambda
+    clip: float = 0.2  # ratio clip
+    epochs: int = 4  # passes over each rollout
+    minibatches: int = 2  # minibatches per pass, split by environment (whole sequences)
+    lr: float = 1e-4  # Adam learning rate
+    value_coef: float = 0.5  # value loss weight
+    entropy_coef: float = 0.0  # entropy bonus weight
+    max_grad_norm: float = 0.5  # gradient clip
+    bc_coef: float = 0.0  # weight of an expert-imitation term kept during PPO (0 = pure PPO)
+
+
+def columns(rollouts: list[Rollout]) -> dict[str, np.ndarray]:
+    """Stacks every env column of several equal-length rollouts side by side: (T, M, ...)."""
+    out: dict[str, np.ndarray] = {}
+    for k in ("depth", "sensors", "option"):
+        out[k] = np.concatenate([r.obs[k] for r in rollouts], 1)
+    for k in ("prev_actions", "starts", "actions", "expert", "logp", "values", "rewards"):
+        out[k] = np.concatenate([getattr(r, k) for r in rollouts], 1)
+    out["h0"] = np.concatenate([r.state0[0] for r in rollouts], 1)
+    out["c0"] = np.concatenate([r.state0[1] for r in rollouts], 1)
+    return out
+
+
+def run_columns(policy: SkillPolicy, data: dict[str, np.ndarray], idx: np.ndarray
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Re-runs the policy over columns idx from their stored initial state: mean, value."""
+    obs = {k: torch.as_tensor(data[k][:, idx], dtype=torch.float32)
+           for k in ("depth", "sensors", "option")}
+    state = (torch.as_tensor(data["h0"][:, idx]), torch.as_tensor(data["c0"][:, idx]))
+    mean, value, _ = policy(obs, torch.as_tensor(data["prev_actions"][:, idx]),
+                            torch.as_tensor(data["starts"][:, idx]), state)
+    return mean, value
+
+
+def gae(rollout: Rollout, last_value: np.ndarray, gamma: float, lam: float
+        ) -> tuple[np.ndarray, np.ndarray]:
+    """Advantages and returns (T, N). A time-limit end bootstraps from the last value seen."""
+    T = rollout.rewards.shape[0]
+    adv = np.zeros_like(rollout.rewards)
+    last = np.zeros(rollout.rewards.shape[1], np.float32)
+    for t in reversed(range(T)):
+        next_value = last_value if t == T - 1 else rollout.values[t + 1]
+        timeout = rollout.dones[t] & ~rollout.terminal[t]
+        # After a reset the next value belongs to another episode: use V(s_t) for time-outs.
+        next_value = np.where(rollout.dones[t], np.where(timeout, rollout.values[t], 0.0),
+                              next_value)
+        delta = rollout.rewards[t] + gamma * next_value - rollout.values[t]
+        last = delta + gamma * lam * (~rollout.dones[t]) * last
+        adv[t] = last
+    return adv, adv + rollout.values
+
+
+def ppo_update(policy: SkillPolicy, optimizer: torch.optim.Optimizer, rollout: Rollout,
+               last_value: np.ndarray, cfg: PPOConfig, rng: np.random.Generator) -> dict:
+    """Clipped-PPO epochs over one rollout; minibatches are groups of whole env sequences so
+    the LSTM state runs forward exactly as it did during collection."""
+    adv, returns = gae(rollout, last_value, cfg.gamma, cfg.gae_lambda)
+    data = columns([rollout])
+    n = rollout.rewards.shape[1]
+    adv_t, ret_t = torch.as_tensor(adv), torch.as_tensor(returns)
+    stats: dict[str, list[float]] = {"policy_loss": [], "value_loss": [], "approx_kl": [],
+                                     "clip_frac": []}
+    for _ in range(cfg.epochs):
+        for idx in np.array_split(rng.permutation(n), cfg.minibatches):
+            mean, value = run_columns(policy, data, idx)
+            dist = policy.distribution(mean)
+            logp = dist.log_prob(torch.as_tensor(data["actions"][:, idx])).sum(-1)
+            ratio = (logp - torch.as_tensor(data["logp"][:, idx])).exp()
+            a = adv_t[:, idx]
+            a = (a - a.mean()) / (a.std() + 1e-8)
+            pg = -torch.min(ratio * a, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * a).mean()
+            v_loss = 0.5 * (value - ret_t[:, idx]).pow(2).mean()
+            loss = pg + cfg.value_coef * v_loss - cfg.entropy_coef * dist.entropy().sum(-1).mean()
+            if cfg.bc_coef > 0:
+                loss = loss + cfg.bc_coef * (mean - torch.as_tensor(
+                    data["expert"][:, idx])).pow(2).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.max_grad_norm)
+            optimizer.step()
+            with torch.no_grad():
+                stats["policy_loss"].append(pg.item())
+                stats["value_loss"].append(v_loss.item())
+                stats["approx_kl"].append(float(((ratio - 1) - ratio.log()).mean()))
+                stats["clip_frac"].append(float(((ratio - 1).abs() > cfg.clip).float().mean()))
+    return {k: float(np.mean(v)) for k, v in stats.items()}
+
+
+def discounted_returns(rollouts: list[Rollout], gamma: float) -> list[np.ndarray]:
+    """Monte-Carlo returns per rollout, carried across consecutive rollouts of one collector
+    (the last one is cut at its end): value targets for the warm start."""
+    out: list[np.ndarray] = []
+    carry = np.zeros(rollouts[-1].rewards.shape[1], np.float32)
+    for r in reversed(rollouts):
+        ret = np.zeros_like(r.rewards)
+        for t in reversed(range(r.rewards.shape[0])):
+            carry = r.rewards[t] + gamma * carry * (~r.dones[t])
+            ret[t] = carry
+        out.append(ret)
+    return out[::-1]
+
+
+def bc_updates(policy: SkillPolicy, optimizer: torch.optim.Optimizer,
+               data: dict[str, np.ndarray], returns: np.ndarray, updates: int,
+               batch_columns: int, rng: np.random.Generator, value_coef: float = 0.1) -> dict:
+    """`updates` gradient steps of behaviour cloning (MSE of the action mean to the expert's
+    label) plus value regression on Monte-Carlo returns, each on `batch_columns` sequence
+    columns drawn from (T, M) data."""
+    m = data["starts"].shape[1]
+    losses, v_losses = [], []
+    ret_t = torch.as_tensor(returns)
+    for _ in range(updates):
+        idx = rng.choice(m, size=min(batch_columns, m), replace=False)
+        mean, value = run_columns(policy, data, idx)
+        bc = (mean - torch.as_tensor(data["expert"][:, idx])).pow(2).mean()
+        v_loss = 0.5 * (value - ret_t[:, idx]).pow(2).mean()
+        loss = bc + value_coef * v_loss
+        optimizer.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
+        optimizer.step()
+        losses.append(bc.item())
+        v_losses.append(v_loss.item())
+    tail = max(1, updates // 5)  # the last fifth: where the round ended
+    return {"bc_loss": float(np.mean(losses[-tail:])),
+            "value_loss": float(np.mean(v_losses[-tail:]))}

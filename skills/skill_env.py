@@ -1,0 +1,242 @@
+"""Per-skill training environments over PickPlaceEnv: start distributions, dense rewards."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from skills.experts import NavigateExpert, PickExpert, PlaceExpert
+from skills.termination import TIME_LIMITS, ee_at_rest, is_option_done
+from when2ask_manip.env import PickPlaceEnv
+from when2ask_manip.floorplan import GeodesicField
+from when2ask_manip.options import Option
+from when2ask_manip.task import SENSOR_DIM, PrivilegedState
+
+SKILLS = ("navigate", "pick", "place")
+OPTIONS = list(Option)
+# Which slices of the 12-d env action each skill drives (the rest is held: no base motion for
+# Pick/Place, arm still and grip kept for Navigate).
+SKILL_ACTION_INDEX = {
+    "navigate": (0, 1, 2, 11),  # forward, lateral, yaw rate, stop
+    "pick": (3, 4, 5, 6, 7, 8, 9, 10),  # arm joint deltas, grip
+    "place": (3, 4, 5, 6, 7, 8, 9, 10),
+}
+SKILL_OPTIONS = {
+    "navigate": (Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK),
+    "pick": (Option.PICK,),
+    "place": (Option.PLACE,),
+}
+# Navigate succeeds when it stops this close to the approach pose; Pick and Place start within
+# the same box, so a successful Navigate hands over a pose the next skill was trained on.
+NAV_POS_TOLERANCE = 0.15  # m
+NAV_YAW_TOLERANCE = 0.2  # rad
+
+
+def skill_of(option: Option) -> str:
+    """The skill name that runs an option."""
+    return next(name for name, opts in SKILL_OPTIONS.items() if option in opts)
+
+
+def option_one_hot(option: Option) -> np.ndarray:
+    v = np.zeros(len(OPTIONS), np.float32)
+    v[OPTIONS.index(option)] = 1.0
+    return v
+
+
+def to_env_action(skill: str, action: np.ndarray, holding: bool) -> np.ndarray:
+    """The 12-d PickPlaceEnv action for a skill's own action vector."""
+    full = np.zeros(12)
+    full[10] = 1.0 if holding else -1.0  # Navigate keeps the grip as it is
+    full[11] = -1.0
+    full[list(SKILL_ACTION_INDEX[skill])] = action
+    return full
+
+
+def _wrap(a: float) -> float:
+    return float((a + np.pi) % (2 * np.pi) - np.pi)
+
+
+@dataclass(frozen=True)
+class SkillEnvConfig:
+    """The knobs of one skill's training environment."""
+
+    skill: str = "pick"  # navigate, pick or place
+    split: str = "train"  # episode specs: train for training, test for evaluation
+    depth_size: int = 128  # rendered head depth side; the policy pools it to its input size
+    start_back: float = 0.2  # m, Pick/Place start: up to this far back from the approach pose
+    start_lateral: float = 0.2  # m, Pick/Place start: up to this far to either side of it
+    start_yaw_noise: float = 0.3  # rad, Pick/Place start: heading offset either way
+    nav_holding_prob: float = 0.2  # Navigate: chance of the "other" holding state for a target
+    slack_penalty: float = 0.002  # per step
+    success_bonus: float = 2.5
+    event_bonus: float = 1.0  # grasp (Pick) or release into the basin (Place)
+    failure_penalty: float = 1.0  # dropping the apple, a wrong stop, the apple on the floor
+
+    def __post_init__(self) -> None:
+        if self.skill not in SKILLS:
+            raise ValueError(f"skill={self.skill!r} is not allowed; use one of {SKILLS}")
+
+
+class SkillEnv(gym.Env):
+    """One skill's episode: start near its sub-goal, dense reward, ends on success, on a
+    failure or at the option's time limit.
+
+    Observation: depth (S, S, 1), sensors (24,), option (4,) one-hot of the running option.
+    Action: the skill's own dims (see SKILL_ACTION_INDEX) in [-1, 1].
+    info: "success" (the option's termination test passed and the sub-goal holds)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, config: SkillEnvConfig | None = None, **kwargs: Any) -> None:
+        self.config = config if config is not None else SkillEnvConfig(**kwargs)
+        c = self.config
+        self.skill = c.skill
+        self.env = PickPlaceEnv(split=c.split, depth_size=c.depth_size,
+                                max_episode_steps=10_000)
+        self.observation_space = spaces.Dict({
+            "depth": spaces.Box(0.0, 1.0, (c.depth_size, c.depth_size, 1), np.float32),
+            "sensors": spaces.Box(-10.0, 10.0, (SENSOR_DIM,), np.float32),
+            "option": spaces.Box(0.0, 1.0, (len(OPTIONS),), np.float32),
+        })
+        n = len(SKILL_ACTION_INDEX[c.skill])
+        self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
+        self.option = SKILL_OPTIONS[c.skill][0]
+        self._fields: dict[tuple[int, Option], GeodesicField] = {}
+        self._expert = None
+
+    # ------------------------------------------------------------------------------ episodes
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        c, rng = self.config, self.np_random
+        obs, info = self.env.reset(seed=int(rng.integers(2**31)), options=options)
+        spec = self.env.episode_spec
+        if c.skill == "navigate":
+            self.option = SKILL_OPTIONS["navigate"][int(rng.integers(2))]
+            holding = (self.option is Option.NAVIGATE_SINK) != (rng.random() < c.nav_holding_prob)
+        else:
+            self.option = SKILL_OPTIONS[c.skill][0]
+            goal = spec.table_approach() if c.skill == "pick" else spec.sink_approach()
+            # Offsets in the approach frame; never forward, where the table or counter edge is
+            # only a few centimetres ahead of the footprint.
+            back = rng.uniform(0.0, c.start_back)
+            side = rng.uniform(-c.start_lateral, c.start_lateral)
+            heading = goal[2]
+            offset = (-back * np.array([np.cos(heading), np.sin(heading)])
+                      + side * np.array([-np.sin(heading), np.cos(heading)]))
+            pose = np.array([goal[0] + offset[0], goal[1] + offset[1],
+                             heading + rng.uniform(-c.start_yaw_noise, c.start_yaw_noise)])
+            obs = self.env.teleport_base(pose)
+            holding = c.skill == "place"
+        if holding:
+            obs = self.env.start_holding()
+        self._steps = 0
+        self._event = False
+        self._released = 0
+        self._was_holding = holding
+        self._potential = self._potential_of(self.env.privileged_state())
+        self._expert = None
+        return self._obs(obs), {"success": False, "option": self.option.value,
+                                "spec_index": info["spec_index"]}
+
+    def step(self, action: np.ndarray):
+        c = self.config
+        action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"action has shape {action.shape}; the {self.skill} skill takes "
+                             f"{self.action_space.shape}")
+        state = self.env.privileged_state()
+        obs, _, terminated, truncated, info = self.env.step(
+            to_env_action(self.skill, action, state.holding))
+        self._steps += 1
+        state = self.env.privileged_state()
+        potential = self._potential_of(state)
+        reward = potential - self._potential - c.slack_penalty
+        self._potential = potential
+        success, failure = False, terminated and state.on_floor or truncated
+        if self.skill == "navigate":
+            if info["stop"]:
+                success = self.at_goal(state)
+                failure = not success
+        else:
+            if self.skill == "pick" and state.holding and not self._event:
+                self._event = True
+                reward += c.event_bonus
+            if self.skill == "place" and not state.holding:
+                if state.in_sink and not self._event:
+                    self._event = True
+                    reward += c.event_bonus
+                self._released += 1
+                # Let go outside the basin: once the apple has settled elsewhere it is lost.
+                if not state.in_sink and self._released > 10 and \
+                        np.linalg.norm(state.apple_vel) < 0.05:
+                    failure = True
+            if self._was_holding and not state.holding and self.skill == "pick":
+                failure = True  # dropped it
+            success = is_option_done(self.option, state, False)
+        self._was_holding = state.holding
+        if success:
+            reward += c.success_bonus
+        elif failure:
+            reward -= c.failure_penalty
+        timeout = self._steps >= TIME_LIMITS[self.option]
+        done = success or failure
+        info = {"success": success, "option": self.option.value,
+                "spec_index": info["spec_index"]}
+        return self._obs(obs), float(reward), done, timeout and not done, info
+
+    # ----------------------------------------------------------------------------- sub-goals
+    def goal_pose(self) -> np.ndarray:
+        spec = self.env.episode_spec
+        return spec.table_approach() if self.option is Option.NAVIGATE_TABLE \
+            else spec.sink_approach()
+
+    def at_goal(self, state: PrivilegedState) -> bool:
+        goal = self.goal_pose()
+        return bool(np.linalg.norm(state.base_pose[:2] - goal[:2]) < NAV_POS_TOLERANCE
+                    and abs(_wrap(state.base_pose[2] - goal[2])) < NAV_YAW_TOLERANCE)
+
+    def _potential_of(self, s: PrivilegedState) -> float:
+        """Negative distance-to-sub-goal (reward = its increase, Habitat's dense term)."""
+        if self.skill == "navigate":
+            spec = self.env.episode_spec
+            key = (spec.index, self.option)
+            if key not in self._fields:
+                self._fields[key] = GeodesicField(spec.floor_plan(), self.goal_pose()[:2])
+            dist = self._fields[key].distance(s.base_pose[:2])
+            yaw = abs(_wrap(s.base_pose[2] - self.goal_pose()[2]))
+            # Heading only matters close to the goal, where the base has to line up.
+            return -2.0 * dist - 0.5 * yaw * max(0.0, 1.0 - dist / 0.5)
+        if self.skill == "pick":
+            if not s.holding:
+                return -2.0 * float(np.linalg.norm(s.apple_pos - s.ee_pos))
+            return -2.0 * float(np.linalg.norm(s.ee_pos - s.ee_rest_pos))
+        if s.holding:
+            drop = s.sink_center.copy()
+            drop[2] += 0.1
+            return -2.0 * float(np.linalg.norm(s.apple_pos - drop))
+        return -2.0 * float(np.linalg.norm(s.ee_pos - s.ee_rest_pos)) * (not ee_at_rest(s))
+
+    def _obs(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {"depth": obs["depth"], "sensors": obs["sensors"],
+                "option": option_one_hot(self.option)}
+
+    # ------------------------------------------------------------------------------ labels
+    def expert_action(self) -> np.ndarray:
+        """The scripted expert's action in this skill's dims (a DAgger label). The expert
+        shadows the episode from its start, whoever is acting."""
+        env = self.env
+        if self._expert is None:
+            self._expert = {"navigate": lambda: NavigateExpert(self.option),
+                            "pick": PickExpert, "place": PlaceExpert}[self.skill]()
+            self._expert.reset(env)
+        elif self.skill == "navigate" and self._steps % 10 == 0 and not self._expert._final:
+            self._expert._replan(env)  # the learner may have left the expert's path
+        full = self._expert.act(env._last_obs, env)
+        return full[list(SKILL_ACTION_INDEX[self.skill])].astype(np.float32)
+
+    def close(self) -> None:
+        self.env.close()

@@ -1,0 +1,215 @@
+"""Skill training: a DAgger warm start from the scripted expert, then recurrent PPO; resumable."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import time
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from skills.checkpoint import build_policy, save_skill, skill_payload
+from skills.ppo import PPOConfig, bc_updates, columns, discounted_returns, ppo_update
+from skills.rollout import Collector, Rollout, make_vec_env
+from skills.skill_env import SKILLS, SkillEnvConfig
+from when2ask_manip.atomic import write_atomic, write_json_atomic
+
+
+@dataclass(frozen=True)
+class TrainSkillConfig:
+    """One training run of one skill."""
+
+    skill: str = "pick"  # navigate, pick or place
+    out_dir: str = "runs/skill"  # last.pt, metrics.json, TensorBoard logs
+    seed: int = 0  # environment and torch seed
+    num_envs: int = 4  # vectorised environments
+    subprocess: bool = True  # run the environments in subprocesses
+    depth_size: int = 128  # rendered depth side (pooled to input_size by the policy)
+    input_size: int = 32  # policy depth input side (32: ~3.5x the training rate of 64 on CPU)
+    base_planes: int = 32  # ResNet18 width (Habitat: 32)
+    hidden_size: int = 512  # LSTM width
+    warm_start_steps: int = 20_000  # env steps of DAgger data (0: PPO from scratch)
+    dagger_rounds: int = 4  # expert share per round: 1, 1/2, 1/4, ... then 0 in the last
+    bc_updates: int = 300  # behaviour-cloning gradient steps after each round
+    bc_lr: float = 5e-4  # Adam learning rate of the warm start
+    bc_batch_columns: int = 8  # sequences per behaviour-cloning minibatch
+    rollout_steps: int = 64  # sequence length (per env) of collection and BPTT
+    ppo_steps: int = 20_000  # env steps of PPO after the warm start
+    ppo_lr: float = 1e-4  # Adam learning rate of PPO
+    ppo_epochs: int = 4  # PPO passes per rollout
+    bc_coef: float = 0.0  # keep an imitation term in PPO (0: pure PPO)
+    time_budget_s: float = 0.0  # stop after this much training wall time (0: no limit)
+    checkpoint_every_s: float = 180.0  # seconds between atomic checkpoints
+    threads: int = 0  # torch threads (0: torch's default)
+    resume: bool = False  # continue from out_dir/last.pt
+
+    def __post_init__(self) -> None:
+        if self.skill not in SKILLS:
+            raise ValueError(f"skill={self.skill!r} is not allowed; use one of {SKILLS}")
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.type in ("int", "float") and not isinstance(v, bool) and v < 0:
+                raise ValueError(f"{f.name}={v!r} is not allowed; it must be >= 0")
+        if self.depth_size % self.input_size:
+            raise ValueError(f"depth_size={self.depth_size} must be a multiple of "
+                             f"input_size={self.input_size}")
+
+
+def git_sha() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                              cwd=Path(__file__).parent, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+class _Run:
+    """Mutable training state that a checkpoint captures."""
+
+    def __init__(self, cfg: TrainSkillConfig) -> None:
+        self.cfg = cfg
+        self.out = Path(cfg.out_dir)
+        torch.manual_seed(cfg.seed)
+        self.policy = build_policy(cfg.skill, input_size=cfg.input_size,
+                                   base_planes=cfg.base_planes, hidden_size=cfg.hidden_size)
+        self.phase, self.round, self.steps, self.ppo_steps, self.wall = "dagger", 0, 0, 0, 0.0
+        self.history: list[dict] = []
+        self.opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.bc_lr)
+        if cfg.warm_start_steps == 0:
+            self._enter_ppo()
+
+    def _enter_ppo(self) -> None:
+        self.phase = "ppo"
+        self.opt = torch.optim.Adam(self.policy.parameters(), lr=self.cfg.ppo_lr)
+
+    def save(self) -> None:
+        extra = {"optimizer": self.opt.state_dict(), "phase": self.phase, "round": self.round,
+                 "ppo_steps_done": self.ppo_steps, "wall_s": self.wall,
+                 "history": self.history}
+        save_skill(self.out / "last.pt", skill_payload(
+            self.policy, self.cfg.skill, asdict(self.cfg), self.steps, git_sha(), extra=extra))
+        write_json_atomic(self.out / "metrics.json", {"config": asdict(self.cfg),
+                                                      "steps": self.steps, "wall_s": self.wall,
+                                                      "phase": self.phase,
+                                                      "history": self.history})
+
+    def load(self) -> None:
+        p = torch.load(self.out / "last.pt", map_location="cpu", weights_only=True)
+        self.policy.load_state_dict(p["state_dict"])
+        self.phase, self.round = p["phase"], p["round"]
+        self.steps, self.ppo_steps, self.wall = p["step"], p["ppo_steps_done"], p["wall_s"]
+        self.history = p["history"]
+        if self.phase != "dagger":
+            self._enter_ppo()
+        self.opt.load_state_dict(p["optimizer"])
+
+
+def _save_data(path: Path, data: dict[str, np.ndarray]) -> None:
+    write_atomic(path, lambda tmp: np.savez(open(tmp, "wb"), **data), suffix=".npz")
+
+
+def train_skill(cfg: TrainSkillConfig) -> dict:
+    """Trains (or resumes) one skill; returns the final metrics. Writes out_dir/last.pt every
+    checkpoint_every_s seconds and at every phase boundary."""
+    from torch.utils.tensorboard import SummaryWriter
+    from tqdm import tqdm
+
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    run = _Run(cfg)
+    run.out.mkdir(parents=True, exist_ok=True)
+    if cfg.resume and (run.out / "last.pt").exists():
+        run.load()
+    elif not cfg.resume and (run.out / "last.pt").exists():
+        raise FileExistsError(f"{run.out / 'last.pt'} exists: pass --resume to continue it or "
+                              "choose another --out-dir")
+    data_path = run.out / "dagger_data.npz"
+    writer = SummaryWriter(str(run.out / "tb"))
+    vec = make_vec_env(SkillEnvConfig(skill=cfg.skill, depth_size=cfg.depth_size),
+                       cfg.num_envs, seed=cfg.seed * 7919 + run.steps, subprocess=cfg.subprocess)
+    collector = Collector(vec, run.policy)
+    rng = np.random.default_rng(cfg.seed + run.steps)
+    total = cfg.warm_start_steps + cfg.ppo_steps
+    bar = tqdm(total=total, initial=min(run.steps, total), desc=f"train {cfg.skill}",
+               unit="step", dynamic_ncols=True)
+    t_last_ckpt = time.time()
+    t0, wall0 = time.time(), run.wall
+    chunk = cfg.rollout_steps * cfg.num_envs
+
+    def out_of_time() -> bool:
+        run.wall = wall0 + time.time() - t0
+        return bool(cfg.time_budget_s) and run.wall >= cfg.time_budget_s
+
+    def log(entry: dict) -> None:
+        out_of_time()
+        entry = {"steps": run.steps, "wall_s": round(run.wall, 1), **entry}
+        run.history.append(entry)
+        for k, v in entry.items():
+            if isinstance(v, (int, float)) and k != "steps":
+                writer.add_scalar(f"{cfg.skill}/{k}", v, run.steps)
+        bar.set_postfix({k: v for k, v in entry.items() if k in ("success", "bc_loss", "round")})
+
+    try:
+        # ---- DAgger warm start: the expert labels every step; who acts moves to the policy.
+        per_round = max(chunk, cfg.warm_start_steps // max(1, cfg.dagger_rounds))
+        while run.phase == "dagger" and not out_of_time():
+            k = run.round
+            expert_prob = 0.0 if k == cfg.dagger_rounds - 1 else 0.5**k
+            rollouts: list[Rollout] = []
+            for _ in range(max(1, per_round // chunk)):
+                rollouts.append(collector.collect(cfg.rollout_steps, expert_prob=expert_prob,
+                                                  want_labels=True, deterministic=True,
+                                                  rng=rng))
+                run.steps += chunk
+                bar.update(chunk)
+            new = columns(rollouts)
+            new["returns"] = np.concatenate(discounted_returns(rollouts, 0.99), 1)
+            data = new
+            if data_path.exists() and k > 0:
+                with np.load(data_path) as old:
+                    data = {key: np.concatenate([old[key], new[key]], 1) for key in new}
+            _save_data(data_path, data)
+            succ = [s for r in rollouts for s in r.episode_success]
+            stats = bc_updates(run.policy, run.opt, data, data["returns"], cfg.bc_updates,
+                               cfg.bc_batch_columns, rng)
+            log({"phase": "dagger", "round": k, "expert_prob": expert_prob,
+                 "success": float(np.mean(succ)) if succ else 0.0, "episodes": len(succ),
+                 "columns": int(data["starts"].shape[1]), **stats})
+            run.round += 1
+            if run.round >= cfg.dagger_rounds:
+                run._enter_ppo()
+                run.save()
+                # The policy as the warm start left it, before any PPO (for the ablation).
+                shutil.copyfile(run.out / "last.pt", run.out / "warm_start.pt")
+            run.save()
+            t_last_ckpt = time.time()
+        # ---- PPO.
+        ppo_cfg = PPOConfig(lr=cfg.ppo_lr, epochs=cfg.ppo_epochs, bc_coef=cfg.bc_coef,
+                            minibatches=min(2, cfg.num_envs))
+        while run.phase == "ppo" and run.ppo_steps < cfg.ppo_steps and not out_of_time():
+            rollout = collector.collect(cfg.rollout_steps, want_labels=cfg.bc_coef > 0, rng=rng)
+            stats = ppo_update(run.policy, run.opt, rollout, collector.bootstrap_value(),
+                               ppo_cfg, rng)
+            run.steps += chunk
+            run.ppo_steps += chunk
+            bar.update(chunk)
+            succ = rollout.episode_success
+            log({"phase": "ppo", "success": float(np.mean(succ)) if succ else None,
+                 "episodes": len(succ), "return": float(np.mean(rollout.episode_returns))
+                 if succ else None, **stats})
+            if time.time() - t_last_ckpt >= cfg.checkpoint_every_s:
+                run.save()
+                t_last_ckpt = time.time()
+        if run.phase == "ppo" and run.ppo_steps >= cfg.ppo_steps:
+            run.phase = "done"
+        out_of_time()
+        run.save()
+    finally:
+        bar.close()
+        writer.close()
+        vec.close()
+    return {"skill": cfg.skill, "steps": run.steps, "wall_s": round(run.wall, 1),
+            "phase": run.phase, "checkpoint": str(run.out / "last.pt")}

@@ -1,0 +1,116 @@
+"""Skill policy shapes, recurrent-state masking, step-by-step == batched, checkpoint round trip."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from skills.checkpoint import (
+    LearnedSkill,
+    build_policy,
+    load_skill,
+    load_skill_policy,
+    save_skill,
+    skill_payload,
+)
+from skills.policy import DepthResNet
+from skills.skill_env import option_one_hot
+from when2ask_manip.options import Option
+
+T, B = 6, 3
+
+
+def _obs(T: int, B: int, size: int = 64, seed: int = 0) -> dict[str, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    option = torch.as_tensor(option_one_hot(Option.PICK)).expand(T, B, 4)
+    return {"depth": torch.rand(T, B, size, size, 1, generator=g),
+            "sensors": torch.randn(T, B, 24, generator=g), "option": option}
+
+
+@pytest.fixture(scope="module")
+def policy():
+    torch.manual_seed(0)
+    p = build_policy("pick", hidden_size=64)
+    # Non-trivial actor weights so that different inputs give visibly different actions.
+    torch.nn.init.normal_(p.actor.weight, std=0.5)
+    return p.eval()
+
+
+def test_shapes(policy):
+    mean, value, (h, c) = policy(_obs(T, B), torch.zeros(T, B, 8), torch.zeros(T, B,
+                                 dtype=torch.bool), policy.initial_state(B))
+    assert mean.shape == (T, B, 8) and value.shape == (T, B)
+    assert h.shape == c.shape == (2, B, 64)
+
+
+def test_resnet_pools_any_multiple_of_its_input():
+    net = DepthResNet(base_planes=8, input_size=32)
+    x = torch.rand(2, 1, 128, 128)
+    pooled = torch.nn.functional.avg_pool2d(x, 4)
+    assert torch.allclose(net(x), net(pooled), atol=1e-5)
+    assert net(x).shape == (2, 64)
+
+
+def test_state_is_masked_at_episode_start(policy):
+    obs = _obs(T, B)
+    starts = torch.zeros(T, B, dtype=torch.bool)
+    starts[3] = True
+    junk = tuple(torch.randn_like(s) * 3 for s in policy.initial_state(B))
+    with torch.no_grad():
+        mean, _, _ = policy(obs, torch.randn(T, B, 8), starts, junk)
+        # From the start on, the history (state, previous action) must not matter.
+        fresh, _, _ = policy({k: v[3:] for k, v in obs.items()}, torch.zeros(T - 3, B, 8),
+                             torch.ones(T - 3, B, dtype=torch.bool), policy.initial_state(B))
+        assert torch.allclose(mean[3:4], fresh[0:1], atol=1e-5)
+        # Before the start, the junk state does matter (the test can fail).
+        clean, _, _ = policy(obs, torch.randn(T, B, 8), starts, policy.initial_state(B))
+        assert not torch.allclose(mean[:3], clean[:3], atol=1e-3)
+
+
+def test_step_by_step_matches_batched(policy):
+    """LearnedSkill (one step at a time, feeding back its own clipped action) gives the same
+    actions as one batched forward over the sequence."""
+    obs = _obs(T, 1, seed=1)
+    skill = LearnedSkill(policy, "pick", Option.PICK)
+    stepped = []
+    for t in range(T):
+        o = {k: v[t, 0].numpy() for k, v in obs.items()}
+        stepped.append(skill.act_skill(o))
+    stepped = np.stack(stepped)
+    prev = torch.zeros(T, 1, 8)
+    prev[1:, 0] = torch.as_tensor(stepped[:-1], dtype=torch.float32)
+    starts = torch.zeros(T, 1, dtype=torch.bool)
+    starts[0] = True
+    with torch.no_grad():
+        mean, _, _ = policy(obs, prev, starts, policy.initial_state(1))
+    np.testing.assert_allclose(stepped, mean[:, 0].clamp(-1, 1).numpy(), atol=1e-5)
+
+
+def test_checkpoint_round_trip(policy, tmp_path):
+    path = tmp_path / "pick.pt"
+    save_skill(path, skill_payload(policy, "pick", {"note": "test"}, step=7, git_sha="abc"))
+    payload = torch.load(path, weights_only=True)  # plain values only
+    assert payload["kind"] == "when2ask_skill_policy" and payload["step"] == 7
+    loaded, _ = load_skill_policy(path)
+    obs = _obs(T, B)
+    args = (torch.zeros(T, B, 8), torch.zeros(T, B, dtype=torch.bool))
+    with torch.no_grad():
+        a, _, _ = policy(obs, *args, policy.initial_state(B))
+        b, _, _ = loaded(obs, *args, loaded.initial_state(B))
+    assert torch.equal(a, b)
+    skill = load_skill(path)
+    assert skill.option is Option.PICK and skill.time_limit == 300
+
+
+def test_bad_checkpoints_are_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match="nope.pt"):
+        load_skill_policy(tmp_path / "nope.pt")
+    torch.save({"kind": "something else"}, tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="not a skill checkpoint"):
+        load_skill_policy(tmp_path / "other.pt")
+
+
+def test_navigate_skill_rejects_a_pick_option(policy):
+    with pytest.raises(ValueError, match="Pick"):
+        LearnedSkill(policy, "navigate", Option.PICK)

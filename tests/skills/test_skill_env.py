@@ -1,0 +1,87 @@
+"""Skill environments: start distributions, sub-goal rewards, success and failure, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skills.skill_env import NAV_POS_TOLERANCE, SkillEnv, SkillEnvConfig
+from when2ask_manip.options import Option
+
+
+@pytest.fixture(scope="module")
+def envs():
+    made = {s: SkillEnv(SkillEnvConfig(skill=s, depth_size=64)) for s in
+            ("navigate", "pick", "place")}
+    yield made
+    for e in made.values():
+        e.close()
+
+
+def _run(env, policy, seed):
+    obs, info = env.reset(seed=seed)
+    total = 0.0
+    while True:
+        obs, r, term, trunc, info = env.step(policy(env, obs))
+        total += r
+        if term or trunc:
+            return info, total, env._steps, trunc
+
+
+def test_pick_and_place_start_near_their_sub_goal(envs):
+    for skill, approach, holding in (("pick", "table_approach", False),
+                                     ("place", "sink_approach", True)):
+        env = envs[skill]
+        for seed in range(4):
+            obs, info = env.reset(seed=seed)
+            s = env.env.privileged_state()
+            goal = getattr(env.env.episode_spec, approach)()
+            c = env.config
+            assert np.linalg.norm(s.base_pose[:2] - goal[:2]) <= np.hypot(c.start_back,
+                                                                          c.start_lateral)
+            ahead = (s.base_pose[:2] - goal[:2]) @ [np.cos(goal[2]), np.sin(goal[2])]
+            assert ahead <= 1e-9  # never pushed into the table or counter
+            assert s.holding is holding and obs["sensors"][10] == float(holding)
+            assert obs["depth"].shape == (64, 64, 1) and obs["option"].sum() == 1.0
+
+
+def test_navigate_draws_both_targets(envs):
+    env = envs["navigate"]
+    options = {env.reset(seed=s)[1]["option"] for s in range(12)}
+    assert options == {Option.NAVIGATE_TABLE.value, Option.NAVIGATE_SINK.value}
+
+
+def test_experts_succeed_with_positive_return(envs):
+    for skill, env in envs.items():
+        for seed in range(2):
+            info, total, steps, trunc = _run(env, lambda e, o: e.expert_action(), seed)
+            assert info["success"] and not trunc, (skill, seed)
+            assert total > env.config.success_bonus
+
+
+def test_idle_pick_times_out_without_success(envs):
+    env = envs["pick"]
+    info, total, steps, trunc = _run(env, lambda e, o: np.zeros(8), 0)
+    assert trunc and not info["success"] and steps == 300
+    assert total < 0
+
+
+def test_navigate_stop_away_from_the_goal_fails(envs):
+    env = envs["navigate"]
+    env.reset(seed=3)
+    s = env.env.privileged_state()
+    assert np.linalg.norm(s.base_pose[:2] - env.goal_pose()[:2]) > NAV_POS_TOLERANCE
+    _, reward, term, trunc, info = env.step(np.array([0.0, 0.0, 0.0, 1.0]))
+    assert term and not info["success"] and reward < -0.5
+
+
+def test_bad_skill_and_action_are_named():
+    with pytest.raises(ValueError, match="skill='fly'"):
+        SkillEnvConfig(skill="fly")
+
+
+def test_wrong_action_shape(envs):
+    env = envs["place"]
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"\(8,\)"):
+        env.step(np.zeros(12))

@@ -1,0 +1,45 @@
+"""A short DAgger + PPO run writes a checkpoint and resumes from it; bad configs are named."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from skills.checkpoint import load_skill_policy
+from skills.train import TrainSkillConfig, train_skill
+
+
+def _config(tmp_path, **kw) -> TrainSkillConfig:
+    base = dict(skill="place", out_dir=str(tmp_path / "run"), num_envs=2, subprocess=False,
+                depth_size=64, base_planes=8, hidden_size=32, warm_start_steps=128,
+                dagger_rounds=2, bc_updates=2, rollout_steps=32, ppo_steps=128, threads=2)
+    return TrainSkillConfig(**{**base, **kw})
+
+
+def test_train_writes_and_resumes(tmp_path):
+    first = train_skill(_config(tmp_path))
+    assert first["phase"] == "done" and first["steps"] == 256
+    run = tmp_path / "run"
+    assert (run / "warm_start.pt").exists() and (run / "last.pt").exists()
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert [h["phase"] for h in metrics["history"]] == ["dagger", "dagger", "ppo", "ppo"]
+    before = torch.load(run / "last.pt", weights_only=True)["state_dict"]
+    with pytest.raises(FileExistsError, match="--resume"):
+        train_skill(_config(tmp_path))
+    second = train_skill(_config(tmp_path, ppo_steps=256, resume=True))
+    assert second["steps"] == 384  # continued: only the missing 128 PPO steps were run
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert len(metrics["history"]) == 6
+    after = torch.load(run / "last.pt", weights_only=True)["state_dict"]
+    assert any(not torch.equal(before[k], after[k]) for k in before)
+    policy, payload = load_skill_policy(run / "last.pt")
+    assert payload["skill"] == "place" and payload["model_kwargs"]["hidden_size"] == 32
+
+
+def test_bad_config_is_named(tmp_path):
+    with pytest.raises(ValueError, match="skill='jump'"):
+        TrainSkillConfig(skill="jump")
+    with pytest.raises(ValueError, match="depth_size=100"):
+        TrainSkillConfig(depth_size=100)
