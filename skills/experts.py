@@ -14,6 +14,7 @@ from when2ask_manip.specs import COUNTER_HEIGHT, PRE_APPROACH_STANDOFF
 from when2ask_manip.task import PrivilegedState
 
 GRIP_CLOSE, GRIP_OPEN = 1.0, -1.0
+FINAL_APPROACH_RADIUS = 0.3  # m from the goal pose within which Navigate drives straight in
 
 
 def _wrap(angle: float) -> float:
@@ -92,6 +93,8 @@ class NavigateExpert(Skill):
         x, y, yaw = state.base_pose
         pos = np.array([x, y])
         grip = _hold_grip(state)
+        if not self._final and np.linalg.norm(self._goal[:2] - pos) < FINAL_APPROACH_RADIUS:
+            self._final = True  # already close (e.g. a learner being relabelled): go straight in
         if not self._final:
             anchor, count = self._progress
             self._progress = (anchor, count + 1)

@@ -126,17 +126,25 @@ def discounted_returns(rollouts: list[Rollout], gamma: float) -> list[np.ndarray
 
 def bc_updates(policy: SkillPolicy, optimizer: torch.optim.Optimizer,
                data: dict[str, np.ndarray], returns: np.ndarray, updates: int,
-               batch_columns: int, rng: np.random.Generator, value_coef: float = 0.1) -> dict:
+               batch_columns: int, rng: np.random.Generator, value_coef: float = 0.1,
+               rare_dim: int | None = None, rare_weight: float = 1.0) -> dict:
     """`updates` gradient steps of behaviour cloning (MSE of the action mean to the expert's
     label) plus value regression on Monte-Carlo returns, each on `batch_columns` sequence
-    columns drawn from (T, M) data."""
+    columns drawn from (T, M) data. `rare_dim`: an action dim whose positive labels are rare
+    (Navigate's stop: one step per episode), weighted by `rare_weight`."""
     m = data["starts"].shape[1]
     losses, v_losses = [], []
     ret_t = torch.as_tensor(returns)
     for _ in range(updates):
         idx = rng.choice(m, size=min(batch_columns, m), replace=False)
         mean, value = run_columns(policy, data, idx)
-        bc = (mean - torch.as_tensor(data["expert"][:, idx])).pow(2).mean()
+        label = torch.as_tensor(data["expert"][:, idx])
+        err = (mean - label).pow(2)
+        if rare_dim is not None:
+            weight = torch.ones_like(err)
+            weight[..., rare_dim] += (rare_weight - 1.0) * (label[..., rare_dim] > 0).float()
+            err = err * weight
+        bc = err.mean()
         v_loss = 0.5 * (value - ret_t[:, idx]).pow(2).mean()
         loss = bc + value_coef * v_loss
         optimizer.zero_grad()

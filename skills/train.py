@@ -36,6 +36,7 @@ class TrainSkillConfig:
     bc_updates: int = 300  # behaviour-cloning gradient steps after each round
     bc_lr: float = 5e-4  # Adam learning rate of the warm start
     bc_batch_columns: int = 8  # sequences per behaviour-cloning minibatch
+    stop_weight: float = 20.0  # Navigate: loss weight of the rare "stop" labels
     rollout_steps: int = 64  # sequence length (per env) of collection and BPTT
     ppo_steps: int = 20_000  # env steps of PPO after the warm start
     ppo_lr: float = 1e-4  # Adam learning rate of PPO
@@ -173,8 +174,10 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
                     data = {key: np.concatenate([old[key], new[key]], 1) for key in new}
             _save_data(data_path, data)
             succ = [s for r in rollouts for s in r.episode_success]
+            stop_dim = 3 if cfg.skill == "navigate" else None  # SKILL_ACTION_INDEX order
             stats = bc_updates(run.policy, run.opt, data, data["returns"], cfg.bc_updates,
-                               cfg.bc_batch_columns, rng)
+                               cfg.bc_batch_columns, rng, rare_dim=stop_dim,
+                               rare_weight=cfg.stop_weight)
             log({"phase": "dagger", "round": k, "expert_prob": expert_prob,
                  "success": float(np.mean(succ)) if succ else 0.0, "episodes": len(succ),
                  "columns": int(data["starts"].shape[1]), **stats})

@@ -12,18 +12,24 @@ import pytest
 from when2ask_manip.cli import main
 
 
-def test_demo_writes_results_and_video(tmp_path, capsys):
+def test_demo_compares_methods_and_writes_table_and_video(tmp_path, capsys):
     out = tmp_path / "demo"
-    assert main(["demo", "--episodes", "2", "--out-dir", str(out)]) == 0
+    argv = ["demo", "--episodes", "1", "--methods", "hardcoded,when2ask", "--actor", "scripted",
+            "--out-dir", str(out)]
+    assert main(argv) == 0
     printed = capsys.readouterr().out
-    assert "Stage1" in printed and "Stage3" in printed and str(out / "results.json") in printed
-    results = json.loads((out / "results.json").read_text())
-    assert results["episodes"] == 2 and len(results["per_episode"]) == 2
-    assert 0.0 <= results["stage3"] <= 1.0
-    assert results["stage3"] == sum(r["stage3"] for r in results["per_episode"]) / 2
-    frames = iio.imread(out / "episode_000.mp4", index=None)
-    assert frames.shape[0] == results["per_episode"][0]["steps"] // 2  # every 2nd step
-    assert frames.shape[-1] == 3
+    assert "| hardcoded |" in printed and "| when2ask |" in printed and "Stage3" in printed
+    for method in ("hardcoded", "when2ask"):
+        report = json.loads((out / f"{method}.json").read_text())
+        assert len(report["episodes"]) == 1 and report["actor"] == "scripted"
+        assert report["summary"]["interactions"]["mean"] == report["episodes"][0]["interactions"]
+    assert (out / "table.csv").read_text().startswith("method,episodes,Stage1")
+    summary = json.loads((out / "results.json").read_text())
+    frames = iio.imread(summary["video"]["path"], index=None)
+    assert frames.shape[-1] == 3 and frames.shape[2] == 2 * 640  # two episodes side by side
+    steps = max(json.loads((out / f"{m}.json").read_text())["episodes"][0]["steps"]
+                for m in ("hardcoded", "when2ask"))
+    assert frames.shape[0] >= steps // 2  # every 2nd env step, Reset Arm steps included
 
 
 def test_render_scene(tmp_path):

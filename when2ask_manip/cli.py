@@ -9,14 +9,19 @@ from pathlib import Path
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from when2ask_manip.demo import DemoConfig, format_table, run_demo
+    from mediator.demo import DemoConfig, run_demo
 
+    methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
     summary = run_demo(DemoConfig(episodes=args.episodes, seed=args.seed, out_dir=args.out_dir,
-                                  video=not args.no_video))
-    print(format_table(summary))
-    print(f"results: {args.out_dir / 'results.json'}")
+                                  methods=methods, actor=args.actor, video=not args.no_video))
+    print(summary["table"])
+    print(f"results: {args.out_dir / 'results.json'} (and one JSON per method)")
+    if summary["curves"]:
+        print(f"curves:  {summary['curves']}")
     if summary["video"]:
-        print(f"video:   {summary['video']}")
+        kind = "a hand-off failure" if summary["video"]["handoff_failure"] else \
+            "no hand-off failure found; episode 0"
+        print(f"video:   {summary['video']['path']} ({kind})")
     return 0
 
 
@@ -238,11 +243,17 @@ def build_parser() -> argparse.ArgumentParser:
         "Mobile Pick&Place on MuJoCo where a robot learns when to ask an LLM planner."))
     sub = parser.add_subparsers(dest="command", required=True)
 
-    demo = sub.add_parser("demo", help="run the actor on held-out episodes; table, json, video")
-    demo.add_argument("--episodes", type=_positive_int, default=5, help="test episodes (5)")
+    demo = sub.add_parser("demo", help="the paper's comparison on held-out episodes: table, "
+                          "curves, hand-off video")
+    demo.add_argument("--episodes", type=_positive_int, default=20,
+                      help="test episodes per method (20; the paper's protocol: 250)")
     demo.add_argument("--seed", type=int, default=0, help="reset seed of the first episode")
     demo.add_argument("--out-dir", type=Path, default=Path("results/demo"))
-    demo.add_argument("--no-video", action="store_true", help="skip the mp4 of episode 0")
+    demo.add_argument("--methods", default="hardcoded,always,random,never,when2ask",
+                      help="comma-separated subset of the five methods")
+    demo.add_argument("--actor", default="learned", choices=["learned", "scripted"],
+                      help="skills: the shipped learned checkpoints or the scripted experts")
+    demo.add_argument("--no-video", action="store_true", help="skip the hand-off video")
     demo.set_defaults(func=_demo)
 
     scene = sub.add_parser("render-scene", help="save an RGB picture of an episode's scene")

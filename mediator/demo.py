@@ -1,0 +1,113 @@
+"""The `when2ask-manip demo` job: the paper's comparison on held-out episodes with the shipped
+checkpoints — Table 2, learning curves and one hand-off video."""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from mediator.baselines import AlwaysMediator, AskingPolicy, HardCodedMediator, RandomMediator
+from mediator.checkpoint import NeverMediator, WhenToAskMediator
+from mediator.env import MediatorConfig, MediatorEnv
+from mediator.evaluate import evaluate
+from mediator.handoff_video import write_handoff_video
+from mediator.train import plot_curves
+from skills.actor import ACTORS, make_actor
+from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.paths import assets_dir
+from when2ask_manip.results_table import results_table
+
+METHODS = ("hardcoded", "always", "random", "never", "when2ask")
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """Arguments of the demo job."""
+
+    episodes: int = 20  # held-out test episodes per method (the paper: 250)
+    seed: int = 0  # episode k uses reset seed seed + k on test spec k (mod 100)
+    out_dir: Path = Path("results/demo")  # <method>.json, table.md/csv, curves.png, handoff.mp4
+    methods: tuple[str, ...] = METHODS  # which methods to compare
+    actor: str = "learned"  # skills: the shipped learned checkpoints or the scripted experts
+    video: bool = True  # render one Hard-coded vs When2Ask hand-off video
+
+    def __post_init__(self) -> None:
+        if isinstance(self.episodes, bool) or not isinstance(self.episodes, int) or \
+                self.episodes <= 0:
+            raise ValueError(f"episodes={self.episodes!r} is not a positive int")
+        bad = sorted(set(self.methods) - set(METHODS))
+        if bad or not self.methods:
+            raise ValueError(f"methods {bad or '[]'} not allowed; choose from {list(METHODS)}")
+        if self.actor not in ACTORS:
+            raise ValueError(f"actor={self.actor!r} is not allowed; use one of {ACTORS}")
+
+
+def shipped_policy(method: str) -> Path:
+    name = "never_policy.pt" if method == "never" else "when2ask_asking_policy.pt"
+    return assets_dir() / "checkpoints" / name
+
+
+def make_policy(method: str, seed: int) -> AskingPolicy:
+    return {"hardcoded": HardCodedMediator, "always": AlwaysMediator,
+            "random": lambda: RandomMediator(0.5, seed),
+            "when2ask": lambda: WhenToAskMediator(shipped_policy("when2ask")),
+            "never": lambda: NeverMediator(shipped_policy("never"))}[method]()
+
+
+def run_demo(config: DemoConfig) -> dict:
+    """Evaluates every method on the same seeded episodes; writes one JSON per method, the
+    table (Markdown and CSV), the shipped asking policy's learning curves and a hand-off
+    video (the first episode where Hard-coded fails after a hand-off and When2Ask gets
+    further, else episode 0)."""
+    from when2ask_manip.planner import Planner, PlannerConfig
+
+    out = Path(config.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    skills = make_actor(config.actor)
+    planner = Planner(PlannerConfig())
+    reports: dict[str, dict] = {}
+    start = time.perf_counter()
+    for method in config.methods:
+        never = method == "never"
+        env = MediatorEnv(None if never else planner.plan,
+                          MediatorConfig(split="test", mode="options" if never else "ask"),
+                          skills=skills)
+        report = evaluate(env, make_policy(method, config.seed), config.episodes, config.seed)
+        env.close()
+        report["actor"] = config.actor
+        write_json_atomic(out / f"{method}.json", report)
+        reports[method] = report
+    markdown, csv_text = results_table(list(reports.values()))
+    (out / "table.md").write_text(markdown + "\n")
+    (out / "table.csv").write_text(csv_text)
+    meta = json.loads(shipped_policy("when2ask").with_suffix(".json").read_text())
+    curves = None
+    if meta.get("curves"):
+        curves = out / "curves.png"
+        plot_curves(meta["curves"], curves)
+    video = None
+    if config.video and {"hardcoded", "when2ask"} <= set(reports):
+        video = _handoff_video(out, reports, skills, planner)
+    summary = {"actor": config.actor, "episodes": config.episodes, "table": markdown,
+               "wall_time_s": time.perf_counter() - start, "machine": platform.platform(),
+               "curves": str(curves) if curves else None, "video": video}
+    write_json_atomic(out / "results.json", summary)
+    return summary
+
+
+def _handoff_video(out: Path, reports: dict, skills, planner) -> dict:
+    stage = lambda r: r["stage1"] + r["stage2"] + r["stage3"]  # noqa: E731
+    pairs = zip(reports["hardcoded"]["episodes"], reports["when2ask"]["episodes"], strict=True)
+    chosen = next(((h, w) for h, w in pairs if not h["stage3"] and h["interactions"] >= 2
+                   and stage(w) > stage(h)), None)
+    h = chosen[0] if chosen else reports["hardcoded"]["episodes"][0]
+    env = MediatorEnv(planner.plan, MediatorConfig(split="test"), skills=skills)
+    info = write_handoff_video(out / "handoff.mp4", env, HardCodedMediator(),
+                               WhenToAskMediator(shipped_policy("when2ask")),
+                               h["seed"], h["spec_index"])
+    env.close()
+    return {"path": info["video"], "seed": h["seed"], "spec_index": h["spec_index"],
+            "handoff_failure": chosen is not None}

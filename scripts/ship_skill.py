@@ -1,0 +1,64 @@
+"""Evaluates a trained skill run on the test specs and ships it: an fp16 checkpoint without the
+optimizer in assets/checkpoints/skill_<name>.pt, and a JSON beside it (training command, steps,
+wall time, test success)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+from pathlib import Path
+
+from skills.actor import shipped_skill_checkpoint
+from skills.checkpoint import load_skill_policy, save_skill, skill_payload
+from skills.evaluate import evaluate_skill
+from when2ask_manip.atomic import write_json_atomic
+
+_DEFAULT_FLAGS = {"subprocess": True, "resume": False}
+
+
+def _train_command(config: dict) -> str:
+    from skills.train import TrainSkillConfig
+
+    defaults = TrainSkillConfig()
+    flags = []
+    for key, value in config.items():
+        if key in _DEFAULT_FLAGS or getattr(defaults, key) == value:
+            continue
+        flags.append(f"--{key.replace('_', '-')} {shlex.quote(str(value))}")
+    return "python scripts/train_skill.py " + " ".join(flags)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("run", type=Path, help="a train_skill.py --out-dir folder")
+    parser.add_argument("--checkpoint", default="last.pt", help="file in the run folder")
+    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    source = args.run / args.checkpoint
+    policy, payload = load_skill_policy(source)
+    skill = payload["skill"]
+    target = shipped_skill_checkpoint(skill)
+    report = evaluate_skill(skill, source, args.episodes, args.seed, split="test")
+    slim = skill_payload(policy, skill, payload["config"], payload["step"], payload["git_sha"],
+                         half=True, extra={"wall_s": payload.get("wall_s")})
+    save_skill(target, slim)
+    # fp16 rounding must not change the figure much: check the shipped file on a few episodes.
+    check = evaluate_skill(skill, target, min(20, args.episodes), args.seed, split="test")
+    meta = {"checkpoint": target.name, "skill": skill, "training_command":
+            _train_command(payload["config"]), "source": f"{source} ({args.checkpoint})",
+            "steps": payload["step"], "wall_time_s": payload.get("wall_s"),
+            "git_sha": payload["git_sha"],
+            "test": {k: report[k] for k in ("n", "seed", "success_rate", "ci95", "mean_steps",
+                                            "ms_per_step")},
+            "fp16_check_first_20": check["success_rate"],
+            "test_command": f"when2ask-manip eval-skill --skill {skill} --episodes "
+                            f"{args.episodes} --seed {args.seed} --json",
+            "size_bytes": target.stat().st_size}
+    write_json_atomic(target.with_suffix(".json"), meta)
+    print(f"{skill}: {report['success_rate']:.1%} over {args.episodes} test episodes -> {target} "
+          f"({meta['size_bytes'] / 1e6:.1f} MB)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,46 @@
+"""What each training stage bought: test success of the expert, the warm start, warm start + PPO
+and PPO from scratch, per skill, from the run folders train_skill.py wrote."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from skills.evaluate import evaluate_skill
+from when2ask_manip.atomic import write_json_atomic
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--skills", default="navigate,pick,place")
+    parser.add_argument("--runs", type=Path, default=Path("runs/skills"),
+                        help="holds <skill>/ (warm start + PPO) and <skill>_scratch/ runs")
+    parser.add_argument("--episodes", type=int, default=50)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("results/skill_ablation.json"))
+    args = parser.parse_args()
+    rows, report = [], {}
+    for skill in args.skills.split(","):
+        variants = {"(a) scripted expert": "scripted", "random actions": "random",
+                    "(b) DAgger warm start": args.runs / skill / "warm_start.pt",
+                    "(c) warm start + PPO": args.runs / skill / "last.pt",
+                    "(d) PPO from scratch": args.runs / f"{skill}_scratch" / "last.pt"}
+        for name, actor in variants.items():
+            if isinstance(actor, Path) and not actor.is_file():
+                print(f"skip {skill} {name}: {actor} missing")
+                continue
+            r = evaluate_skill(skill, actor, args.episodes, args.seed)
+            lo, hi = r["ci95"]
+            rows.append(f"| {skill} | {name} | {r['success_rate']:.1%} [{lo:.0%}, {hi:.0%}] | "
+                        f"{r['mean_steps']:.0f} |")
+            report[f"{skill}/{name}"] = {k: v for k, v in r.items() if k != "episodes"}
+            print(rows[-1], flush=True)
+    table = "\n".join(["| skill | policy | test success [95 % CI] | mean steps |",
+                       "|---|---|---|---|", *rows])
+    write_json_atomic(args.out, {"episodes": args.episodes, "seed": args.seed,
+                                 "table": table, "results": report})
+    print(table)
+
+
+if __name__ == "__main__":
+    main()
