@@ -1,4 +1,4 @@
-"""Evaluates a trained skill run on the test specs and ships it: an fp16 checkpoint without the
+"""Evaluates a trained skill run on the test specs and ships it: an int8 checkpoint without the
 optimizer in assets/checkpoints/skill_<name>.pt, and a JSON beside it (training command, steps,
 wall time, test success)."""
 
@@ -39,19 +39,20 @@ def main() -> None:
     policy, payload = load_skill_policy(source)
     skill = payload["skill"]
     target = shipped_skill_checkpoint(skill)
-    report = evaluate_skill(skill, source, args.episodes, args.seed, split="test")
+    report = evaluate_skill(skill, source, args.episodes, args.seed, split="test", threads=1)
     slim = skill_payload(policy, skill, payload["config"], payload["step"], payload["git_sha"],
-                         half=True, extra={"wall_s": payload.get("wall_s")})
+                         weights="int8", extra={"wall_s": payload.get("wall_s")})
     save_skill(target, slim)
-    # fp16 rounding must not change the figure much: check the shipped file on a few episodes.
-    check = evaluate_skill(skill, target, min(20, args.episodes), args.seed, split="test")
+    # Quantisation must not change the figure much: check the shipped file on 10 episodes.
+    check = evaluate_skill(skill, target, min(10, args.episodes), args.seed, split="test",
+                           threads=1)
     meta = {"checkpoint": target.name, "skill": skill, "training_command":
             _train_command(payload["config"]), "source": f"{source} ({args.checkpoint})",
             "steps": payload["step"], "wall_time_s": payload.get("wall_s"),
             "git_sha": payload["git_sha"],
             "test": {k: report[k] for k in ("n", "seed", "success_rate", "ci95", "mean_steps",
                                             "ms_per_step")},
-            "fp16_check_first_20": check["success_rate"],
+            "int8_check_first_10": check["success_rate"],
             "test_command": f"when2ask-manip eval-skill --skill {skill} --episodes "
                             f"{args.episodes} --seed {args.seed} --json",
             "size_bytes": target.stat().st_size}

@@ -17,19 +17,24 @@ def main() -> None:
                         help="holds <skill>/ (warm start + PPO) and <skill>_scratch/ runs")
     parser.add_argument("--episodes", type=int, default=50)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--variants", default="a,random,b,c,d",
+                        help="which rows: a, random, b, c, d")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--out", type=Path, default=Path("results/skill_ablation.json"))
     args = parser.parse_args()
     rows, report = [], {}
     for skill in args.skills.split(","):
-        variants = {"(a) scripted expert": "scripted", "random actions": "random",
-                    "(b) DAgger warm start": args.runs / skill / "warm_start.pt",
-                    "(c) warm start + PPO": args.runs / skill / "last.pt",
-                    "(d) PPO from scratch": args.runs / f"{skill}_scratch" / "last.pt"}
-        for name, actor in variants.items():
+        variants = {"a": ("(a) scripted expert", "scripted"),
+                    "random": ("random actions", "random"),
+                    "b": ("(b) DAgger warm start", args.runs / skill / "warm_start.pt"),
+                    "c": ("(c) warm start + PPO", args.runs / skill / "last.pt"),
+                    "d": ("(d) PPO from scratch", args.runs / f"{skill}_scratch" / "last.pt")}
+        for key in args.variants.split(","):
+            name, actor = variants[key]
             if isinstance(actor, Path) and not actor.is_file():
                 print(f"skip {skill} {name}: {actor} missing")
                 continue
-            r = evaluate_skill(skill, actor, args.episodes, args.seed)
+            r = evaluate_skill(skill, actor, args.episodes, args.seed, threads=args.threads)
             lo, hi = r["ci95"]
             rows.append(f"| {skill} | {name} | {r['success_rate']:.1%} [{lo:.0%}, {hi:.0%}] | "
                         f"{r['mean_steps']:.0f} |")

@@ -37,13 +37,40 @@ def build_policy(skill: str, **model_kwargs) -> SkillPolicy:
 
 
 def skill_payload(policy: SkillPolicy, skill: str, config: dict, step: int, git_sha: str,
-                  half: bool = False, extra: dict | None = None) -> dict:
-    """A dict of plain values, loadable with torch.load(weights_only=True)."""
-    state = {k: (v.half() if half and v.is_floating_point() else v.clone())
-             for k, v in policy.state_dict().items()}
+                  weights: str = "fp32", extra: dict | None = None) -> dict:
+    """A dict of plain values, loadable with torch.load(weights_only=True).
+
+    weights: "fp32", "fp16", or "int8" (large matrices as int8 with one fp32 scale per output
+    row, the rest fp16: ~1 byte per parameter, for shipping)."""
+    if weights not in ("fp32", "fp16", "int8"):
+        raise ValueError(f"weights={weights!r} is not allowed; use 'fp32', 'fp16' or 'int8'")
+    state, scales = {}, {}
+    for k, v in policy.state_dict().items():
+        v = v.detach().clone()
+        if v.is_floating_point() and weights != "fp32":
+            if weights == "int8" and v.dim() >= 2 and v.numel() >= 4096:
+                rows = v.reshape(v.shape[0], -1)
+                scale = rows.abs().amax(dim=1).clamp_min(1e-12) / 127.0
+                state[k] = torch.round(rows / scale[:, None]).to(torch.int8).reshape(v.shape)
+                scales[k] = scale.float()
+                continue
+            v = v.half()
+        state[k] = v
     return {"format_version": FORMAT_VERSION, "kind": KIND, "skill": skill,
-            "model_kwargs": dict(policy.kwargs), "state_dict": state, "config": config,
-            "step": step, "git_sha": git_sha, **(extra or {})}
+            "model_kwargs": dict(policy.kwargs), "state_dict": state, "weights": weights,
+            "int8_scales": scales, "config": config, "step": step, "git_sha": git_sha,
+            **(extra or {})}
+
+
+def _dequantize(payload: dict) -> dict[str, torch.Tensor]:
+    scales = payload.get("int8_scales", {})
+    out = {}
+    for k, v in payload["state_dict"].items():
+        if k in scales:
+            shape = v.shape
+            v = (v.reshape(shape[0], -1).float() * scales[k][:, None]).reshape(shape)
+        out[k] = v.float() if v.is_floating_point() else v
+    return out
 
 
 def save_skill(path: Path, payload: dict) -> None:
@@ -61,8 +88,7 @@ def load_skill_policy(path: Path) -> tuple[SkillPolicy, dict]:
                          f"format_version={payload.get('format_version')!r}; expected "
                          f"{KIND!r}, {FORMAT_VERSION})")
     policy = build_policy(payload["skill"], **payload["model_kwargs"])
-    policy.load_state_dict({k: v.float() if v.is_floating_point() else v
-                            for k, v in payload["state_dict"].items()})
+    policy.load_state_dict(_dequantize(payload))
     policy.eval()
     return policy, payload
 

@@ -6,6 +6,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from skills.chain import wilson_interval
 from skills.checkpoint import LearnedSkill, load_skill_policy
@@ -14,13 +15,16 @@ from when2ask_manip.options import Option
 
 
 def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
-                   split: str = "test", depth_size: int = 128) -> dict:
+                   split: str = "test", depth_size: int = 128, threads: int = 0) -> dict:
     """Success rate (95 % Wilson interval) over `episodes` seeded episodes (seed + k).
 
     actor: a checkpoint path (deterministic actions), "scripted" (the expert) or "random"
-    (uniform actions in [-1, 1], seeded: the floor any learned skill must beat)."""
+    (uniform actions in [-1, 1], seeded: the floor any learned skill must beat). threads: torch
+    threads (0: torch's default; 1 is faster when several evaluations share the cores)."""
     if episodes <= 0:
         raise ValueError(f"episodes={episodes!r} is not allowed; it must be a positive int")
+    if threads:
+        torch.set_num_threads(threads)
     env = SkillEnv(SkillEnvConfig(skill=skill, split=split, depth_size=depth_size))
     policy, rng = None, np.random.default_rng(seed)
     if actor not in ("scripted", "random"):

@@ -156,3 +156,23 @@ def bc_updates(policy: SkillPolicy, optimizer: torch.optim.Optimizer,
     tail = max(1, updates // 5)  # the last fifth: where the round ended
     return {"bc_loss": float(np.mean(losses[-tail:])),
             "value_loss": float(np.mean(v_losses[-tail:]))}
+
+
+@torch.no_grad()
+def refresh_states(policy: SkillPolicy, data: dict[str, np.ndarray], n_envs: int) -> None:
+    """Recomputes every column's initial LSTM state with the current policy, in place.
+
+    Columns are chunks in collection order (rollout-major, n_envs per rollout), so chunk r + 1
+    of env i continues chunk r of env i. States stored at collection time came from an older
+    policy; training on them would teach the LSTM to read states it never produces itself."""
+    m = data["starts"].shape[1]
+    if m % n_envs:
+        raise ValueError(f"{m} columns are not whole rollouts of {n_envs} envs")
+    state = policy.initial_state(n_envs)
+    for r in range(m // n_envs):
+        idx = np.arange(r * n_envs, (r + 1) * n_envs)
+        data["h0"][:, idx], data["c0"][:, idx] = state[0].numpy(), state[1].numpy()
+        obs = {k: torch.as_tensor(data[k][:, idx], dtype=torch.float32)
+               for k in ("depth", "sensors", "option")}
+        _, _, state = policy(obs, torch.as_tensor(data["prev_actions"][:, idx]),
+                             torch.as_tensor(data["starts"][:, idx]), state)

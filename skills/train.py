@@ -12,7 +12,14 @@ import numpy as np
 import torch
 
 from skills.checkpoint import build_policy, save_skill, skill_payload
-from skills.ppo import PPOConfig, bc_updates, columns, discounted_returns, ppo_update
+from skills.ppo import (
+    PPOConfig,
+    bc_updates,
+    columns,
+    discounted_returns,
+    ppo_update,
+    refresh_states,
+)
 from skills.rollout import Collector, Rollout, make_vec_env
 from skills.skill_env import SKILLS, SkillEnvConfig
 from when2ask_manip.atomic import write_atomic, write_json_atomic
@@ -174,6 +181,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
                     data = {key: np.concatenate([old[key], new[key]], 1) for key in new}
             _save_data(data_path, data)
             succ = [s for r in rollouts for s in r.episode_success]
+            refresh_states(run.policy, data, cfg.num_envs)
             stop_dim = 3 if cfg.skill == "navigate" else None  # SKILL_ACTION_INDEX order
             stats = bc_updates(run.policy, run.opt, data, data["returns"], cfg.bc_updates,
                                cfg.bc_batch_columns, rng, rare_dim=stop_dim,

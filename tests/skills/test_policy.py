@@ -114,3 +114,39 @@ def test_bad_checkpoints_are_named(tmp_path):
 def test_navigate_skill_rejects_a_pick_option(policy):
     with pytest.raises(ValueError, match="Pick"):
         LearnedSkill(policy, "navigate", Option.PICK)
+
+
+def test_refresh_states_chains_chunks_in_collection_order(policy):
+    """Chunk r + 1 of env i starts from the state chunk r of env i ended in."""
+    from skills.ppo import refresh_states
+
+    n, T2 = 2, 4
+    obs = _obs(T2, 2 * n, seed=3)
+    data = {k: v.numpy() for k, v in obs.items()}
+    data["prev_actions"] = np.zeros((T2, 2 * n, 8), np.float32)
+    data["starts"] = np.zeros((T2, 2 * n), bool)
+    data["starts"][0, :n] = True
+    data["h0"] = np.full((2, 2 * n, 64), 9.0, np.float32)  # stale junk
+    data["c0"] = np.full((2, 2 * n, 64), 9.0, np.float32)
+    refresh_states(policy, data, n)
+    with torch.no_grad():
+        _, _, (h, c) = policy({k: v[:, :n] for k, v in obs.items()}, torch.zeros(T2, n, 8),
+                              torch.as_tensor(data["starts"][:, :n]), policy.initial_state(n))
+    np.testing.assert_allclose(data["h0"][:, n:], h.numpy(), atol=1e-6)
+    np.testing.assert_allclose(data["c0"][:, n:], c.numpy(), atol=1e-6)
+    assert np.all(data["h0"][:, :n] == 0.0)
+
+
+def test_int8_checkpoint_is_small_and_close(policy, tmp_path):
+    save_skill(tmp_path / "q.pt", skill_payload(policy, "pick", {}, 0, "x", weights="int8"))
+    save_skill(tmp_path / "f.pt", skill_payload(policy, "pick", {}, 0, "x"))
+    assert (tmp_path / "q.pt").stat().st_size < 0.4 * (tmp_path / "f.pt").stat().st_size
+    quant, _ = load_skill_policy(tmp_path / "q.pt")
+    obs = _obs(T, B)
+    args = (torch.zeros(T, B, 8), torch.zeros(T, B, dtype=torch.bool))
+    with torch.no_grad():
+        a, _, _ = policy(obs, *args, policy.initial_state(B))
+        b, _, _ = quant(obs, *args, quant.initial_state(B))
+    assert (a - b).abs().max() < 0.05 * a.abs().max() + 1e-3
+    with pytest.raises(ValueError, match="weights='int4'"):
+        skill_payload(policy, "pick", {}, 0, "x", weights="int4")

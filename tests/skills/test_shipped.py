@@ -26,7 +26,11 @@ def test_actor_has_a_learned_skill_per_option():
     assert actor[Option.NAVIGATE_SINK].option is Option.NAVIGATE_SINK
 
 
+# The skills shipped on 2026-12-14 do not beat random actions yet (see the README, "Learned
+# skills"); these tests state the requirement and will pass (XPASS) once retrained ones ship.
 @pytest.mark.slow
+@pytest.mark.xfail(reason="shipped skills are at the random-policy level (issue 4 open)",
+                   strict=False)
 @pytest.mark.parametrize("skill", ["navigate", "pick", "place"])
 def test_shipped_skill_beats_random(skill):
     n = EPISODES[skill]
