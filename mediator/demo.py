@@ -27,11 +27,11 @@ METHODS = ("hardcoded", "always", "random", "never", "when2ask")
 class DemoConfig:
     """Arguments of the demo job."""
 
-    episodes: int = 20  # held-out test episodes per method (the paper: 250)
+    episodes: int = 10  # held-out test episodes per method (the paper: 250)
     seed: int = 0  # episode k uses reset seed seed + k on test spec k (mod 100)
     out_dir: Path = Path("results/demo")  # <method>.json, table.md/csv, curves.png, handoff.mp4
     methods: tuple[str, ...] = METHODS  # which methods to compare
-    actor: str = "learned"  # skills: the shipped learned checkpoints or the scripted experts
+    actor: str = "scripted"  # skills: the scripted experts or the shipped learned checkpoints
     video: bool = True  # render one Hard-coded vs When2Ask hand-off video
 
     def __post_init__(self) -> None:

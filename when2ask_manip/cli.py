@@ -245,14 +245,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = sub.add_parser("demo", help="the paper's comparison on held-out episodes: table, "
                           "curves, hand-off video")
-    demo.add_argument("--episodes", type=_positive_int, default=20,
-                      help="test episodes per method (20; the paper's protocol: 250)")
+    demo.add_argument("--episodes", type=_positive_int, default=10,
+                      help="test episodes per method (10; the paper's protocol: 250)")
     demo.add_argument("--seed", type=int, default=0, help="reset seed of the first episode")
     demo.add_argument("--out-dir", type=Path, default=Path("results/demo"))
     demo.add_argument("--methods", default="hardcoded,always,random,never,when2ask",
                       help="comma-separated subset of the five methods")
-    demo.add_argument("--actor", default="learned", choices=["learned", "scripted"],
-                      help="skills: the shipped learned checkpoints or the scripted experts")
+    demo.add_argument("--actor", default="scripted", choices=["scripted", "learned"],
+                      help="skills: the scripted experts (default: the shipped learned skills "
+                      "are not yet better than random) or the learned checkpoints")
     demo.add_argument("--no-video", action="store_true", help="skip the hand-off video")
     demo.set_defaults(func=_demo)
 
