@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import tempfile
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+
+from when2ask_manip.atomic import write_atomic
+from when2ask_manip.paths import git_sha
 
 
 @dataclass(frozen=True)
@@ -37,14 +37,6 @@ class TrainMediatorConfig:
             raise ValueError(f"method={self.method!r} is not allowed; use 'when2ask' or 'never'")
         if self.actor not in ("scripted", "learned"):
             raise ValueError(f"actor={self.actor!r} is not allowed; use 'scripted' or 'learned'")
-
-
-def _git_sha() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                              cwd=Path(__file__).parent, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def _make_env(config: TrainMediatorConfig, rank: int):
@@ -117,10 +109,7 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
                 self.episodes = []
 
         def _save(self) -> None:
-            fd, tmp = tempfile.mkstemp(dir=out, prefix=".last.", suffix=".zip")
-            os.close(fd)
-            model.save(tmp)
-            os.replace(tmp, last)
+            write_atomic(last, model.save, suffix=".zip")
             _write_json(curves_path, curves)
 
     callback = Curves()
@@ -132,7 +121,7 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
     venv.close()
     from mediator.checkpoint import save_asking_policy
 
-    sha = _git_sha()
+    sha = git_sha()
     name = "never_policy.pt" if config.method == "never" else "asking_policy.pt"
     save_asking_policy(model.policy, out / name, asdict(config),
                        int(model.num_timesteps), sha)

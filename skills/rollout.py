@@ -36,10 +36,6 @@ def pool_depth(depth: np.ndarray, size: int) -> np.ndarray:
     return depth.reshape(*lead, size, k, size, k, 1).mean(axis=(-4, -2))
 
 
-def to_torch(obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
-    return {k: torch.as_tensor(v, dtype=torch.float32) for k, v in obs.items()}
-
-
 @dataclass
 class Rollout:
     """T steps of N envs, time-major, plus the recurrent state at the first step."""

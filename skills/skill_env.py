@@ -148,9 +148,9 @@ class SkillEnv(gym.Env):
         if action.shape != self.action_space.shape:
             raise ValueError(f"action has shape {action.shape}; the {self.skill} skill takes "
                              f"{self.action_space.shape}")
-        state = self.env.privileged_state()
+        # _was_holding is the holding state the last step ended in: no second state read.
         obs, _, terminated, truncated, info = self.env.step(
-            to_env_action(self.skill, action, state.holding))
+            to_env_action(self.skill, action, self._was_holding))
         self._steps += 1
         state = self.env.privileged_state()
         potential = self._potential_of(state)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import shutil
-import subprocess
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -23,6 +22,7 @@ from skills.ppo import (
 from skills.rollout import Collector, Rollout, make_vec_env
 from skills.skill_env import SKILLS, SkillEnvConfig
 from when2ask_manip.atomic import write_atomic, write_json_atomic
+from when2ask_manip.paths import git_sha
 
 
 @dataclass(frozen=True)
@@ -64,14 +64,6 @@ class TrainSkillConfig:
         if self.depth_size % self.input_size:
             raise ValueError(f"depth_size={self.depth_size} must be a multiple of "
                              f"input_size={self.input_size}")
-
-
-def git_sha() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                              cwd=Path(__file__).parent, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 class _Run:

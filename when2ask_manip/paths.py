@@ -1,4 +1,4 @@
-"""Locates the project's asset folder, from a source checkout or an installed wheel."""
+"""Locates the project's asset folder (source checkout or installed wheel) and its commit."""
 
 from __future__ import annotations
 
@@ -28,3 +28,14 @@ def asset_path(*parts: str) -> Path:
     if not path.exists():
         raise FileNotFoundError(f"asset {'/'.join(parts)!r} not found under {assets_dir()}")
     return path
+
+
+def git_sha() -> str:
+    """The commit of the code that is running (recorded in checkpoints), or "unknown"."""
+    import subprocess
+
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                              cwd=_PACKAGE_DIR, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
