@@ -10,6 +10,10 @@ from torch import nn
 from torchvision.models.resnet import BasicBlock
 
 N_OPTIONS = 4
+# Sensor dims that are positions or distances relative to a sub-goal (apple and sink relative to
+# the end-effector, distances and bearings from the base, end-effector minus rest): the skills
+# must resolve centimetres in them, far below the scale of the joint angles beside them.
+FINE_SENSOR_DIMS = slice(11, 24)
 
 
 def _group_norm(channels: int) -> nn.GroupNorm:
@@ -52,20 +56,28 @@ class DepthResNet(nn.Module):
 class SkillFeatures(BaseFeaturesExtractor):
     """SB3-style extractor: depth ResNet features ++ sensor and option embedding.
 
-    Observation dict: depth (B, S, S, 1) in [0, 1], sensors (B, 24), option (B, 4)."""
+    Observation dict: depth (B, S, S, 1) in [0, 1], sensors (B, 24), option (B, 4).
+    fine_scale > 0 also feeds tanh(fine_scale * x) of the FINE_SENSOR_DIMS: a saturating
+    magnified copy, so that a few centimetres of error move the input as much as a joint does."""
 
     def __init__(self, observation_space: gym.spaces.Dict, base_planes: int = 32,
-                 input_size: int = 32, sensor_embed: int = 128) -> None:
+                 input_size: int = 32, sensor_embed: int = 128, fine_scale: float = 0.0
+                 ) -> None:
         resnet = DepthResNet(base_planes, input_size)
         n_sensors = observation_space["sensors"].shape[0]
         super().__init__(observation_space, resnet.out_dim + sensor_embed)
         self.resnet = resnet
-        self.sensor_mlp = nn.Sequential(nn.Linear(n_sensors + N_OPTIONS, sensor_embed), nn.ReLU())
+        self.fine_scale = fine_scale
+        n_fine = FINE_SENSOR_DIMS.stop - FINE_SENSOR_DIMS.start if fine_scale > 0 else 0
+        n_in = n_sensors + N_OPTIONS + n_fine
+        self.sensor_mlp = nn.Sequential(nn.Linear(n_in, sensor_embed), nn.ReLU())
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         depth = obs["depth"].permute(0, 3, 1, 2)  # (B, 1, S, S)
-        return torch.cat([self.resnet(depth),
-                          self.sensor_mlp(torch.cat([obs["sensors"], obs["option"]], -1))], -1)
+        parts = [obs["sensors"], obs["option"]]
+        if self.fine_scale > 0:
+            parts.append(torch.tanh(self.fine_scale * obs["sensors"][:, FINE_SENSOR_DIMS]))
+        return torch.cat([self.resnet(depth), self.sensor_mlp(torch.cat(parts, -1))], -1)
 
 
 class SkillPolicy(nn.Module):
@@ -76,14 +88,15 @@ class SkillPolicy(nn.Module):
 
     def __init__(self, observation_space: gym.spaces.Dict, action_dim: int,
                  base_planes: int = 32, input_size: int = 32, hidden_size: int = 512,
-                 lstm_layers: int = 2, action_embed: int = 32, log_std_init: float = -1.6
-                 ) -> None:
+                 lstm_layers: int = 2, action_embed: int = 32, log_std_init: float = -1.6,
+                 fine_scale: float = 0.0) -> None:
         super().__init__()
         self.kwargs = dict(action_dim=action_dim, base_planes=base_planes,
                            input_size=input_size, hidden_size=hidden_size,
                            lstm_layers=lstm_layers, action_embed=action_embed,
-                           log_std_init=log_std_init)
-        self.features = SkillFeatures(observation_space, base_planes, input_size)
+                           log_std_init=log_std_init, fine_scale=fine_scale)
+        self.features = SkillFeatures(observation_space, base_planes, input_size,
+                                      fine_scale=fine_scale)
         self.action_dim = action_dim
         self.prev_action = nn.Linear(action_dim, action_embed)
         self.lstm = nn.LSTM(self.features.features_dim + action_embed, hidden_size, lstm_layers)

@@ -38,6 +38,7 @@ class TrainSkillConfig:
     input_size: int = 32  # policy depth input side (32: ~3.5x the training rate of 64 on CPU)
     base_planes: int = 32  # ResNet18 width (Habitat: 32)
     hidden_size: int = 512  # LSTM width
+    fine_scale: float = 0.0  # > 0: also feed tanh(fine_scale * x) of the sub-goal-relative sensors
     warm_start_steps: int = 20_000  # env steps of DAgger data (0: PPO from scratch)
     dagger_rounds: int = 4  # expert share per round: 1, 1/2, 1/4, ... then 0 in the last
     bc_updates: int = 300  # behaviour-cloning gradient steps after each round
@@ -74,7 +75,8 @@ class _Run:
         self.out = Path(cfg.out_dir)
         torch.manual_seed(cfg.seed)
         self.policy = build_policy(cfg.skill, input_size=cfg.input_size,
-                                   base_planes=cfg.base_planes, hidden_size=cfg.hidden_size)
+                                   base_planes=cfg.base_planes, hidden_size=cfg.hidden_size,
+                                   fine_scale=cfg.fine_scale)
         self.phase, self.round, self.steps, self.ppo_steps, self.wall = "dagger", 0, 0, 0, 0.0
         self.history: list[dict] = []
         self.opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.bc_lr)

@@ -150,3 +150,25 @@ def test_int8_checkpoint_is_small_and_close(policy, tmp_path):
     assert (a - b).abs().max() < 0.05 * a.abs().max() + 1e-3
     with pytest.raises(ValueError, match="weights='int4'"):
         skill_payload(policy, "pick", {}, 0, "x", weights="int4")
+
+
+def test_fine_sensor_input_resolves_centimetres_and_round_trips(tmp_path):
+    torch.manual_seed(0)
+    fine = build_policy("pick", hidden_size=32, base_planes=8, fine_scale=10.0).eval()
+    feats = fine.features
+    obs = {k: v[0] for k, v in _obs(1, 2).items()}
+    moved = {**obs, "sensors": obs["sensors"].clone()}
+    moved["sensors"][:, 11] += 0.02  # 2 cm more apple offset along x
+    assert feats.sensor_mlp[0].in_features == 24 + 4 + 13  # raw, option, magnified copy
+    with torch.no_grad():
+        w = feats.sensor_mlp[0].weight
+        w[:, :28] = 0.0  # only the magnified copy reaches the features now
+        assert not torch.allclose(feats(obs), feats(moved))
+    path = tmp_path / "fine.pt"
+    save_skill(path, skill_payload(fine, "pick", {}, 0, "test"))
+    loaded, _ = load_skill_policy(path)
+    assert loaded.kwargs["fine_scale"] == 10.0
+    x = _obs(T, B)
+    args = (torch.zeros(T, B, 8), torch.zeros(T, B, dtype=torch.bool), loaded.initial_state(B))
+    with torch.no_grad():
+        assert torch.allclose(fine(x, *args)[0], loaded(x, *args)[0], atol=1e-6)
