@@ -28,6 +28,14 @@ def test_eval_queries_use_both_phrasings_without_duplicates():
     assert {p for _, _, p in queries} == {"train", "heldout"}
 
 
+def test_no_heldout_wording_is_used_in_fine_tuning():
+    heldout = set(V.PHRASINGS["heldout"].values())
+    augment = {p for phrases in V.AUGMENT_PHRASINGS.values() for p in phrases}
+    assert set(V.AUGMENT_PHRASINGS) == set(V.FACTS)
+    assert not heldout & augment
+    assert not heldout & set(V.FACTS)
+
+
 def test_strict_and_lenient_fact_checking():
     with pytest.raises(ValueError, match="unknown fact.*'robot is dancing'"):
         V.validate_facts(["robot is dancing"])

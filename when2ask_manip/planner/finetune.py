@@ -19,14 +19,14 @@ class FinetuneConfig:
     """LoRA hyper-parameters and the schedule."""
 
     template: str = "pickplace_tuned_v1"  # prompt the adapter is tuned for (and used with)
-    steps: int = 220  # optimiser steps
+    steps: int = 300  # optimiser steps
     batch_size: int = 8  # prompts per step
     lr: float = 1e-3  # AdamW learning rate
     rank: int = 8  # LoRA rank
     alpha: int = 16  # LoRA scale numerator
     dropout: float = 0.05  # LoRA dropout
     shuffles: int = 6  # random fact orders per distinct training observation
-    paraphrases: int = 10  # random re-wordings (from AUGMENT_PHRASINGS) per observation
+    paraphrases: int = 16  # random re-wordings (from AUGMENT_PHRASINGS) per observation
     seed: int = 0  # data order and initialisation
 
 

@@ -30,8 +30,8 @@ FACT_MEANINGS = {
 
 # Paraphrases: fine-tuning reads the "train" wording and the "augment" ones (so it learns
 # meanings, not strings); planner-eval asks in "train" and "heldout" wording, and no "heldout"
-# phrase is ever seen in fine-tuning, so it measures more than memorised strings.
-AUGMENT_PHRASINGS = {
+# phrase is ever seen in fine-tuning (a test checks), so it measures more than memorised strings.
+_HAND_WRITTEN = {
     APPLE_VISIBLE: ("the camera sees the apple", "apple in view", "the apple is in sight",
                     "the apple is visible to the robot"),
     APPLE_IN_REACH: ("the arm can reach the apple", "apple reachable",
@@ -49,18 +49,36 @@ AUGMENT_PHRASINGS = {
     APPLE_IN_SINK: ("the apple lies in the sink", "apple placed in sink",
                     "the sink contains the apple", "the apple is now in the sink"),
 }
-PHRASINGS = {
-    APPLE_VISIBLE: ("the camera sees the apple", "apple in view", "the apple is in sight"),
-    APPLE_IN_REACH: ("the arm can reach the apple", "apple reachable",
-                     "the apple is within arm's length"),
-    HOLDING: ("the apple is held by the robot", "robot holds the apple",
-              "the apple is in the robot's hand"),
-    NOT_HOLDING: ("the robot holds nothing", "no apple in hand", "nothing in the gripper"),
-    NEAR_TABLE: ("the robot stands by the table", "table is close", "the table is nearby"),
-    NEAR_SINK: ("the robot stands by the sink", "sink is close", "the sink is nearby"),
-    APPLE_IN_SINK: ("the apple lies in the sink", "apple placed in sink",
-                    "the sink contains the apple"),
+# Compositional re-wordings (subject x predicate), so that tuning sees each meaning in many
+# grammatical shapes (negations, possessives, prepositions) rather than a few fixed strings.
+_SUBJECTS = ("the robot", "robot", "the mobile manipulator")
+_GRIPPERS = ("the gripper", "the hand", "the robot's hand", "the end effector")
+_COMPOSED = {
+    APPLE_VISIBLE: [f"{a} {p}" for a in ("the apple", "apple") for p in (
+        "is in the camera's view", "shows up in the camera image", "is seen by the camera",
+        "is observed")] + [f"{s} sees the apple" for s in _SUBJECTS],
+    APPLE_IN_REACH: [f"{a} {p}" for a in ("the apple", "apple") for p in (
+        "is reachable", "can be reached", "is within grasping distance",
+        "is near enough to pick up", "can be picked up from here")]
+    + [f"{s} can reach the apple" for s in _SUBJECTS],
+    HOLDING: [f"{s} {v} the apple" for s in (*_SUBJECTS, *_GRIPPERS)
+              for v in ("holds", "is gripping", "has", "carries", "has grasped")]
+    + [f"the apple is in {g}" for g in _GRIPPERS],
+    NOT_HOLDING: [f"{g} {p}" for g in _GRIPPERS for p in (
+        "holds nothing", "is empty", "is open and empty", "has nothing in it")]
+    + [f"{s} {p}" for s in _SUBJECTS for p in (
+        "is not holding anything", "has no apple", "carries nothing",
+        "does not hold the apple", "is empty-handed")],
+    NEAR_TABLE: [f"{s} is {p} the table" for s in (*_SUBJECTS, "the base") for p in (
+        "near", "by", "beside", "at", "close to", "in front of")],
+    NEAR_SINK: [f"{s} is {p} the sink" for s in (*_SUBJECTS, "the base") for p in (
+        "near", "by", "beside", "at", "close to", "in front of")],
+    APPLE_IN_SINK: [f"{a} {p} the sink" for a in ("the apple", "apple") for p in (
+        "is within", "lies in", "sits in", "has been put in", "has been placed in",
+        "rests in")],
 }
+AUGMENT_PHRASINGS = {f: tuple(dict.fromkeys((*_HAND_WRITTEN[f], *_COMPOSED[f])))
+                     for f in _HAND_WRITTEN}
 PHRASINGS = {
     "train": {f: f for f in FACTS},
     "heldout": {
