@@ -26,12 +26,16 @@ def test_actor_has_a_learned_skill_per_option():
     assert actor[Option.NAVIGATE_SINK].option is Option.NAVIGATE_SINK
 
 
-# The skills shipped on 2026-12-14 do not beat random actions yet (see the README, "Learned
-# skills"); these tests state the requirement and will pass (XPASS) once retrained ones ship.
+# Navigate and Place as shipped do not beat random actions reliably (see the README, "Learned
+# skills"); their cases state the requirement and will pass (XPASS) once retrained ones ship.
+# Pick (35 % on 100 test episodes vs 0 % for random actions) must beat random.
+_NOT_YET = pytest.mark.xfail(reason="shipped skill is at the random-policy level (issue 4 open)",
+                             strict=False)
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(reason="shipped skills are at the random-policy level (issue 4 open)",
-                   strict=False)
-@pytest.mark.parametrize("skill", ["navigate", "pick", "place"])
+@pytest.mark.parametrize("skill", [pytest.param("navigate", marks=_NOT_YET), "pick",
+                                   pytest.param("place", marks=_NOT_YET)])
 def test_shipped_skill_beats_random(skill):
     n = EPISODES[skill]
     learned = evaluate_skill(skill, shipped_skill_checkpoint(skill), n, seed=500)
