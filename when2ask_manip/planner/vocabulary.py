@@ -53,6 +53,13 @@ _HAND_WRITTEN = {
 # grammatical shapes (negations, possessives, prepositions) rather than a few fixed strings.
 _SUBJECTS = ("the robot", "robot", "the mobile manipulator")
 _GRIPPERS = ("the gripper", "the hand", "the robot's hand", "the end effector")
+
+
+def _near(place: str) -> list[str]:
+    return [f"{s} is {p} {place}" for s in (*_SUBJECTS, "the base")
+            for p in ("near", "by", "beside", "at", "close to", "in front of")]
+
+
 _COMPOSED = {
     APPLE_VISIBLE: [f"{a} {p}" for a in ("the apple", "apple") for p in (
         "is in the camera's view", "shows up in the camera image", "is seen by the camera",
@@ -69,10 +76,8 @@ _COMPOSED = {
     + [f"{s} {p}" for s in _SUBJECTS for p in (
         "is not holding anything", "has no apple", "carries nothing",
         "does not hold the apple", "is empty-handed")],
-    NEAR_TABLE: [f"{s} is {p} the table" for s in (*_SUBJECTS, "the base") for p in (
-        "near", "by", "beside", "at", "close to", "in front of")],
-    NEAR_SINK: [f"{s} is {p} the sink" for s in (*_SUBJECTS, "the base") for p in (
-        "near", "by", "beside", "at", "close to", "in front of")],
+    NEAR_TABLE: _near("the table"),
+    NEAR_SINK: _near("the sink"),
     APPLE_IN_SINK: [f"{a} {p} the sink" for a in ("the apple", "apple") for p in (
         "is within", "lies in", "sits in", "has been put in", "has been placed in",
         "rests in")],
