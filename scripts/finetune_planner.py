@@ -39,12 +39,16 @@ def main() -> None:
     parser.add_argument("--lr", type=float, default=defaults.lr)
     parser.add_argument("--rank", type=int, default=defaults.rank)
     parser.add_argument("--seed", type=int, default=defaults.seed)
+    parser.add_argument("--lr-schedule", default=defaults.lr_schedule,
+                        help="constant, or cosine (linear warm-up, then decay to 0)")
+    parser.add_argument("--warmup-steps", type=int, default=defaults.warmup_steps)
     parser.add_argument("--out", type=Path, default=assets_dir() / ADAPTER_DIR)
     args = parser.parse_args()
     observations = training_observations()
     for facts, answer in observations:
         print(f"{answer.value:<20} {facts}")
-    config = FinetuneConfig(steps=args.steps, lr=args.lr, rank=args.rank, seed=args.seed)
+    config = FinetuneConfig(steps=args.steps, lr=args.lr, rank=args.rank, seed=args.seed,
+                            lr_schedule=args.lr_schedule, warmup_steps=args.warmup_steps)
     meta = train_lora(observations, args.out, config)
     print(json.dumps(meta, indent=1))
     print(f"wrote {args.out}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import random
 import time
 from dataclasses import asdict, dataclass
@@ -12,6 +13,8 @@ from when2ask_manip.options import Option
 from when2ask_manip.planner.local_model import LocalModel
 from when2ask_manip.planner.prompts import PromptTemplate
 from when2ask_manip.planner.vocabulary import APPLE_VISIBLE, AUGMENT_PHRASINGS
+
+LR_SCHEDULES = ("constant", "cosine")
 
 
 @dataclass(frozen=True)
@@ -28,6 +31,25 @@ class FinetuneConfig:
     shuffles: int = 6  # random fact orders per distinct training observation
     paraphrases: int = 16  # random re-wordings (from AUGMENT_PHRASINGS) per observation
     seed: int = 0  # data order and initialisation
+    lr_schedule: str = "constant"  # "constant", or "cosine": linear warm-up, cosine decay to 0
+    warmup_steps: int = 20  # cosine schedule only: steps of linear warm-up
+
+    def __post_init__(self) -> None:
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"lr_schedule={self.lr_schedule!r}; allowed: {LR_SCHEDULES}")
+        if self.steps < 1 or not 0 <= self.warmup_steps < self.steps:
+            raise ValueError(f"steps={self.steps}, warmup_steps={self.warmup_steps}: need "
+                             "steps >= 1 and 0 <= warmup_steps < steps")
+
+
+def lr_factor(step: int, config: FinetuneConfig) -> float:
+    """Multiplier of config.lr at optimiser step `step` (0-based)."""
+    if config.lr_schedule == "constant":
+        return 1.0
+    if step < config.warmup_steps:
+        return (step + 1) / config.warmup_steps
+    progress = (step - config.warmup_steps) / max(1, config.steps - config.warmup_steps)
+    return 0.5 * (1.0 + math.cos(math.pi * progress))
 
 
 def build_examples(observations: list[tuple[list[str], Option]], shuffles: int,
@@ -80,6 +102,7 @@ def train_lora(observations: list[tuple[list[str], Option]], out_dir: Path,
     model.train()
     optimizer = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad],
                                   lr=config.lr)
+    schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda k: lr_factor(k, config))
     rng = random.Random(config.seed)
     pad = lm.tokenizer.pad_token_id or 0
     start = time.perf_counter()
@@ -107,6 +130,7 @@ def train_lora(observations: list[tuple[list[str], Option]], out_dir: Path,
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
+        schedule.step()
         losses.append(loss.item())
         if step % 10 == 0 or step == config.steps - 1:
             log(f"step {step:4d}  loss {losses[-1]:.4f}  {time.perf_counter() - start:.0f} s",
