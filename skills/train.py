@@ -104,6 +104,11 @@ class _Run:
         self.phase, self.round = p["phase"], p["round"]
         self.steps, self.ppo_steps, self.wall = p["step"], p["ppo_steps_done"], p["wall_s"]
         self.history = p["history"]
+        if self.phase != "dagger" and self.ppo_steps == 0 and self.round < self.cfg.dagger_rounds:
+            # Resumed with more --dagger-rounds before any PPO step: the warm start goes on
+            # (fresh behaviour-cloning Adam: the saved optimizer is PPO's, never stepped).
+            self.phase = "dagger"
+            return
         if self.phase != "dagger":
             self._enter_ppo()
         self.opt.load_state_dict(p["optimizer"])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 import torch
 
@@ -36,6 +37,19 @@ def test_train_writes_and_resumes(tmp_path):
     assert any(not torch.equal(before[k], after[k]) for k in before)
     policy, payload = load_skill_policy(run / "last.pt")
     assert payload["skill"] == "place" and payload["model_kwargs"]["hidden_size"] == 32
+
+
+def test_resume_with_more_dagger_rounds_extends_the_warm_start(tmp_path):
+    train_skill(_config(tmp_path, dagger_rounds=1, warm_start_steps=64, ppo_steps=0))
+    run = tmp_path / "run"
+    # Same rounds of 64 steps each: two more rounds, the last one policy-only.
+    more = train_skill(_config(tmp_path, dagger_rounds=3, warm_start_steps=192, ppo_steps=0,
+                               resume=True))
+    assert more["phase"] == "done" and more["steps"] == 192
+    history = json.loads((run / "metrics.json").read_text())["history"]
+    assert [(h["round"], h["expert_prob"]) for h in history] == [(0, 0.0), (1, 0.5), (2, 0.0)]
+    with np.load(run / "dagger_data.npz") as data:
+        assert data["starts"].shape[1] == 3 * 2  # every round's sequences kept (2 envs)
 
 
 def test_bad_config_is_named(tmp_path):
