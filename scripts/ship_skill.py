@@ -1,6 +1,6 @@
-"""Evaluates a trained skill run on the test specs and ships it: an int8 checkpoint without the
-optimizer in assets/checkpoints/skill_<name>.pt, and a JSON beside it (training command, steps,
-wall time, test success)."""
+"""Ships a trained skill run: an int8 checkpoint without the optimizer in
+assets/checkpoints/skill_<name>.pt, evaluated on the test specs, and a JSON beside it (training
+command, steps, wall time, the shipped file's test success)."""
 
 from __future__ import annotations
 
@@ -39,12 +39,13 @@ def main() -> None:
     policy, payload = load_skill_policy(source)
     skill = payload["skill"]
     target = shipped_skill_checkpoint(skill)
-    report = evaluate_skill(skill, source, args.episodes, args.seed, split="test", threads=1)
     slim = skill_payload(policy, skill, payload["config"], payload["step"], payload["git_sha"],
                          weights="int8", extra={"wall_s": payload.get("wall_s")})
     save_skill(target, slim)
-    # Quantisation must not change the figure much: check the shipped file on 10 episodes.
-    check = evaluate_skill(skill, target, min(10, args.episodes), args.seed, split="test",
+    # The figure is the shipped (int8) file's, the one eval-skill reproduces; the fp32 source
+    # on the first 10 episodes shows what quantisation changed.
+    report = evaluate_skill(skill, target, args.episodes, args.seed, split="test", threads=1)
+    check = evaluate_skill(skill, source, min(10, args.episodes), args.seed, split="test",
                            threads=1)
     meta = {"checkpoint": target.name, "skill": skill, "training_command":
             _train_command(payload["config"]), "source": f"{source} ({args.checkpoint})",
@@ -52,7 +53,7 @@ def main() -> None:
             "git_sha": payload["git_sha"],
             "test": {k: report[k] for k in ("n", "seed", "success_rate", "ci95", "mean_steps",
                                             "ms_per_step")},
-            "int8_check_first_10": check["success_rate"],
+            "fp32_source_first_10": check["success_rate"],
             "test_command": f"when2ask-manip eval-skill --skill {skill} --episodes "
                             f"{args.episodes} --seed {args.seed} --json",
             "size_bytes": target.stat().st_size}
