@@ -206,7 +206,8 @@ def _eval_skill(args: argparse.Namespace) -> int:
         raise ValueError("--scripted and --random are exclusive: pick one actor")
     actor = ("scripted" if args.scripted else "random" if args.random
              else args.checkpoint or shipped_skill_checkpoint(args.skill))
-    report = evaluate_skill(args.skill, actor, args.episodes, args.seed, args.split)
+    report = evaluate_skill(args.skill, actor, args.episodes, args.seed, args.split,
+                            threads=args.threads)
     lo, hi = report["ci95"]
     print(f"{args.skill} ({report['actor']}): success {report['success_rate']:.1%} "
           f"[{lo:.1%}, {hi:.1%}] over {report['n']} {args.split} episodes, "
@@ -319,6 +320,8 @@ def build_parser() -> argparse.ArgumentParser:
     es.add_argument("--split", default="test", choices=["train", "test"])
     es.add_argument("--json", action="store_true", help="one JSON object as the last line")
     es.add_argument("--out", type=Path, default=None, help="write the report with episodes")
+    es.add_argument("--threads", type=int, default=0,
+                    help="torch threads (0: torch's default; 1 when evaluations share the cores)")
     es.set_defaults(func=_eval_skill)
 
     table = sub.add_parser("table", help="combine evaluate JSON files into the paper's Table 2")

@@ -9,7 +9,7 @@ from skills.checkpoint import load_skill
 from skills.evaluate import evaluate_skill
 from when2ask_manip.options import Option
 
-EPISODES = {"navigate": 6, "pick": 6, "place": 10}
+EPISODES = {"navigate": 6, "pick": 6, "place": 20}
 
 
 @pytest.mark.parametrize("skill", ["navigate", "pick", "place"])
@@ -26,16 +26,17 @@ def test_actor_has_a_learned_skill_per_option():
     assert actor[Option.NAVIGATE_SINK].option is Option.NAVIGATE_SINK
 
 
-# Navigate and Place as shipped do not beat random actions reliably (see the README, "Learned
-# skills"); their cases state the requirement and will pass (XPASS) once retrained ones ship.
-# Pick (35 % on 100 test episodes vs 0 % for random actions) must beat random.
-_NOT_YET = pytest.mark.xfail(reason="shipped skill is at the random-policy level (issue 4 open)",
+# Navigate as shipped does not beat random actions (see the README, "Learned skills"); its case
+# states the requirement and will pass (XPASS) once a retrained one ships. Pick (35 % on 100
+# test episodes vs 0 % for random actions) and Place (82 % on 200 vs 53 % on 30: the rest pose
+# already hangs the apple over the basin, hence 20 episodes here) must beat random.
+_NOT_YET = pytest.mark.xfail(reason="shipped Navigate is at the random-policy level (issue 4 open)",
                              strict=False)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("skill", [pytest.param("navigate", marks=_NOT_YET), "pick",
-                                   pytest.param("place", marks=_NOT_YET)])
+                                   "place"])
 def test_shipped_skill_beats_random(skill):
     n = EPISODES[skill]
     learned = evaluate_skill(skill, shipped_skill_checkpoint(skill), n, seed=500)
