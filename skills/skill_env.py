@@ -75,10 +75,14 @@ class SkillEnvConfig:
     success_bonus: float = 2.5
     event_bonus: float = 1.0  # grasp (Pick) or release into the basin (Place)
     failure_penalty: float = 1.0  # dropping the apple, a wrong stop, the apple on the floor
+    stop_label_fraction: float = 0.0  # Navigate: DAgger labels stop inside this share of the box
 
     def __post_init__(self) -> None:
         if self.skill not in SKILLS:
             raise ValueError(f"skill={self.skill!r} is not allowed; use one of {SKILLS}")
+        if not 0.0 <= self.stop_label_fraction <= 1.0:
+            raise ValueError(f"stop_label_fraction={self.stop_label_fraction!r} is not allowed; "
+                             "it must be in [0, 1] (0: the expert's own stop)")
 
 
 class SkillEnv(gym.Env):
@@ -194,10 +198,11 @@ class SkillEnv(gym.Env):
         return spec.table_approach() if self.option is Option.NAVIGATE_TABLE \
             else spec.sink_approach()
 
-    def at_goal(self, state: PrivilegedState) -> bool:
+    def at_goal(self, state: PrivilegedState, fraction: float = 1.0) -> bool:
+        """Navigate's success box (`fraction` scales both tolerances)."""
         goal = self.goal_pose()
-        return bool(np.linalg.norm(state.base_pose[:2] - goal[:2]) < NAV_POS_TOLERANCE
-                    and abs(_wrap(state.base_pose[2] - goal[2])) < NAV_YAW_TOLERANCE)
+        return bool(np.linalg.norm(state.base_pose[:2] - goal[:2]) < fraction * NAV_POS_TOLERANCE
+                    and abs(_wrap(state.base_pose[2] - goal[2])) < fraction * NAV_YAW_TOLERANCE)
 
     def _potential_of(self, s: PrivilegedState) -> float:
         """Negative distance-to-sub-goal (reward = its increase, Habitat's dense term)."""
@@ -236,6 +241,11 @@ class SkillEnv(gym.Env):
         elif self.skill == "navigate" and self._steps % 10 == 0 and not self._expert._final:
             self._expert._replan(env)  # the learner may have left the expert's path
         full = self._expert.act(env._last_obs, env)
+        if self.skill == "navigate" and self.config.stop_label_fraction > 0 and \
+                self.at_goal(env.privileged_state(), self.config.stop_label_fraction):
+            # The learner's control is coarser than the expert's final 3 cm: teach it to stop
+            # anywhere well inside the success box instead of at one exact pose.
+            full[:3], full[11] = 0.0, 1.0
         return full[list(SKILL_ACTION_INDEX[self.skill])].astype(np.float32)
 
     def close(self) -> None:

@@ -45,6 +45,7 @@ class TrainSkillConfig:
     bc_lr: float = 5e-4  # Adam learning rate of the warm start
     bc_batch_columns: int = 8  # sequences per behaviour-cloning minibatch
     stop_weight: float = 20.0  # Navigate: loss weight of the rare "stop" labels
+    stop_label_fraction: float = 0.0  # Navigate: label "stop" within this share of the success box
     rollout_steps: int = 64  # sequence length (per env) of collection and BPTT
     ppo_steps: int = 20_000  # env steps of PPO after the warm start
     ppo_lr: float = 1e-4  # Adam learning rate of PPO
@@ -135,7 +136,8 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
                               "choose another --out-dir")
     data_path = run.out / "dagger_data.npz"
     writer = SummaryWriter(str(run.out / "tb"))
-    vec = make_vec_env(SkillEnvConfig(skill=cfg.skill, depth_size=cfg.depth_size),
+    vec = make_vec_env(SkillEnvConfig(skill=cfg.skill, depth_size=cfg.depth_size,
+                                      stop_label_fraction=cfg.stop_label_fraction),
                        cfg.num_envs, seed=cfg.seed * 7919 + run.steps, subprocess=cfg.subprocess)
     collector = Collector(vec, run.policy)
     rng = np.random.default_rng(cfg.seed + run.steps)

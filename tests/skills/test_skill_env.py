@@ -85,3 +85,29 @@ def test_wrong_action_shape(envs):
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"\(8,\)"):
         env.step(np.zeros(12))
+
+
+@pytest.mark.parametrize("fraction, offset, stops", [
+    (0.0, 0.05, False),  # the expert itself only stops within 3 cm
+    (0.5, 0.05, True),  # inside half the success box: the label says stop
+    (0.5, 0.10, False),  # in the success box but outside its inner half
+])
+def test_navigate_stop_labels_follow_the_label_box(fraction, offset, stops):
+    env = SkillEnv(SkillEnvConfig(skill="navigate", depth_size=64,
+                                  stop_label_fraction=fraction))
+    try:
+        env.reset(seed=1)
+        env.expert_action()  # the expert plans from the start pose
+        goal = env.goal_pose()
+        env.env._last_obs = env.env.teleport_base(goal + np.array([offset, 0.0, 0.0]))
+        label = env.expert_action()
+        assert bool(label[3] > 0) is stops, label
+        if stops:
+            assert np.allclose(label[:3], 0.0)
+    finally:
+        env.close()
+
+
+def test_bad_stop_label_fraction_is_named():
+    with pytest.raises(ValueError, match="stop_label_fraction=1.5"):
+        SkillEnvConfig(skill="navigate", stop_label_fraction=1.5)
