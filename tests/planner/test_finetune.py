@@ -6,7 +6,7 @@ from when2ask_manip.planner.finetune import FinetuneConfig, lr_factor
 
 
 def test_constant_schedule_keeps_the_rate():
-    config = FinetuneConfig(steps=50)
+    config = FinetuneConfig(steps=50, lr_schedule="constant")
     assert {lr_factor(k, config) for k in range(50)} == {1.0}
 
 

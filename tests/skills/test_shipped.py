@@ -26,11 +26,11 @@ def test_actor_has_a_learned_skill_per_option():
     assert actor[Option.NAVIGATE_SINK].option is Option.NAVIGATE_SINK
 
 
-# Navigate as shipped does not beat random actions (see the README, "Learned skills"); its case
-# states the requirement and will pass (XPASS) once a retrained one ships. Pick (35 % on 100
-# test episodes vs 0 % for random actions) and Place (82 % on 200 vs 53 % on 30: the rest pose
-# already hangs the apple over the basin, hence 20 episodes here) must beat random.
-_NOT_YET = pytest.mark.xfail(reason="shipped Navigate is at the random-policy level (issue 4 open)",
+# Navigate (22.5 % on 200 test episodes) succeeds too rarely for 6 episodes to show it (P(no
+# success) ~ 0.2), so its case stays xfail, non-strict. Pick (36 % on 100 vs 0 % for random
+# actions) and Place (82 % on 200 vs 53 % on 30: the rest pose already hangs the apple over the
+# basin, hence 20 episodes here) must beat random.
+_NOT_YET = pytest.mark.xfail(reason="shipped Navigate: ~1 success in 5, 6 episodes may show none",
                              strict=False)
 
 

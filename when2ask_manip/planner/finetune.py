@@ -22,7 +22,7 @@ class FinetuneConfig:
     """LoRA hyper-parameters and the schedule."""
 
     template: str = "pickplace_tuned_v1"  # prompt the adapter is tuned for (and used with)
-    steps: int = 300  # optimiser steps
+    steps: int = 400  # optimiser steps
     batch_size: int = 8  # prompts per step
     lr: float = 1e-3  # AdamW learning rate
     rank: int = 8  # LoRA rank
@@ -31,7 +31,7 @@ class FinetuneConfig:
     shuffles: int = 6  # random fact orders per distinct training observation
     paraphrases: int = 16  # random re-wordings (from AUGMENT_PHRASINGS) per observation
     seed: int = 0  # data order and initialisation
-    lr_schedule: str = "constant"  # "constant", or "cosine": linear warm-up, cosine decay to 0
+    lr_schedule: str = "cosine"  # "constant", or "cosine": linear warm-up, cosine decay to 0
     warmup_steps: int = 20  # cosine schedule only: steps of linear warm-up
 
     def __post_init__(self) -> None:

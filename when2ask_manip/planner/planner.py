@@ -17,7 +17,7 @@ from when2ask_manip.planner.vocabulary import validate_facts
 BACKENDS = ("transformers", "http")
 CHOICES = ("score", "generate")
 HTTP_SCORING = ("guided_choice", "logprobs")
-ADAPTER_DIR = "planner/smollm2_lora_v2"  # under assets/: the shipped fine-tuned adapter
+ADAPTER_DIR = "planner/smollm2_lora_v3"  # under assets/: the shipped fine-tuned adapter
 OPTION_NAMES = [o.value for o in Option]
 log = logging.getLogger(__name__)
 
