@@ -8,6 +8,7 @@ from pathlib import Path
 
 from mediator.translator import translate
 from skills.chain import run_chain
+from when2ask_manip.config_args import add_config_args, config_from_args
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.paths import assets_dir
 from when2ask_manip.planner.finetune import FinetuneConfig, train_lora
@@ -34,21 +35,13 @@ def training_observations(every: int = 5) -> list:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    defaults = FinetuneConfig()
-    parser.add_argument("--steps", type=int, default=defaults.steps)
-    parser.add_argument("--lr", type=float, default=defaults.lr)
-    parser.add_argument("--rank", type=int, default=defaults.rank)
-    parser.add_argument("--seed", type=int, default=defaults.seed)
-    parser.add_argument("--lr-schedule", default=defaults.lr_schedule,
-                        help="constant, or cosine (linear warm-up, then decay to 0)")
-    parser.add_argument("--warmup-steps", type=int, default=defaults.warmup_steps)
+    add_config_args(parser, FinetuneConfig)
     parser.add_argument("--out", type=Path, default=assets_dir() / ADAPTER_DIR)
     args = parser.parse_args()
+    config = config_from_args(FinetuneConfig, args)
     observations = training_observations()
     for facts, answer in observations:
         print(f"{answer.value:<20} {facts}")
-    config = FinetuneConfig(steps=args.steps, lr=args.lr, rank=args.rank, seed=args.seed,
-                            lr_schedule=args.lr_schedule, warmup_steps=args.warmup_steps)
     meta = train_lora(observations, args.out, config)
     print(json.dumps(meta, indent=1))
     print(f"wrote {args.out}")

@@ -109,10 +109,10 @@ class _Run:
             # Resumed with more --dagger-rounds before any PPO step: the warm start goes on
             # (fresh behaviour-cloning Adam: the saved optimizer is PPO's, never stepped).
             self.phase = "dagger"
-            return
-        if self.phase != "dagger":
-            self._enter_ppo()
-        self.opt.load_state_dict(p["optimizer"])
+        else:
+            if self.phase != "dagger":
+                self._enter_ppo()
+            self.opt.load_state_dict(p["optimizer"])
 
 
 def _save_data(path: Path, data: dict[str, np.ndarray]) -> None:
