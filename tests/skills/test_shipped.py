@@ -26,17 +26,14 @@ def test_actor_has_a_learned_skill_per_option():
     assert actor[Option.NAVIGATE_SINK].option is Option.NAVIGATE_SINK
 
 
-# Navigate (22.5 % on 200 test episodes) succeeds too rarely for 6 episodes to show it (P(no
-# success) ~ 0.2), so its case stays xfail, non-strict. Pick (36 % on 100 vs 0 % for random
-# actions) and Place (82 % on 200 vs 53 % on 30: the rest pose already hangs the apple over the
-# basin, hence 20 episodes here) must beat random.
-_NOT_YET = pytest.mark.xfail(reason="shipped Navigate: ~1 success in 5, 6 episodes may show none",
-                             strict=False)
+# The shipped skills must beat uniform random actions: Navigate (54.5 % on 200 test episodes;
+# random 0 %: six episodes show no success with probability ~1 %), Pick (41.5 % vs 0 %) and
+# Place (82 % vs 53 % on 30: the rest pose already hangs the apple over the basin, hence 20
+# episodes here). Episodes and actions are seeded: the outcome repeats run to run on a machine.
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("skill", [pytest.param("navigate", marks=_NOT_YET), "pick",
-                                   "place"])
+@pytest.mark.parametrize("skill", ["navigate", "pick", "place"])
 def test_shipped_skill_beats_random(skill):
     n = EPISODES[skill]
     learned = evaluate_skill(skill, shipped_skill_checkpoint(skill), n, seed=500)
