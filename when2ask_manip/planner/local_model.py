@@ -89,7 +89,7 @@ class LocalModel:
             self.model = PeftModel.from_pretrained(self.model, adapter).merge_and_unload()
             self.name += f"+{Path(adapter).name}"
         self.model.to(device).eval()
-        # bf16 on the CPU: weights packed once for oneDNN (same results, ~15 % less latency).
+        # bf16 on the CPU: weights packed once for oneDNN (same results, 11–16 % less latency).
         self.packed_linears = pack_linears(self.model) if pack and can_pack(self.model) else 0
         # transformers 5 renamed the KV-cache argument; older releases only know the old name.
         params = inspect.signature(self.model.forward).parameters

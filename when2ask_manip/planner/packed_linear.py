@@ -10,7 +10,7 @@ class PackedLinear(torch.nn.Module):
 
     A plain bf16 `F.linear` on the CPU repacks the weight on every call, which costs about as
     much as the product itself for the planner's short sequences (tens of tokens); packing
-    once makes the same arithmetic ~15 % faster per query, with bit-identical results."""
+    once makes a query 11–16 % faster (bench_planner.py), with bit-identical results."""
 
     def __init__(self, linear: torch.nn.Linear) -> None:
         super().__init__()
