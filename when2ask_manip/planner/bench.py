@@ -18,12 +18,12 @@ def bench_planner(threads: int | None = None, rounds: int = 2) -> dict:
     from when2ask_manip.planner.evaluate import eval_queries
     from when2ask_manip.planner.local_model import LocalModel
     from when2ask_manip.planner.planner import OPTION_NAMES, shipped_adapter
-    from when2ask_manip.planner.prompts import PromptTemplate
+    from when2ask_manip.planner.prompts import FEW_SHOT_TEMPLATE, TUNED_TEMPLATE, PromptTemplate
 
     adapter = shipped_adapter()
     models = {"packed": LocalModel(adapter=adapter, threads=threads),
               "unpacked": LocalModel(adapter=adapter, threads=threads, pack=False)}
-    template = PromptTemplate.load("pickplace_tuned_v1" if adapter else "pickplace_v1")
+    template = PromptTemplate.load(TUNED_TEMPLATE if adapter else FEW_SHOT_TEMPLATE)
     messages = [template.messages(facts) for facts, _, _ in eval_queries()]
     times: dict[str, list[float]] = {name: [] for name in models}
     same = True

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from when2ask_manip.options import Option
 from when2ask_manip.planner.local_model import LocalModel
-from when2ask_manip.planner.prompts import PromptTemplate
+from when2ask_manip.planner.prompts import TUNED_TEMPLATE, PromptTemplate
 from when2ask_manip.planner.vocabulary import APPLE_VISIBLE, AUGMENT_PHRASINGS
 
 LR_SCHEDULES = ("constant", "cosine")
@@ -21,7 +21,7 @@ LR_SCHEDULES = ("constant", "cosine")
 class FinetuneConfig:
     """LoRA hyper-parameters and the schedule."""
 
-    template: str = "pickplace_tuned_v1"  # prompt the adapter is tuned for (and used with)
+    template: str = TUNED_TEMPLATE  # prompt the adapter is tuned for (and used with)
     steps: int = 400  # optimiser steps
     batch_size: int = 8  # prompts per step
     lr: float = 1e-3  # AdamW learning rate

@@ -191,20 +191,17 @@ class LocalModel:
             kwargs = {self._cache_kw: cache}
             if self._keep_kw:
                 kwargs[self._keep_kw] = torch.tensor(needed, device=self.device)
-            row = {pos: k for k, pos in enumerate(needed)} if self._keep_kw else None
             out = self.model(torch.tensor([tokens], device=self.device),
                              attention_mask=mask.to(self.device),
                              position_ids=torch.tensor([positions], device=self.device),
                              use_cache=True, **kwargs)
-            logp = torch.log_softmax(out.logits[0].float(), -1)  # (len(needed) or n, vocab)
-
-            def at(pos: int, token: int) -> float:
-                return float(logp[row[pos] if row else pos, token])
-
+            logits = out.logits[0] if self._keep_kw else out.logits[0, needed]
+            logp = torch.log_softmax(logits.float(), -1)  # (len(needed), vocab)
+            row = {pos: k for k, pos in enumerate(needed)}  # sequence position -> logp row
             scores = []
             for i, a in enumerate(answers):
-                scores.append(at(len(q) - 1, a[0]) + sum(
-                    at(starts[i] + j - 1, a[j]) for j in range(1, len(a))))
+                scores.append(float(logp[row[len(q) - 1], a[0]]) + sum(
+                    float(logp[row[starts[i] + j - 1], a[j]]) for j in range(1, len(a))))
             self._truncate(cache, n_prefix)
         return scores, n_prefix + len(q)
 

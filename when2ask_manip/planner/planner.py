@@ -11,7 +11,12 @@ from when2ask_manip.options import TASK_ORDER, Option
 from when2ask_manip.paths import assets_dir
 from when2ask_manip.planner.cache import ResponseCache, cache_key
 from when2ask_manip.planner.parsing import parse_option
-from when2ask_manip.planner.prompts import PromptTemplate, render_plain
+from when2ask_manip.planner.prompts import (
+    FEW_SHOT_TEMPLATE,
+    TUNED_TEMPLATE,
+    PromptTemplate,
+    render_plain,
+)
 from when2ask_manip.planner.vocabulary import validate_facts
 
 BACKENDS = ("transformers", "http")
@@ -120,7 +125,7 @@ class Planner:
         tuned_default = c.model is None and (adapter is not None if c.backend == "transformers"
                                              else c.tuned)
         self.template = PromptTemplate.load(
-            c.template or ("pickplace_tuned_v1" if tuned_default else "pickplace_v1"))
+            c.template or (TUNED_TEMPLATE if tuned_default else FEW_SHOT_TEMPLATE))
 
     def plan(self, facts: list[str], current: Option | None = None) -> PlanResult:
         """The next option for an observation. A reply naming no option is re-asked up to

@@ -9,6 +9,8 @@ from when2ask_manip.options import Option
 from when2ask_manip.paths import asset_path
 
 Message = dict[str, str]
+FEW_SHOT_TEMPLATE = "pickplace_v1"  # few-shot prompt, for any model without the adapter
+TUNED_TEMPLATE = "pickplace_tuned_v1"  # the prompt the shipped LoRA adapter is tuned for
 
 
 @dataclass(frozen=True)
@@ -20,7 +22,7 @@ class PromptTemplate:
     examples: tuple[tuple[tuple[str, ...], str], ...]  # (facts, answer option name) pairs
 
     @classmethod
-    def load(cls, name: str = "pickplace_v1") -> PromptTemplate:
+    def load(cls, name: str = FEW_SHOT_TEMPLATE) -> PromptTemplate:
         data = json.loads(asset_path("prompts", f"{name}.json").read_text())
         examples = tuple((tuple(e["facts"]), Option.from_name(e["answer"]).value)
                          for e in data["examples"])
