@@ -1,4 +1,4 @@
-"""Benchmarks the local planner: uncached ms/query, prepacked vs unpacked bf16, same run."""
+"""Benchmarks the local planner: uncached ms/query of the default path vs plain transformers."""
 
 from __future__ import annotations
 

@@ -1,10 +1,15 @@
-"""Benchmarks the local planner's uncached query latency against an unpacked reference."""
+"""Benchmarks the local planner's uncached query latency against plain-transformers references."""
 
 from __future__ import annotations
 
 import time
 
 import numpy as np
+
+# name -> LocalModel flags: the default path, and the two it improves on.
+VARIANTS = {"default": {},  # prepacked bf16 linears + the lean Llama forward
+            "hf_packed": {"lean": False},  # transformers' forward, prepacked linears
+            "hf_unpacked": {"lean": False, "pack": False}}  # plain transformers
 
 
 def _stats(ms: list[float]) -> dict:
@@ -13,16 +18,17 @@ def _stats(ms: list[float]) -> dict:
 
 def bench_planner(threads: int | None = None, rounds: int = 2) -> dict:
     """Scores every planner-eval query with the shipped adapter, alternating query by query
-    between the default model (bf16 linears prepacked) and the same weights unpacked, so that
-    both see the same machine load; the ratio of the two is the figure that survives noise."""
+    between the VARIANTS so that all see the same machine load; the median per-query ratio to
+    a reference is the figure that survives noise. Also reports whether every variant gave
+    exactly the default's scores."""
     from when2ask_manip.planner.evaluate import eval_queries
     from when2ask_manip.planner.local_model import LocalModel
     from when2ask_manip.planner.planner import OPTION_NAMES, shipped_adapter
     from when2ask_manip.planner.prompts import FEW_SHOT_TEMPLATE, TUNED_TEMPLATE, PromptTemplate
 
     adapter = shipped_adapter()
-    models = {"packed": LocalModel(adapter=adapter, threads=threads),
-              "unpacked": LocalModel(adapter=adapter, threads=threads, pack=False)}
+    models = {name: LocalModel(adapter=adapter, threads=threads, **flags)
+              for name, flags in VARIANTS.items()}
     template = PromptTemplate.load(TUNED_TEMPLATE if adapter else FEW_SHOT_TEMPLATE)
     messages = [template.messages(facts) for facts, _, _ in eval_queries()]
     times: dict[str, list[float]] = {name: [] for name in models}
@@ -36,9 +42,10 @@ def bench_planner(threads: int | None = None, rounds: int = 2) -> dict:
                 start = time.perf_counter()
                 scores[name], _ = model.score(m, OPTION_NAMES)
                 times[name].append(1e3 * (time.perf_counter() - start))
-            same &= scores["packed"] == scores["unpacked"]
-    ratio = np.array(times["packed"]) / np.array(times["unpacked"])
+            same &= all(s == scores["default"] for s in scores.values())
+    default = np.array(times["default"])
     return {"queries": len(messages) * rounds, "threads": threads, "adapter": adapter,
             **{name: _stats(ms) for name, ms in times.items()},
-            "packed_over_unpacked_median": float(np.median(ratio)),
+            **{f"default_over_{name}_median": float(np.median(default / np.array(ms)))
+               for name, ms in times.items() if name != "default"},
             "scores_identical": bool(same)}

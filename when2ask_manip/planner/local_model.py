@@ -10,6 +10,7 @@ import tempfile
 import threading
 from pathlib import Path
 
+from when2ask_manip.planner.lean_llama import LeanLlama, supports
 from when2ask_manip.planner.packed_linear import can_pack, pack_linears
 from when2ask_manip.planner.prompts import Message, render_plain
 
@@ -67,7 +68,7 @@ class LocalModel:
 
     def __init__(self, model: str | None = None, dtype: str = "bfloat16",
                  adapter: str | None = None, threads: int | None = None,
-                 device: str = "cpu", pack: bool = True) -> None:
+                 device: str = "cpu", pack: bool = True, lean: bool = True) -> None:
         import torch
         from transformers import AutoModelForCausalLM, AutoTokenizer
 
@@ -91,6 +92,9 @@ class LocalModel:
         self.model.to(device).eval()
         # bf16 on the CPU: weights packed once for oneDNN (same results, 11–16 % less latency).
         self.packed_linears = pack_linears(self.model) if pack and can_pack(self.model) else 0
+        # Llama models (the bundled one included) score through a leaner forward pass with the
+        # same logits (lean_llama.py); `lean=False` keeps transformers' own forward.
+        self.lean = LeanLlama(self.model) if lean and supports(self.model) else None
         # transformers 5 renamed the KV-cache argument; older releases only know the old name.
         params = inspect.signature(self.model.forward).parameters
         self._cache_kw = "cache" if "cache" in params else "past_key_values"
@@ -99,9 +103,8 @@ class LocalModel:
         self.device = device
         self._torch = torch
         self._lock = threading.Lock()  # one forward at a time (the server is threaded)
-        self._prefix_text: str | None = None
-        self._prefix_ids = None
-        self._prefix_cache = None
+        # Per forward kind ("hf" for generate, "lean" for score): (prefix text, KV cache, length).
+        self._prefixes: dict[str, tuple[str, object, int]] = {}
 
     # ------------------------------------------------------------------------------ prompts
     def split_prompt(self, messages: list[Message]) -> tuple[str, str]:
@@ -146,13 +149,20 @@ class LocalModel:
             except ValueError:
                 cache.crop(length)
 
-    def _prefix(self, prefix: str):
-        if prefix != self._prefix_text:
+    def _prefix(self, prefix: str, kind: str = "hf"):
+        """The KV cache of `prefix` (computed once per distinct prefix) and its length."""
+        cached = self._prefixes.get(kind)
+        if cached is None or cached[0] != prefix:
             ids = self._ids(prefix)
             with self._torch.inference_mode():
-                _, cache = self._forward(ids)
-            self._prefix_text, self._prefix_ids, self._prefix_cache = prefix, ids, cache
-        return self._prefix_cache, self._prefix_ids.shape[1]
+                if kind == "lean":
+                    n = ids.shape[1]
+                    cache = self.lean.forward(ids[0], self._torch.arange(n, device=self.device),
+                                              None)[1]
+                else:
+                    cache = self._forward(ids)[1]
+            cached = self._prefixes[kind] = (prefix, cache, ids.shape[1])
+        return cached[1], cached[2]
 
     # ------------------------------------------------------------------------------ scoring
     def score(self, messages: list[Message], candidates: list[str]) -> tuple[list[float], int]:
@@ -166,7 +176,7 @@ class LocalModel:
         torch = self._torch
         prefix, query = self.split_prompt(messages)
         with self._lock, torch.inference_mode():
-            cache, n_prefix = self._prefix(prefix)
+            cache, n_prefix = self._prefix(prefix, "lean" if self.lean else "hf")
             q = self._ids(query)[0].tolist()
             answers = [self._ids(c + self.answer_suffix())[0].tolist() for c in candidates]
             tokens, owner, starts = list(q), [-1] * len(q), []
@@ -188,22 +198,32 @@ class LocalModel:
             # (about half of the sequence; the projection is a fifth of the model's weights).
             needed = sorted({len(q) - 1} | {starts[i] + j - 1 for i, a in enumerate(answers)
                                             for j in range(1, len(a))})
-            kwargs = {self._cache_kw: cache}
-            if self._keep_kw:
-                kwargs[self._keep_kw] = torch.tensor(needed, device=self.device)
-            out = self.model(torch.tensor([tokens], device=self.device),
-                             attention_mask=mask.to(self.device),
-                             position_ids=torch.tensor([positions], device=self.device),
-                             use_cache=True, **kwargs)
-            logits = out.logits[0] if self._keep_kw else out.logits[0, needed]
+            logits = self._tree_logits(cache, n_prefix, tokens, positions, mask, needed)
             logp = torch.log_softmax(logits.float(), -1)  # (len(needed), vocab)
             row = {pos: k for k, pos in enumerate(needed)}  # sequence position -> logp row
             scores = []
             for i, a in enumerate(answers):
                 scores.append(float(logp[row[len(q) - 1], a[0]]) + sum(
                     float(logp[row[starts[i] + j - 1], a[j]]) for j in range(1, len(a))))
-            self._truncate(cache, n_prefix)
         return scores, n_prefix + len(q)
+
+    def _tree_logits(self, cache, n_prefix: int, tokens: list[int], positions: list[int],
+                     mask, needed: list[int]):
+        """Logits (len(needed), vocab) of one forward pass after the cached prefix."""
+        torch, dev = self._torch, self.device
+        rows = torch.tensor(needed, device=dev)
+        if self.lean:
+            return self.lean.forward(torch.tensor(tokens, device=dev),
+                                     torch.tensor(positions, device=dev), mask.to(dev), cache,
+                                     rows)[0]
+        kwargs = {self._cache_kw: cache}
+        if self._keep_kw:
+            kwargs[self._keep_kw] = rows
+        out = self.model(torch.tensor([tokens], device=dev), attention_mask=mask.to(dev),
+                         position_ids=torch.tensor([positions], device=dev), use_cache=True,
+                         **kwargs)
+        self._truncate(cache, n_prefix)
+        return out.logits[0] if self._keep_kw else out.logits[0, needed]
 
     def prompt_logprobs(self, text: str) -> tuple[list[str], list[float | None], list[int]]:
         """Tokens of `text`, each one's log-probability given the text before it (None for the
