@@ -87,18 +87,21 @@ def _planner_eval(args: argparse.Namespace) -> int:
 
     from when2ask_manip.planner import Planner
     from when2ask_manip.planner.evaluate import (
+        eval_queries,
         evaluate_planner,
         format_report,
         load_training_facts,
     )
     from when2ask_manip.specs import write_json_atomic
 
+    phrasings = tuple(args.phrasings.split(","))
+    eval_queries(phrasings)  # a bad wording name fails here, before the model loads
     with tempfile.TemporaryDirectory() as tmp:
         # A fresh cache file: the first pass must be uncached, the second all hits.
         config = replace(_planner_config(args), cache_path=str(Path(tmp) / "cache.json"))
         planner = Planner(config)
         trained = load_training_facts(Path(planner.adapter)) if planner.adapter else None
-        report = evaluate_planner(planner, trained)
+        report = evaluate_planner(planner, trained, phrasings)
     print(format_report(report))
     if args.out:
         write_json_atomic(args.out, report)
@@ -279,6 +282,9 @@ def build_parser() -> argparse.ArgumentParser:
     peval = sub.add_parser("planner-eval", help="accuracy and latency over every situation")
     peval.add_argument("--json", action="store_true", help="one JSON object as the last line")
     peval.add_argument("--out", type=Path, default=None, help="also write the report here")
+    peval.add_argument("--phrasings", default="train,heldout",
+                       help="comma-separated fact wordings to ask in: train, heldout, fresh "
+                            "(fresh: written after the shipped adapter, never looked at to tune)")
     _add_planner_args(peval)
     peval.set_defaults(func=_planner_eval)
 

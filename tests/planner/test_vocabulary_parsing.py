@@ -28,12 +28,25 @@ def test_eval_queries_use_both_phrasings_without_duplicates():
     assert {p for _, _, p in queries} == {"train", "heldout"}
 
 
-def test_no_heldout_wording_is_used_in_fine_tuning():
-    heldout = set(V.PHRASINGS["heldout"].values())
+def test_fresh_phrasing_only_on_request_and_bad_names_are_named():
+    fresh = eval_queries(("fresh",))
+    assert {p for _, _, p in fresh} == {"fresh"}
+    assert len(fresh) == len(eval_queries()) // 2  # one wording instead of two
+    with pytest.raises(ValueError, match="'casual'.*allowed are"):
+        eval_queries(("train", "casual"))
+
+
+@pytest.mark.parametrize("phrasing", ["heldout", "fresh"])
+def test_no_evaluation_wording_is_used_in_fine_tuning(phrasing):
+    held = set(V.PHRASINGS[phrasing].values())
     augment = {p for phrases in V.AUGMENT_PHRASINGS.values() for p in phrases}
     assert set(V.AUGMENT_PHRASINGS) == set(V.FACTS)
-    assert not heldout & augment
-    assert not heldout & set(V.FACTS)
+    assert set(V.PHRASINGS[phrasing]) == set(V.FACTS)
+    assert not held & augment
+    assert not held & set(V.FACTS)
+    others = {p for name, table in V.PHRASINGS.items() if name != phrasing
+              for p in table.values()}
+    assert not held & others
 
 
 def test_strict_and_lenient_fact_checking():

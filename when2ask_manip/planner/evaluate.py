@@ -9,15 +9,25 @@ import numpy as np
 
 from when2ask_manip.options import Option
 from when2ask_manip.planner.planner import Planner
-from when2ask_manip.planner.vocabulary import PHRASINGS, consistent_situations, rephrase
+from when2ask_manip.planner.vocabulary import (
+    EVAL_PHRASINGS,
+    PHRASINGS,
+    consistent_situations,
+    rephrase,
+)
 
 
-def eval_queries() -> list[tuple[list[str], Option, str]]:
-    """(facts, right answer, phrasing) for every situation, in both phrasings and three fact
+def eval_queries(phrasings: tuple[str, ...] = EVAL_PHRASINGS
+                 ) -> list[tuple[list[str], Option, str]]:
+    """(facts, right answer, phrasing) for every situation, in each phrasing and three fact
     orders (as listed, reversed, rotated by one), duplicates removed."""
+    unknown = [p for p in phrasings if p not in PHRASINGS]
+    if unknown or not phrasings:
+        raise ValueError(f"phrasings {list(phrasings)!r}: allowed are {sorted(PHRASINGS)}, "
+                         "at least one")
     out, seen = [], set()
     for situation in consistent_situations():
-        for phrasing in PHRASINGS:
+        for phrasing in phrasings:
             facts = rephrase(situation.facts, phrasing)
             for order in (facts, facts[::-1], facts[1:] + facts[:1]):
                 if tuple(order) not in seen:
@@ -31,13 +41,14 @@ def _latency(values: list[float]) -> dict:
         np.percentile(values, 95))}
 
 
-def evaluate_planner(planner: Planner, training_facts: set[tuple[str, ...]] | None = None) -> dict:
+def evaluate_planner(planner: Planner, training_facts: set[tuple[str, ...]] | None = None,
+                     phrasings: tuple[str, ...] = EVAL_PHRASINGS) -> dict:
     """Asks every query twice: first uncached (the cache is empty for it), then cached."""
-    queries = eval_queries()
+    queries = eval_queries(phrasings)
     names = [o.value for o in Option]
     confusion = {t: dict.fromkeys(names, 0) for t in names}
     correct, uncached, cached = [], [], []
-    by_phrasing: dict[str, list[bool]] = {p: [] for p in PHRASINGS}
+    by_phrasing: dict[str, list[bool]] = {p: [] for p in phrasings}
     unseen: list[bool] = []
     for facts, answer, phrasing in queries:
         result = planner.plan(facts)

@@ -95,7 +95,20 @@ PHRASINGS = {
         NEAR_SINK: "the robot is next to the sink",
         APPLE_IN_SINK: "the apple is inside the sink",
     },
+    # Written on 2026-12-15, after the shipped adapter: never used to choose an augmentation
+    # list, an adapter or a prompt, unlike "heldout" (whose failures earlier adapters were
+    # looked at). Not in planner-eval's default; ask for it with --phrasings.
+    "fresh": {
+        APPLE_VISIBLE: "the apple appears in the robot's view",
+        APPLE_IN_REACH: "the apple is within the robot's grasp range",
+        HOLDING: "the apple is in the robot's grip",
+        NOT_HOLDING: "the robot has nothing in its grip",
+        NEAR_TABLE: "the robot has arrived at the table",
+        NEAR_SINK: "the robot has arrived at the sink",
+        APPLE_IN_SINK: "the apple is already in the sink",
+    },
 }
+EVAL_PHRASINGS = ("train", "heldout")  # planner-eval's default (its headline accuracy)
 
 
 @dataclass(frozen=True)
