@@ -256,8 +256,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--methods", default="hardcoded,always,random,never,when2ask",
                       help="comma-separated subset of the five methods")
     demo.add_argument("--actor", default="scripted", choices=["scripted", "learned"],
-                      help="skills: the scripted experts (default: the shipped learned skills "
-                      "are not yet better than random) or the learned checkpoints")
+                      help="skills: the scripted experts (default: they complete every "
+                      "stage they are given; the shipped learned skills still fail often, see "
+                      "the README) or the shipped learned checkpoints")
     demo.add_argument("--no-video", action="store_true", help="skip the hand-off video")
     demo.set_defaults(func=_demo)
 
