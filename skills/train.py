@@ -99,6 +99,16 @@ class _Run:
                                                       "phase": self.phase,
                                                       "history": self.history})
 
+    def save_round(self) -> Path:
+        """The policy after a DAgger round, fp16, without the optimizer (rounds/round_KK.pt):
+        a round's policy can be worse than an earlier one's, so each stays selectable."""
+        path = self.out / "rounds" / f"round_{self.round:02d}.pt"
+        path.parent.mkdir(exist_ok=True)
+        save_skill(path, skill_payload(self.policy, self.cfg.skill, asdict(self.cfg), self.steps,
+                                       git_sha(), weights="fp16", extra={"round": self.round,
+                                                                         "wall_s": self.wall}))
+        return path
+
     def load(self) -> None:
         p = torch.load(self.out / "last.pt", map_location="cpu", weights_only=True)
         self.policy.load_state_dict(p["state_dict"])
@@ -190,6 +200,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
             log({"phase": "dagger", "round": k, "expert_prob": expert_prob,
                  "success": float(np.mean(succ)) if succ else 0.0, "episodes": len(succ),
                  "columns": int(data["starts"].shape[1]), **stats})
+            run.save_round()
             run.round += 1
             if run.round >= cfg.dagger_rounds:
                 run._enter_ppo()

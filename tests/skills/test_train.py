@@ -50,6 +50,16 @@ def test_resume_with_more_dagger_rounds_extends_the_warm_start(tmp_path):
     assert [(h["round"], h["expert_prob"]) for h in history] == [(0, 0.0), (1, 0.5), (2, 0.0)]
     with np.load(run / "dagger_data.npz") as data:
         assert data["starts"].shape[1] == 3 * 2  # every round's sequences kept (2 envs)
+    # Every round's policy stays selectable; the last one is the warm start's (fp16 copy).
+    assert sorted(p.name for p in (run / "rounds").iterdir()) == [
+        "round_00.pt", "round_01.pt", "round_02.pt"]
+    last, meta = load_skill_policy(run / "rounds" / "round_02.pt")
+    warm, _ = load_skill_policy(run / "warm_start.pt")
+    assert meta["round"] == 2 and meta["weights"] == "fp16"
+    for k, v in warm.state_dict().items():
+        assert torch.allclose(last.state_dict()[k], v, rtol=1e-2, atol=1e-3), k
+    first, _ = load_skill_policy(run / "rounds" / "round_00.pt")
+    assert any(not torch.allclose(first.state_dict()[k], v) for k, v in warm.state_dict().items())
 
 
 def test_bad_config_is_named(tmp_path):
