@@ -24,13 +24,13 @@ def supports(model: torch.nn.Module) -> bool:
 
 class LeanLlama:
     """The same arithmetic as transformers' Llama forward (bit-identical logits on the bundled
-    model), written with a third fewer tensor ops and none of its per-call bookkeeping.
+    model) without its per-call bookkeeping.
 
-    Why: a planner query is ~50 tokens, so each op works on a tiny tensor and its cost is
-    dispatch plus the OpenMP fork/join of two threads, not arithmetic. Transformers' generic
-    path (cache objects, mask handling, kwargs plumbing, rotate_half with slicing and cat)
-    spends ~15 % of a query on that. The model's own modules (packed linears included) are used
-    as they are; nothing is copied.
+    Why: a planner query is ~70 tokens, so each op works on a tiny tensor and costs dispatch,
+    not arithmetic. Transformers' generic path (cache objects, mask preparation, keyword
+    plumbing, output classes, rotate_half's negation and copies) adds ~12 % to a query
+    (bench_planner.py). The model's own modules (packed linears included) are used as they
+    are; nothing is copied.
     """
 
     def __init__(self, model: torch.nn.Module) -> None:
