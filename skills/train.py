@@ -99,7 +99,7 @@ class _Run:
                                                       "phase": self.phase,
                                                       "history": self.history})
 
-    def save_round(self) -> Path:
+    def save_round(self) -> None:
         """The policy after a DAgger round, fp16, without the optimizer (rounds/round_KK.pt):
         a round's policy can be worse than an earlier one's, so each stays selectable."""
         path = self.out / "rounds" / f"round_{self.round:02d}.pt"
@@ -107,7 +107,6 @@ class _Run:
         save_skill(path, skill_payload(self.policy, self.cfg.skill, asdict(self.cfg), self.steps,
                                        git_sha(), weights="fp16", extra={"round": self.round,
                                                                          "wall_s": self.wall}))
-        return path
 
     def load(self) -> None:
         p = torch.load(self.out / "last.pt", map_location="cpu", weights_only=True)

@@ -243,6 +243,8 @@ def _positive_int(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from when2ask_manip.planner.vocabulary import EVAL_PHRASINGS
+
     parser = argparse.ArgumentParser(prog="when2ask-manip", description=(
         "Mobile Pick&Place on MuJoCo where a robot learns when to ask an LLM planner."))
     sub = parser.add_subparsers(dest="command", required=True)
@@ -283,7 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
     peval = sub.add_parser("planner-eval", help="accuracy and latency over every situation")
     peval.add_argument("--json", action="store_true", help="one JSON object as the last line")
     peval.add_argument("--out", type=Path, default=None, help="also write the report here")
-    peval.add_argument("--phrasings", default="train,heldout",
+    peval.add_argument("--phrasings", default=",".join(EVAL_PHRASINGS),
                        help="comma-separated fact wordings to ask in: train, heldout, fresh "
                             "(fresh: written after the shipped adapter, never looked at to tune)")
     _add_planner_args(peval)
