@@ -1,7 +1,9 @@
-"""Skill training: a DAgger warm start from the scripted expert, then recurrent PPO; resumable."""
+"""Skill training: a DAgger warm start from the scripted expert, a behaviour-cloning polish on
+all its data, then recurrent PPO; resumable."""
 
 from __future__ import annotations
 
+import math
 import shutil
 import time
 from dataclasses import asdict, dataclass, fields
@@ -44,6 +46,7 @@ class TrainSkillConfig:
     bc_updates: int = 300  # behaviour-cloning gradient steps after each round
     bc_lr: float = 5e-4  # Adam learning rate of the warm start
     bc_batch_columns: int = 8  # sequences per behaviour-cloning minibatch
+    polish_updates: int = 0  # BC steps on all DAgger data after the last round, lr cosine to 0
     stop_weight: float = 20.0  # Navigate: loss weight of the rare "stop" labels
     stop_label_fraction: float = 0.0  # Navigate: label "stop" within this share of the success box
     rollout_steps: int = 64  # sequence length (per env) of collection and BPTT
@@ -79,6 +82,7 @@ class _Run:
                                    base_planes=cfg.base_planes, hidden_size=cfg.hidden_size,
                                    fine_scale=cfg.fine_scale)
         self.phase, self.round, self.steps, self.ppo_steps, self.wall = "dagger", 0, 0, 0, 0.0
+        self.polish_done = 0
         self.history: list[dict] = []
         self.opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.bc_lr)
         if cfg.warm_start_steps == 0:
@@ -88,16 +92,29 @@ class _Run:
         self.phase = "ppo"
         self.opt = torch.optim.Adam(self.policy.parameters(), lr=self.cfg.ppo_lr)
 
+    def _end_warm_start(self) -> None:
+        """After the last round: polish if asked (same Adam), else PPO."""
+        if self.polish_done < self.cfg.polish_updates:
+            self.phase = "polish"
+        else:
+            self._enter_ppo()
+
     def save(self) -> None:
         extra = {"optimizer": self.opt.state_dict(), "phase": self.phase, "round": self.round,
-                 "ppo_steps_done": self.ppo_steps, "wall_s": self.wall,
-                 "history": self.history}
+                 "ppo_steps_done": self.ppo_steps, "polish_done": self.polish_done,
+                 "wall_s": self.wall, "history": self.history}
         save_skill(self.out / "last.pt", skill_payload(
             self.policy, self.cfg.skill, asdict(self.cfg), self.steps, git_sha(), extra=extra))
         write_json_atomic(self.out / "metrics.json", {"config": asdict(self.cfg),
                                                       "steps": self.steps, "wall_s": self.wall,
                                                       "phase": self.phase,
                                                       "history": self.history})
+
+    def save_warm_start(self) -> None:
+        """last.pt, and a copy of the policy as the warm start left it, before any PPO (for the
+        ablation and for shipping)."""
+        self.save()
+        shutil.copyfile(self.out / "last.pt", self.out / "warm_start.pt")
 
     def save_round(self) -> None:
         """The policy after a DAgger round, fp16, without the optimizer (rounds/round_KK.pt):
@@ -114,14 +131,19 @@ class _Run:
         self.phase, self.round = p["phase"], p["round"]
         self.steps, self.ppo_steps, self.wall = p["step"], p["ppo_steps_done"], p["wall_s"]
         self.history = p["history"]
-        if self.phase != "dagger" and self.ppo_steps == 0 and self.round < self.cfg.dagger_rounds:
-            # Resumed with more --dagger-rounds before any PPO step: the warm start goes on
-            # (fresh behaviour-cloning Adam: the saved optimizer is PPO's, never stepped).
-            self.phase = "dagger"
+        self.polish_done = p.get("polish_done", 0)  # 0 in runs that predate the polish
+        if self.phase in ("ppo", "done") and self.ppo_steps == 0 and (
+                self.round < self.cfg.dagger_rounds or self.polish_done < self.cfg.polish_updates):
+            # Resumed with more --dagger-rounds or --polish-updates before any PPO step: the
+            # warm start goes on (fresh behaviour-cloning Adam: the saved one is PPO's, unused).
+            self.phase = "dagger" if self.round < self.cfg.dagger_rounds else "polish"
         else:
-            if self.phase != "dagger":
+            if self.phase in ("ppo", "done"):
                 self._enter_ppo()
             self.opt.load_state_dict(p["optimizer"])
+
+
+_POLISH_CHUNK = 100  # polish updates per log entry and learning-rate step
 
 
 def _save_data(path: Path, data: dict[str, np.ndarray]) -> None:
@@ -149,13 +171,14 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
                                       stop_label_fraction=cfg.stop_label_fraction),
                        cfg.num_envs, seed=cfg.seed * 7919 + run.steps, subprocess=cfg.subprocess)
     collector = Collector(vec, run.policy)
-    rng = np.random.default_rng(cfg.seed + run.steps)
+    rng = np.random.default_rng(cfg.seed + run.steps + run.polish_done)
     total = cfg.warm_start_steps + cfg.ppo_steps
     bar = tqdm(total=total, initial=min(run.steps, total), desc=f"train {cfg.skill}",
                unit="step", dynamic_ncols=True)
     t_last_ckpt = time.time()
     t0, wall0 = time.time(), run.wall
     chunk = cfg.rollout_steps * cfg.num_envs
+    stop_dim = 3 if cfg.skill == "navigate" else None  # SKILL_ACTION_INDEX order
 
     def out_of_time() -> bool:
         run.wall = wall0 + time.time() - t0
@@ -192,7 +215,6 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
             _save_data(data_path, data)
             succ = [s for r in rollouts for s in r.episode_success]
             refresh_states(run.policy, data, cfg.num_envs)
-            stop_dim = 3 if cfg.skill == "navigate" else None  # SKILL_ACTION_INDEX order
             stats = bc_updates(run.policy, run.opt, data, data["returns"], cfg.bc_updates,
                                cfg.bc_batch_columns, rng, rare_dim=stop_dim,
                                rare_weight=cfg.stop_weight)
@@ -202,10 +224,37 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
             run.save_round()
             run.round += 1
             if run.round >= cfg.dagger_rounds:
+                run._end_warm_start()
+                if run.phase == "ppo":
+                    run.save_warm_start()
+            run.save()
+            t_last_ckpt = time.time()
+        # ---- Polish: the rounds' constant learning rate leaves the fit noisy (a round's policy
+        # swings in success while its loss stays flat); decaying it on all the data settles it.
+        if run.phase == "polish":
+            with np.load(data_path) as saved:
+                data = {key: saved[key] for key in saved.files}
+            refreshed = -1
+            while run.polish_done < cfg.polish_updates and not out_of_time():
+                if run.polish_done // 500 != refreshed:  # states drift as the policy changes
+                    refresh_states(run.policy, data, cfg.num_envs)
+                    refreshed = run.polish_done // 500
+                lr = cfg.bc_lr * 0.5 * (1 + math.cos(math.pi * run.polish_done
+                                                     / cfg.polish_updates))
+                for group in run.opt.param_groups:
+                    group["lr"] = lr
+                n = min(_POLISH_CHUNK, cfg.polish_updates - run.polish_done)
+                stats = bc_updates(run.policy, run.opt, data, data["returns"], n,
+                                   cfg.bc_batch_columns, rng, rare_dim=stop_dim,
+                                   rare_weight=cfg.stop_weight)
+                run.polish_done += n
+                log({"phase": "polish", "updates": run.polish_done, "lr": lr, **stats})
+                if time.time() - t_last_ckpt >= cfg.checkpoint_every_s:
+                    run.save()
+                    t_last_ckpt = time.time()
+            if run.polish_done >= cfg.polish_updates:
                 run._enter_ppo()
-                run.save()
-                # The policy as the warm start left it, before any PPO (for the ablation).
-                shutil.copyfile(run.out / "last.pt", run.out / "warm_start.pt")
+                run.save_warm_start()
             run.save()
             t_last_ckpt = time.time()
         # ---- PPO.

@@ -67,3 +67,33 @@ def test_bad_config_is_named(tmp_path):
         TrainSkillConfig(skill="jump")
     with pytest.raises(ValueError, match="depth_size=100"):
         TrainSkillConfig(depth_size=100)
+
+
+def test_polish_runs_after_the_rounds_and_resumes(tmp_path):
+    run = tmp_path / "run"
+    train_skill(_config(tmp_path, dagger_rounds=1, warm_start_steps=64, ppo_steps=0,
+                        polish_updates=150))
+    history = json.loads((run / "metrics.json").read_text())["history"]
+    polish = [h for h in history if h["phase"] == "polish"]
+    assert [h["updates"] for h in polish] == [100, 150]
+    assert polish[0]["lr"] == pytest.approx(5e-4)  # cosine from bc_lr ...
+    assert 0 < polish[1]["lr"] < polish[0]["lr"]  # ... toward 0
+    assert all(h["steps"] == 64 for h in polish)  # no environment steps
+    warm, _ = load_skill_policy(run / "warm_start.pt")
+    before, _ = load_skill_policy(run / "rounds" / "round_00.pt")
+    assert any(not torch.allclose(before.state_dict()[k], v, rtol=1e-2, atol=1e-3)
+               for k, v in warm.state_dict().items())  # warm_start.pt is the polished policy
+    # An interrupted polish (phase "polish", 50 of 150 done) runs only the remaining 100.
+    payload = torch.load(run / "last.pt", weights_only=True)
+    payload.update(phase="polish", polish_done=50)
+    torch.save(payload, run / "last.pt")
+    out = train_skill(_config(tmp_path, dagger_rounds=1, warm_start_steps=64, ppo_steps=0,
+                              polish_updates=150, resume=True))
+    assert out["phase"] == "done" and out["steps"] == 64
+    history = json.loads((run / "metrics.json").read_text())["history"]
+    assert [h["updates"] for h in history if h["phase"] == "polish"] == [100, 150, 150]
+    # A finished run resumed with more polish updates polishes on.
+    train_skill(_config(tmp_path, dagger_rounds=1, warm_start_steps=64, ppo_steps=0,
+                        polish_updates=250, resume=True))
+    history = json.loads((run / "metrics.json").read_text())["history"]
+    assert [h["updates"] for h in history if h["phase"] == "polish"][-1] == 250
