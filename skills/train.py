@@ -191,7 +191,8 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
         for k, v in entry.items():
             if isinstance(v, (int, float)) and k != "steps":
                 writer.add_scalar(f"{cfg.skill}/{k}", v, run.steps)
-        bar.set_postfix({k: v for k, v in entry.items() if k in ("success", "bc_loss", "round")})
+        bar.set_postfix({k: v for k, v in entry.items()
+                         if k in ("success", "bc_loss", "round", "updates")})
 
     try:
         # ---- DAgger warm start: the expert labels every step; who acts moves to the policy.
