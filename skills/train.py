@@ -224,6 +224,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
                  "columns": int(data["starts"].shape[1]), **stats})
             run.save_round()
             run.round += 1
+            run.polish_done = 0  # a polish belongs after the last round: a new round redoes it
             if run.round >= cfg.dagger_rounds:
                 run._end_warm_start()
                 if run.phase == "ppo":

@@ -97,3 +97,9 @@ def test_polish_runs_after_the_rounds_and_resumes(tmp_path):
                         polish_updates=250, resume=True))
     history = json.loads((run / "metrics.json").read_text())["history"]
     assert [h["updates"] for h in history if h["phase"] == "polish"][-1] == 250
+    # One more DAgger round: the polish after it starts over (from bc_lr).
+    train_skill(_config(tmp_path, dagger_rounds=2, warm_start_steps=128, ppo_steps=0,
+                        polish_updates=100, resume=True))
+    history = json.loads((run / "metrics.json").read_text())["history"]
+    assert [h["phase"] for h in history[-2:]] == ["dagger", "polish"]
+    assert history[-1]["updates"] == 100 and history[-1]["lr"] == pytest.approx(5e-4)
