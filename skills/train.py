@@ -171,7 +171,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
                                       stop_label_fraction=cfg.stop_label_fraction),
                        cfg.num_envs, seed=cfg.seed * 7919 + run.steps, subprocess=cfg.subprocess)
     collector = Collector(vec, run.policy)
-    rng = np.random.default_rng(cfg.seed + run.steps + run.polish_done)
+    rng = np.random.default_rng(cfg.seed + run.steps)
     total = cfg.warm_start_steps + cfg.ppo_steps
     bar = tqdm(total=total, initial=min(run.steps, total), desc=f"train {cfg.skill}",
                unit="step", dynamic_ncols=True)
@@ -236,6 +236,10 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
         if run.phase == "polish":
             with np.load(data_path) as saved:
                 data = {key: saved[key] for key in saved.files}
+            # Its own minibatch draws, from --seed alone: the same polish of the same data
+            # whatever came before (a resumed polish draws afresh).
+            rng = np.random.default_rng(cfg.seed if run.polish_done == 0
+                                        else [cfg.seed, run.polish_done])
             refreshed = -1
             while run.polish_done < cfg.polish_updates and not out_of_time():
                 if run.polish_done // 500 != refreshed:  # states drift as the policy changes
