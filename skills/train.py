@@ -66,6 +66,9 @@ class TrainSkillConfig:
             v = getattr(self, f.name)
             if f.type in ("int", "float") and not isinstance(v, bool) and v < 0:
                 raise ValueError(f"{f.name}={v!r} is not allowed; it must be >= 0")
+        if self.polish_updates and not self.warm_start_steps:
+            raise ValueError(f"polish_updates={self.polish_updates} needs DAgger data to polish "
+                             "on: set warm_start_steps > 0 or polish_updates=0")
         if self.depth_size % self.input_size:
             raise ValueError(f"depth_size={self.depth_size} must be a multiple of "
                              f"input_size={self.input_size}")

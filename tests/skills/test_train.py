@@ -67,6 +67,8 @@ def test_bad_config_is_named(tmp_path):
         TrainSkillConfig(skill="jump")
     with pytest.raises(ValueError, match="depth_size=100"):
         TrainSkillConfig(depth_size=100)
+    with pytest.raises(ValueError, match="polish_updates=10 needs DAgger data"):
+        TrainSkillConfig(warm_start_steps=0, polish_updates=10)
 
 
 def test_polish_runs_after_the_rounds_and_resumes(tmp_path):
