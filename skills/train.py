@@ -230,9 +230,10 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
             run.polish_done = 0  # a polish belongs after the last round: a new round redoes it
             if run.round >= cfg.dagger_rounds:
                 run._end_warm_start()
-                if run.phase == "ppo":
-                    run.save_warm_start()
-            run.save()
+            if run.phase == "ppo":
+                run.save_warm_start()  # saves last.pt too
+            else:
+                run.save()
             t_last_ckpt = time.time()
         # ---- Polish: the rounds' constant learning rate leaves the fit noisy (a round's policy
         # swings in success while its loss stays flat); decaying it on all the data settles it.
@@ -241,8 +242,8 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
                 data = {key: saved[key] for key in saved.files}
             # Its own minibatch draws, from --seed alone: the same polish of the same data
             # whatever came before (a resumed polish draws afresh).
-            rng = np.random.default_rng(cfg.seed if run.polish_done == 0
-                                        else [cfg.seed, run.polish_done])
+            polish_rng = np.random.default_rng(cfg.seed if run.polish_done == 0
+                                               else [cfg.seed, run.polish_done])
             refreshed = -1
             while run.polish_done < cfg.polish_updates and not out_of_time():
                 if run.polish_done // 500 != refreshed:  # states drift as the policy changes
@@ -254,7 +255,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
                     group["lr"] = lr
                 n = min(_POLISH_CHUNK, cfg.polish_updates - run.polish_done)
                 stats = bc_updates(run.policy, run.opt, data, data["returns"], n,
-                                   cfg.bc_batch_columns, rng, rare_dim=stop_dim,
+                                   cfg.bc_batch_columns, polish_rng, rare_dim=stop_dim,
                                    rare_weight=cfg.stop_weight)
                 run.polish_done += n
                 log({"phase": "polish", "updates": run.polish_done, "lr": lr, **stats})
@@ -263,8 +264,10 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
                     t_last_ckpt = time.time()
             if run.polish_done >= cfg.polish_updates:
                 run._enter_ppo()
-                run.save_warm_start()
-            run.save()
+            if run.phase == "ppo":
+                run.save_warm_start()  # saves last.pt too
+            else:
+                run.save()
             t_last_ckpt = time.time()
         # ---- PPO.
         ppo_cfg = PPOConfig(lr=cfg.ppo_lr, epochs=cfg.ppo_epochs, bc_coef=cfg.bc_coef,
