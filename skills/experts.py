@@ -137,11 +137,31 @@ class NavigateExpert(Skill):
         return np.array([forward, lateral, np.clip(2.5 * yaw_err, -1.0, 1.0)])
 
 
-class PickExpert(Skill):
-    """Hover above the apple, descend, close, lift, then fold the arm back to rest."""
+HOVER_HEIGHT = 0.12  # m above the apple: Pick's approach point before the descent
+FUNNEL_INNER, FUNNEL_OUTER = 0.01, 0.03  # m of horizontal error: descend fully / not at all
 
-    def __init__(self) -> None:
+
+def funnel_target(apple: np.ndarray, ee: np.ndarray) -> np.ndarray:
+    """Pick's reach target as a function of the current geometry alone: the apple itself when
+    the gripper is lined up over it (horizontal error ≤ FUNNEL_INNER), the hover point above
+    it when it is off by FUNNEL_OUTER or more, in between linearly."""
+    xy = float(np.linalg.norm(apple[:2] - ee[:2]))
+    share = np.clip((xy - FUNNEL_INNER) / (FUNNEL_OUTER - FUNNEL_INNER), 0.0, 1.0)
+    return apple + np.array([0.0, 0.0, HOVER_HEIGHT * share])
+
+
+class PickExpert(Skill):
+    """Hover above the apple, descend, close, lift, then fold the arm back to rest.
+
+    funnel: reach for `funnel_target` instead of the hover-then-descend phases. The phased
+    expert's hover/descend switch is memory (whether the gripper has passed within 2 cm of the
+    hover point), which a learner that cuts the corner cannot see: as a DAgger teacher it then
+    labels the same observation "back up" in one episode and "down" in another. The funnel
+    labels depend on the state alone (a DAgger teacher; the scripted actor stays phased)."""
+
+    def __init__(self, funnel: bool = False) -> None:
         super().__init__(Option.PICK)
+        self.funnel = funnel
 
     def reset(self, env: PickPlaceEnv) -> None:
         self._phase = "hover"
@@ -155,8 +175,13 @@ class PickExpert(Skill):
         if not s.holding and self._phase in ("lift", "retract"):
             self._phase, self._timer = "hover", 0  # lost it: try again
         apple = s.apple_pos
+        if self.funnel and self._phase in ("hover", "descend"):
+            if s.apple_in_grasp_zone and np.linalg.norm(apple - s.ee_pos) < 0.012:
+                self._phase, self._timer = "close", 0
+                return _action(grip=GRIP_CLOSE)
+            return self._reach(env, s, funnel_target(apple, s.ee_pos), GRIP_OPEN)
         if self._phase == "hover":
-            target = apple + np.array([0.0, 0.0, 0.12])
+            target = apple + np.array([0.0, 0.0, HOVER_HEIGHT])
             if np.linalg.norm(target - s.ee_pos) < 0.02:
                 self._phase = "descend"
             return self._reach(env, s, target, GRIP_OPEN)

@@ -17,6 +17,7 @@ from when2ask_manip.options import Option
 from when2ask_manip.task import SENSOR_DIM, PrivilegedState
 
 SKILLS = ("navigate", "pick", "place")
+PICK_TEACHERS = ("phased", "funnel")  # see PickExpert
 OPTIONS = list(Option)
 # Which slices of the 12-d env action each skill drives (the rest is held: no base motion for
 # Pick/Place, arm still and grip kept for Navigate).
@@ -76,6 +77,7 @@ class SkillEnvConfig:
     event_bonus: float = 1.0  # grasp (Pick) or release into the basin (Place)
     failure_penalty: float = 1.0  # dropping the apple, a wrong stop, the apple on the floor
     stop_label_fraction: float = 0.0  # Navigate: DAgger labels stop inside this share of the box
+    pick_teacher: str = "phased"  # Pick's DAgger labels: "phased" (the expert) or "funnel"
 
     def __post_init__(self) -> None:
         if self.skill not in SKILLS:
@@ -83,6 +85,9 @@ class SkillEnvConfig:
         if not 0.0 <= self.stop_label_fraction <= 1.0:
             raise ValueError(f"stop_label_fraction={self.stop_label_fraction!r} is not allowed; "
                              "it must be in [0, 1] (0: the expert's own stop)")
+        if self.pick_teacher not in PICK_TEACHERS:
+            raise ValueError(f"pick_teacher={self.pick_teacher!r} is not allowed; use one of "
+                             f"{PICK_TEACHERS}")
 
 
 class SkillEnv(gym.Env):
@@ -236,7 +241,8 @@ class SkillEnv(gym.Env):
         env = self.env
         if self._expert is None:
             self._expert = {"navigate": lambda: NavigateExpert(self.option),
-                            "pick": PickExpert, "place": PlaceExpert}[self.skill]()
+                            "pick": lambda: PickExpert(self.config.pick_teacher == "funnel"),
+                            "place": PlaceExpert}[self.skill]()
             self._expert.reset(env)
         elif self.skill == "navigate" and self._steps % 10 == 0 and not self._expert._final:
             self._expert._replan(env)  # the learner may have left the expert's path

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from skills.experts import HOVER_HEIGHT, PickExpert, funnel_target
 from skills.skill_env import NAV_POS_TOLERANCE, SkillEnv, SkillEnvConfig
 from when2ask_manip.options import Option
 
@@ -111,3 +112,39 @@ def test_navigate_stop_labels_follow_the_label_box(fraction, offset, stops):
 def test_bad_stop_label_fraction_is_named():
     with pytest.raises(ValueError, match="stop_label_fraction=1.5"):
         SkillEnvConfig(skill="navigate", stop_label_fraction=1.5)
+
+
+def test_funnel_target_descends_as_the_gripper_lines_up():
+    apple = np.array([1.0, 2.0, 0.9])
+    heights = [funnel_target(apple, apple + np.array([dx, 0.0, 0.2]))[2] - apple[2]
+               for dx in (0.0, 0.01, 0.015, 0.02, 0.03, 0.2)]
+    assert heights[0] == heights[1] == 0.0  # lined up: straight at the apple
+    assert heights[-2] == heights[-1] == pytest.approx(HOVER_HEIGHT)  # off: the hover point
+    assert np.all(np.diff(heights) >= 0) and 0.0 < heights[2] < heights[3] < HOVER_HEIGHT
+    assert np.allclose(funnel_target(apple, apple + 0.05)[:2], apple[:2])
+
+
+def test_funnel_labels_depend_on_the_state_alone():
+    """The phased expert's label at one state depends on the phase it remembers; the funnel
+    teacher's does not, and the funnel teacher itself still picks the apple."""
+    env = SkillEnv(SkillEnvConfig(skill="pick", depth_size=64, pick_teacher="funnel"))
+    try:
+        env.reset(seed=2)
+        labels = {}
+        for funnel in (False, True):
+            for phase in ("hover", "descend"):
+                expert = PickExpert(funnel=funnel)
+                expert.reset(env.env)
+                expert._phase = phase
+                labels[funnel, phase] = expert.act(env.env._last_obs, env.env)
+        assert not np.allclose(labels[False, "hover"], labels[False, "descend"])
+        assert np.array_equal(labels[True, "hover"], labels[True, "descend"])
+        info, total, steps, trunc = _run(env, lambda e, o: e.expert_action(), 2)
+        assert info["success"] and not trunc
+    finally:
+        env.close()
+
+
+def test_bad_pick_teacher_is_named():
+    with pytest.raises(ValueError, match="pick_teacher='oracle'"):
+        SkillEnvConfig(skill="pick", pick_teacher="oracle")

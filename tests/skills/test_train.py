@@ -69,6 +69,8 @@ def test_bad_config_is_named(tmp_path):
         TrainSkillConfig(depth_size=100)
     with pytest.raises(ValueError, match="polish_updates=10 needs DAgger data"):
         TrainSkillConfig(warm_start_steps=0, polish_updates=10)
+    with pytest.raises(ValueError, match="pick_teacher='oracle'"):
+        TrainSkillConfig(pick_teacher="oracle")
 
 
 def test_polish_runs_after_the_rounds_and_resumes(tmp_path):
