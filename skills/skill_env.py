@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from skills.experts import NavigateExpert, PickExpert, PlaceExpert
+from skills.experts import NavigateExpert, PickExpert, PlaceExpert, ResetArmExpert
 from skills.termination import TIME_LIMITS, ee_at_rest, is_option_done
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.floorplan import GeodesicField
@@ -72,6 +72,7 @@ class SkillEnvConfig:
     start_lateral: float = 0.2  # m, Pick/Place start: up to this far to either side of it
     start_yaw_noise: float = 0.3  # rad, Pick/Place start: heading offset either way
     nav_holding_prob: float = 0.2  # Navigate: chance of the "other" holding state for a target
+    nav_handoff_prob: float = 0.0  # Navigate: chance to start where the chain hands over
     slack_penalty: float = 0.002  # per step
     success_bonus: float = 2.5
     event_bonus: float = 1.0  # grasp (Pick) or release into the basin (Place)
@@ -85,6 +86,9 @@ class SkillEnvConfig:
         if not 0.0 <= self.stop_label_fraction <= 1.0:
             raise ValueError(f"stop_label_fraction={self.stop_label_fraction!r} is not allowed; "
                              "it must be in [0, 1] (0: the expert's own stop)")
+        if not 0.0 <= self.nav_handoff_prob <= 1.0:
+            raise ValueError(f"nav_handoff_prob={self.nav_handoff_prob!r} is not allowed; "
+                             "it must be in [0, 1]")
         if self.pick_teacher not in PICK_TEACHERS:
             raise ValueError(f"pick_teacher={self.pick_teacher!r} is not allowed; use one of "
                              f"{PICK_TEACHERS}")
@@ -125,23 +129,20 @@ class SkillEnv(gym.Env):
         spec = self.env.episode_spec
         if c.skill == "navigate":
             self.option = SKILL_OPTIONS["navigate"][int(rng.integers(2))]
-            holding = (self.option is Option.NAVIGATE_SINK) != (rng.random() < c.nav_holding_prob)
+            to_sink = self.option is Option.NAVIGATE_SINK
+            holding = to_sink != (rng.random() < c.nav_holding_prob)
+            # Drawn only when enabled, so that the default's seeded episodes stay as they were.
+            if c.nav_handoff_prob > 0 and rng.random() < c.nav_handoff_prob:
+                obs = self._hand_over(Option.PICK if to_sink else Option.PLACE)
+                holding = False  # no start_holding: the played option left the apple as it is
         else:
             self.option = SKILL_OPTIONS[c.skill][0]
-            goal = spec.table_approach() if c.skill == "pick" else spec.sink_approach()
-            # Offsets in the approach frame; never forward, where the table or counter edge is
-            # only a few centimetres ahead of the footprint.
-            back = rng.uniform(0.0, c.start_back)
-            side = rng.uniform(-c.start_lateral, c.start_lateral)
-            heading = goal[2]
-            offset = (-back * np.array([np.cos(heading), np.sin(heading)])
-                      + side * np.array([-np.sin(heading), np.cos(heading)]))
-            pose = np.array([goal[0] + offset[0], goal[1] + offset[1],
-                             heading + rng.uniform(-c.start_yaw_noise, c.start_yaw_noise)])
-            obs = self.env.teleport_base(pose)
+            obs = self._start_near(spec.table_approach() if c.skill == "pick"
+                                   else spec.sink_approach())
             holding = c.skill == "place"
         if holding:
             obs = self.env.start_holding()
+        holding = self.env.privileged_state().holding
         self._steps = 0
         self._event = False
         self._released = 0
@@ -196,6 +197,44 @@ class SkillEnv(gym.Env):
         info = {"success": success, "option": self.option.value,
                 "spec_index": info["spec_index"]}
         return self._obs(obs), float(reward), done, timeout and not done, info
+
+    def _start_near(self, goal: np.ndarray) -> dict[str, np.ndarray]:
+        """Teleports the base to a noisy pose behind `goal` (x, y, yaw): offsets in the approach
+        frame, never forward, where the table or counter edge is only a few centimetres ahead
+        of the footprint."""
+        c, rng = self.config, self.np_random
+        back = rng.uniform(0.0, c.start_back)
+        side = rng.uniform(-c.start_lateral, c.start_lateral)
+        heading = goal[2]
+        offset = (-back * np.array([np.cos(heading), np.sin(heading)])
+                  + side * np.array([-np.sin(heading), np.cos(heading)]))
+        pose = np.array([goal[0] + offset[0], goal[1] + offset[1],
+                         heading + rng.uniform(-c.start_yaw_noise, c.start_yaw_noise)])
+        return self.env.teleport_base(pose)
+
+    def _hand_over(self, before: Option) -> dict[str, np.ndarray]:
+        """The state in which the chain starts Navigate: the scripted expert of the option
+        `before` it (Pick: at the table; Place: at the counter, holding) played from that
+        option's start until its termination test or time limit, then Reset Arm. Its end
+        state (the arm's servo lag, the apple in the fingers) differs from a teleported start
+        with the arm at rest, and the learner must not mistake it for its own goal."""
+        spec = self.env.episode_spec
+        obs = self._start_near(spec.table_approach() if before is Option.PICK
+                               else spec.sink_approach())
+        if before is Option.PLACE:
+            obs = self.env.start_holding()
+        expert = PickExpert() if before is Option.PICK else PlaceExpert()
+        expert.reset(self.env)
+        for _ in range(TIME_LIMITS[before]):
+            obs, _, terminated, _, info = self.env.step(expert.act(obs, self.env))
+            if terminated or is_option_done(before, self.env.privileged_state(), info["stop"]):
+                break
+        reset_arm = ResetArmExpert()
+        for _ in range(reset_arm.max_steps):
+            if reset_arm.is_done(self.env.privileged_state()):
+                break
+            obs, *_ = self.env.step(reset_arm.act(self.env))
+        return obs
 
     # ----------------------------------------------------------------------------- sub-goals
     def goal_pose(self) -> np.ndarray:

@@ -22,7 +22,7 @@ from skills.ppo import (
     refresh_states,
 )
 from skills.rollout import Collector, Rollout, make_vec_env
-from skills.skill_env import PICK_TEACHERS, SKILLS, SkillEnvConfig
+from skills.skill_env import SKILLS, SkillEnvConfig
 from when2ask_manip.atomic import write_atomic, write_json_atomic
 from when2ask_manip.paths import git_sha
 
@@ -50,6 +50,7 @@ class TrainSkillConfig:
     stop_weight: float = 20.0  # Navigate: loss weight of the rare "stop" labels
     stop_label_fraction: float = 0.0  # Navigate: label "stop" within this share of the success box
     pick_teacher: str = "phased"  # Pick's DAgger labels: phased (the scripted expert) or funnel
+    nav_handoff_prob: float = 0.0  # Navigate: share of starts where the chain hands over
     rollout_steps: int = 64  # sequence length (per env) of collection and BPTT
     ppo_steps: int = 20_000  # env steps of PPO after the warm start
     ppo_lr: float = 1e-4  # Adam learning rate of PPO
@@ -67,15 +68,20 @@ class TrainSkillConfig:
             v = getattr(self, f.name)
             if f.type in ("int", "float") and not isinstance(v, bool) and v < 0:
                 raise ValueError(f"{f.name}={v!r} is not allowed; it must be >= 0")
-        if self.pick_teacher not in PICK_TEACHERS:
-            raise ValueError(f"pick_teacher={self.pick_teacher!r} is not allowed; use one of "
-                             f"{PICK_TEACHERS}")
+        self.env_config()  # the skill env's own checks name a bad label or start setting
         if self.polish_updates and not self.warm_start_steps:
             raise ValueError(f"polish_updates={self.polish_updates} needs DAgger data to polish "
                              "on: set warm_start_steps > 0 or polish_updates=0")
         if self.depth_size % self.input_size:
             raise ValueError(f"depth_size={self.depth_size} must be a multiple of "
                              f"input_size={self.input_size}")
+
+    def env_config(self) -> SkillEnvConfig:
+        """The training environment's config (the training specs)."""
+        return SkillEnvConfig(skill=self.skill, depth_size=self.depth_size,
+                              stop_label_fraction=self.stop_label_fraction,
+                              pick_teacher=self.pick_teacher,
+                              nav_handoff_prob=self.nav_handoff_prob)
 
 
 class _Run:
@@ -174,9 +180,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
                               "choose another --out-dir")
     data_path = run.out / "dagger_data.npz"
     writer = SummaryWriter(str(run.out / "tb"))
-    vec = make_vec_env(SkillEnvConfig(skill=cfg.skill, depth_size=cfg.depth_size,
-                                      stop_label_fraction=cfg.stop_label_fraction,
-                                      pick_teacher=cfg.pick_teacher),
+    vec = make_vec_env(cfg.env_config(),
                        cfg.num_envs, seed=cfg.seed * 7919 + run.steps, subprocess=cfg.subprocess)
     collector = Collector(vec, run.policy)
     rng = np.random.default_rng(cfg.seed + run.steps)

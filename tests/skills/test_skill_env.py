@@ -148,3 +148,32 @@ def test_funnel_labels_depend_on_the_state_alone():
 def test_bad_pick_teacher_is_named():
     with pytest.raises(ValueError, match="pick_teacher='oracle'"):
         SkillEnvConfig(skill="pick", pick_teacher="oracle")
+
+
+def test_navigate_handoff_starts_where_the_chain_hands_over():
+    env = SkillEnv(SkillEnvConfig(skill="navigate", depth_size=64, nav_handoff_prob=1.0))
+    try:
+        seen = set()
+        for seed in range(6):
+            obs, info = env.reset(seed=seed)
+            s, spec = env.env.privileged_state(), env.env.episode_spec
+            option = Option(info["option"])
+            seen.add(option)
+            # The option before Navigate was played by its expert: Pick at the table (apple
+            # in the fingers), Place at the counter (apple in the basin), then Reset Arm.
+            before = spec.table_approach() if option is Option.NAVIGATE_SINK \
+                else spec.sink_approach()
+            assert np.linalg.norm(s.base_pose[:2] - before[:2]) < 0.35, (seed, option)
+            assert s.holding is (option is Option.NAVIGATE_SINK), (seed, option)
+            assert s.in_sink is (option is Option.NAVIGATE_TABLE), (seed, option)
+            assert obs["sensors"][10] == float(s.holding) and env._steps == 0
+        assert seen == {Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK}
+        info, total, steps, trunc = _run(env, lambda e, o: e.expert_action(), 0)
+        assert info["success"] and not trunc
+    finally:
+        env.close()
+
+
+def test_bad_nav_handoff_prob_is_named():
+    with pytest.raises(ValueError, match="nav_handoff_prob=-0.1"):
+        SkillEnvConfig(skill="navigate", nav_handoff_prob=-0.1)
