@@ -15,17 +15,20 @@ from when2ask_manip.options import Option
 
 
 def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
-                   split: str = "test", depth_size: int = 128, threads: int = 0) -> dict:
+                   split: str = "test", depth_size: int = 128, threads: int = 0,
+                   nav_handoff_prob: float = 0.0) -> dict:
     """Success rate (95 % Wilson interval) over `episodes` seeded episodes (seed + k).
 
     actor: a checkpoint path (deterministic actions), "scripted" (the expert) or "random"
     (uniform actions in [-1, 1], seeded: the floor any learned skill must beat). threads: torch
-    threads (0: torch's default; 1 is faster when several evaluations share the cores)."""
+    threads (0: torch's default; 1 is faster when several evaluations share the cores).
+    nav_handoff_prob: Navigate's share of episodes that start where the chain hands over."""
     if episodes <= 0:
         raise ValueError(f"episodes={episodes!r} is not allowed; it must be a positive int")
     if threads:
         torch.set_num_threads(threads)
-    env = SkillEnv(SkillEnvConfig(skill=skill, split=split, depth_size=depth_size))
+    env = SkillEnv(SkillEnvConfig(skill=skill, split=split, depth_size=depth_size,
+                                  nav_handoff_prob=nav_handoff_prob))
     policy, rng = None, np.random.default_rng(seed)
     if actor not in ("scripted", "random"):
         policy, payload = load_skill_policy(Path(actor))
@@ -60,7 +63,7 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
         env.close()
     wall = time.perf_counter() - t0
     hits = sum(r["success"] for r in records)
-    return {"skill": skill, "actor": str(actor),
+    return {"skill": skill, "actor": str(actor), "nav_handoff_prob": nav_handoff_prob,
             "split": split, "seed": seed, "n": episodes, "success_rate": hits / episodes,
             "ci95": list(wilson_interval(hits, episodes)),
             "mean_steps": float(np.mean([r["steps"] for r in records])),

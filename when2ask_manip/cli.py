@@ -210,7 +210,7 @@ def _eval_skill(args: argparse.Namespace) -> int:
     actor = ("scripted" if args.scripted else "random" if args.random
              else args.checkpoint or shipped_skill_checkpoint(args.skill))
     report = evaluate_skill(args.skill, actor, args.episodes, args.seed, args.split,
-                            threads=args.threads)
+                            threads=args.threads, nav_handoff_prob=args.nav_handoff_prob)
     lo, hi = report["ci95"]
     print(f"{args.skill} ({report['actor']}): success {report['success_rate']:.1%} "
           f"[{lo:.1%}, {hi:.1%}] over {report['n']} {args.split} episodes, "
@@ -331,6 +331,9 @@ def build_parser() -> argparse.ArgumentParser:
     es.add_argument("--out", type=Path, default=None, help="write the report with episodes")
     es.add_argument("--threads", type=int, default=0,
                     help="torch threads (0: torch's default; 1 when evaluations share the cores)")
+    es.add_argument("--nav-handoff-prob", type=float, default=0.0,
+                    help="navigate: share of episodes that start where the chain hands over "
+                         "(after the scripted Pick or Place)")
     es.set_defaults(func=_eval_skill)
 
     table = sub.add_parser("table", help="combine evaluate JSON files into the paper's Table 2")
