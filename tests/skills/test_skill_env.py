@@ -109,9 +109,11 @@ def test_navigate_stop_labels_follow_the_label_box(fraction, offset, stops):
         env.close()
 
 
-def test_bad_stop_label_fraction_is_named():
-    with pytest.raises(ValueError, match="stop_label_fraction=1.5"):
-        SkillEnvConfig(skill="navigate", stop_label_fraction=1.5)
+@pytest.mark.parametrize("field, value", [
+    ("stop_label_fraction", 1.5), ("pick_teacher", "oracle"), ("nav_handoff_prob", -0.1)])
+def test_bad_label_and_start_settings_are_named(field, value):
+    with pytest.raises(ValueError, match=f"{field}={value!r}"):
+        SkillEnvConfig(skill="navigate", **{field: value})
 
 
 def test_funnel_target_descends_as_the_gripper_lines_up():
@@ -145,11 +147,6 @@ def test_funnel_labels_depend_on_the_state_alone():
         env.close()
 
 
-def test_bad_pick_teacher_is_named():
-    with pytest.raises(ValueError, match="pick_teacher='oracle'"):
-        SkillEnvConfig(skill="pick", pick_teacher="oracle")
-
-
 def test_navigate_handoff_starts_where_the_chain_hands_over():
     env = SkillEnv(SkillEnvConfig(skill="navigate", depth_size=64, nav_handoff_prob=1.0))
     try:
@@ -172,8 +169,3 @@ def test_navigate_handoff_starts_where_the_chain_hands_over():
         assert info["success"] and not trunc
     finally:
         env.close()
-
-
-def test_bad_nav_handoff_prob_is_named():
-    with pytest.raises(ValueError, match="nav_handoff_prob=-0.1"):
-        SkillEnvConfig(skill="navigate", nav_handoff_prob=-0.1)
