@@ -150,6 +150,11 @@ def funnel_target(apple: np.ndarray, ee: np.ndarray) -> np.ndarray:
     return apple + np.array([0.0, 0.0, HOVER_HEIGHT * share])
 
 
+def _ready_to_close(s: PrivilegedState) -> bool:
+    """Pick closes the fingers once the apple is between them, within 1.2 cm of the grip site."""
+    return bool(s.apple_in_grasp_zone and np.linalg.norm(s.apple_pos - s.ee_pos) < 0.012)
+
+
 class PickExpert(Skill):
     """Hover above the apple, descend, close, lift, then fold the arm back to rest.
 
@@ -176,7 +181,7 @@ class PickExpert(Skill):
             self._phase, self._timer = "hover", 0  # lost it: try again
         apple = s.apple_pos
         if self.funnel and self._phase in ("hover", "descend"):
-            if s.apple_in_grasp_zone and np.linalg.norm(apple - s.ee_pos) < 0.012:
+            if _ready_to_close(s):
                 self._phase, self._timer = "close", 0
                 return _action(grip=GRIP_CLOSE)
             return self._reach(env, s, funnel_target(apple, s.ee_pos), GRIP_OPEN)
@@ -186,7 +191,7 @@ class PickExpert(Skill):
                 self._phase = "descend"
             return self._reach(env, s, target, GRIP_OPEN)
         if self._phase == "descend":
-            if s.apple_in_grasp_zone and np.linalg.norm(apple - s.ee_pos) < 0.012:
+            if _ready_to_close(s):
                 self._phase, self._timer = "close", 0
             return self._reach(env, s, apple, GRIP_OPEN)
         if self._phase == "close":

@@ -142,12 +142,12 @@ class SkillEnv(gym.Env):
             holding = c.skill == "place"
         if holding:
             obs = self.env.start_holding()
-        holding = self.env.privileged_state().holding
+        state = self.env.privileged_state()
         self._steps = 0
         self._event = False
         self._released = 0
-        self._was_holding = holding
-        self._potential = self._potential_of(self.env.privileged_state())
+        self._was_holding = state.holding
+        self._potential = self._potential_of(state)
         self._expert = None
         return self._obs(obs), {"success": False, "option": self.option.value,
                                 "spec_index": info["spec_index"]}

@@ -22,7 +22,7 @@ from skills.ppo import (
     refresh_states,
 )
 from skills.rollout import Collector, Rollout, make_vec_env
-from skills.skill_env import SKILLS, SkillEnvConfig
+from skills.skill_env import SkillEnvConfig
 from when2ask_manip.atomic import write_atomic, write_json_atomic
 from when2ask_manip.paths import git_sha
 
@@ -62,13 +62,11 @@ class TrainSkillConfig:
     resume: bool = False  # continue from out_dir/last.pt
 
     def __post_init__(self) -> None:
-        if self.skill not in SKILLS:
-            raise ValueError(f"skill={self.skill!r} is not allowed; use one of {SKILLS}")
+        self.env_config()  # the skill env's own checks name a bad skill, label or start setting
         for f in fields(self):
             v = getattr(self, f.name)
             if f.type in ("int", "float") and not isinstance(v, bool) and v < 0:
                 raise ValueError(f"{f.name}={v!r} is not allowed; it must be >= 0")
-        self.env_config()  # the skill env's own checks name a bad label or start setting
         if self.polish_updates and not self.warm_start_steps:
             raise ValueError(f"polish_updates={self.polish_updates} needs DAgger data to polish "
                              "on: set warm_start_steps > 0 or polish_updates=0")
@@ -128,6 +126,14 @@ class _Run:
         ablation and for shipping)."""
         self.save()
         shutil.copyfile(self.out / "last.pt", self.out / "warm_start.pt")
+
+    def save_phase_end(self) -> None:
+        """last.pt at the end of a round or of the polish; warm_start.pt too once the warm
+        start is over (the phase has moved on to PPO)."""
+        if self.phase == "ppo":
+            self.save_warm_start()
+        else:
+            self.save()
 
     def save_round(self) -> None:
         """The policy after a DAgger round, fp16, without the optimizer (rounds/round_KK.pt):
@@ -239,10 +245,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
             run.polish_done = 0  # a polish belongs after the last round: a new round redoes it
             if run.round >= cfg.dagger_rounds:
                 run._end_warm_start()
-            if run.phase == "ppo":
-                run.save_warm_start()  # saves last.pt too
-            else:
-                run.save()
+            run.save_phase_end()
             t_last_ckpt = time.time()
         # ---- Polish: the rounds' constant learning rate leaves the fit noisy (a round's policy
         # swings in success while its loss stays flat); decaying it on all the data settles it.
@@ -273,10 +276,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
                     t_last_ckpt = time.time()
             if run.polish_done >= cfg.polish_updates:
                 run._enter_ppo()
-            if run.phase == "ppo":
-                run.save_warm_start()  # saves last.pt too
-            else:
-                run.save()
+            run.save_phase_end()
             t_last_ckpt = time.time()
         # ---- PPO.
         ppo_cfg = PPOConfig(lr=cfg.ppo_lr, epochs=cfg.ppo_epochs, bc_coef=cfg.bc_coef,
