@@ -160,6 +160,9 @@ class _Run:
             if self.phase in ("ppo", "done"):
                 self._enter_ppo()
             self.opt.load_state_dict(p["optimizer"])
+            if self.phase == "ppo":  # the saved state carries its lr; a new --ppo-lr wins
+                for group in self.opt.param_groups:
+                    group["lr"] = self.cfg.ppo_lr
 
 
 _POLISH_CHUNK = 100  # polish updates per log entry and learning-rate step

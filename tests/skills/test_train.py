@@ -29,8 +29,10 @@ def test_train_writes_and_resumes(tmp_path):
     before = torch.load(run / "last.pt", weights_only=True)["state_dict"]
     with pytest.raises(FileExistsError, match="--resume"):
         train_skill(_config(tmp_path))
-    second = train_skill(_config(tmp_path, ppo_steps=256, resume=True))
+    second = train_skill(_config(tmp_path, ppo_steps=256, ppo_lr=3e-5, resume=True))
     assert second["steps"] == 384  # continued: only the missing 128 PPO steps were run
+    saved = torch.load(run / "last.pt", weights_only=True)["optimizer"]
+    assert [g["lr"] for g in saved["param_groups"]] == [3e-5]  # the resumed run's --ppo-lr
     metrics = json.loads((run / "metrics.json").read_text())
     assert len(metrics["history"]) == 6
     after = torch.load(run / "last.pt", weights_only=True)["state_dict"]
