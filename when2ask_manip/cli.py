@@ -49,7 +49,7 @@ def _planner_config(args: argparse.Namespace):
                          max_retries=args.max_retries, strict=not args.lenient,
                          cache_path=args.cache, log_prompts=args.log_prompts,
                          base_url=args.base_url, api_key=args.api_key, timeout_s=args.timeout,
-                         http_scoring=args.http_scoring,
+                         scoring=args.scoring, http_scoring=args.http_scoring,
                          dtype=args.dtype, threads=args.threads)
 
 
@@ -123,7 +123,7 @@ def _serve_llm(args: argparse.Namespace) -> int:
     if adapter is None and args.model is None and not args.untuned:
         adapter = shipped_adapter()
     model = LocalModel(args.model, dtype=args.dtype, adapter=adapter, threads=args.threads)
-    server = LLMServer(model, args.host, args.port)
+    server = LLMServer(model, args.host, args.port, scoring=args.scoring)
     print(f"serving {model.name} at http://{args.host}:{server.server_port}/v1", flush=True)
     try:
         server.serve_forever()
@@ -142,6 +142,9 @@ def _add_planner_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--adapter", default=None, help="a LoRA adapter folder")
     g.add_argument("--template", default=None, help="prompt file under assets/prompts/")
     g.add_argument("--choice", default="score", choices=["score", "generate"])
+    g.add_argument("--scoring", default="branch", choices=["branch", "sequence"],
+                   help="transformers + score (and serve-llm's guided_choice): the options' "
+                        "probability under constrained decoding, or their full likelihood")
     g.add_argument("--max-retries", type=int, default=2)
     g.add_argument("--lenient", action="store_true", help="pass unknown facts through")
     g.add_argument("--cache", default=None, help="JSON cache file shared by processes")
@@ -299,6 +302,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--adapter", default=None)
     serve.add_argument("--dtype", default="bfloat16", choices=["float32", "bfloat16", "float16"])
     serve.add_argument("--threads", type=int, default=None)
+    serve.add_argument("--scoring", default="branch", choices=["branch", "sequence"],
+                       help="how guided_choice chooses (see planner-eval --scoring)")
     serve.set_defaults(func=_serve_llm)
 
     ev = sub.add_parser("evaluate", help="run an asking policy on seeded held-out episodes")

@@ -108,5 +108,7 @@ def test_bad_planner_config(monkeypatch):
     monkeypatch.delenv("WHEN2ASK_LLM_URL", raising=False)
     with pytest.raises(ValueError, match="backend='grpc'"):
         PlannerConfig(backend="grpc")
+    with pytest.raises(ValueError, match="scoring='mean'.*branch"):
+        PlannerConfig(scoring="mean")
     with pytest.raises(ValueError, match="server URL"):
         Planner(PlannerConfig(backend="http"))

@@ -57,4 +57,9 @@ def test_planner_scores_are_identical_with_the_lean_forward(plain):
     names = [o.value for o in Option]
     for facts in ([V.APPLE_VISIBLE, V.NOT_HOLDING], [V.HOLDING, V.NEAR_SINK], [V.HOLDING]):
         messages = PromptTemplate.load().messages(facts)
-        assert lean.score(messages, names) == plain.score(messages, names)
+        # "sequence" reads the whole vocabulary projection in both; "branch" multiplies by a
+        # few rows of it in the lean path, so bf16 rounding may differ in the last bits.
+        assert lean.score(messages, names, "sequence") == plain.score(messages, names,
+                                                                      "sequence")
+        assert lean.score(messages, names) == pytest.approx(plain.score(messages, names),
+                                                            abs=0.05)

@@ -107,7 +107,7 @@ def test_cached_batched_scores_equal_a_plain_forward():
     lm = LocalModel(dtype="float32")  # exact arithmetic: bf16 rounding differs by path
     messages = PromptTemplate.load().messages([V.APPLE_VISIBLE, V.NOT_HOLDING])
     names = [o.value for o in Option]
-    scores, _ = lm.score(messages, names)
+    scores, _ = lm.score(messages, names, "sequence")
     prefix, query = lm.split_prompt(messages)
     for name, score in zip(names, scores, strict=True):
         parts = [lm._ids(t)[0] for t in (prefix, query, name + lm.answer_suffix())]  # noqa: SLF001
@@ -118,3 +118,29 @@ def test_cached_batched_scores_equal_a_plain_forward():
         start = ids.shape[1] - n
         plain = sum(float(logp[start - 1 + j, ids[0, start + j]]) for j in range(n))
         assert score == pytest.approx(plain, abs=1e-3)
+
+
+def test_branch_scores_equal_constrained_decoding_on_a_plain_forward():
+    import torch
+
+    from when2ask_manip.planner.local_model import LocalModel
+    from when2ask_manip.planner.prompts import PromptTemplate
+
+    lm = LocalModel(dtype="float32")
+    messages = PromptTemplate.load().messages([V.HOLDING, V.NEAR_SINK])
+    names = [o.value for o in Option]
+    scores, _ = lm.score(messages, names)
+    prefix, query = lm.split_prompt(messages)
+    answers = [lm._ids(n + lm.answer_suffix())[0].tolist() for n in names]  # noqa: SLF001
+    for answer, score in zip(answers, scores, strict=True):
+        ids = torch.cat([lm._ids(prefix)[0], lm._ids(query)[0], torch.tensor(answer)])  # noqa: SLF001
+        with torch.no_grad():
+            logits = lm.model(ids[None]).logits[0]
+        start, want = len(ids) - len(answer), 0.0
+        for j, token in enumerate(answer):  # where the options part ways, softmax over them
+            allowed = sorted({a[j] for a in answers if a[:j] == answer[:j] and len(a) > j})
+            if len(allowed) > 1:
+                logp = torch.log_softmax(logits[start + j - 1, allowed], -1)
+                want += float(logp[allowed.index(token)])
+        assert score == pytest.approx(want, abs=1e-3)
+    assert sum(torch.tensor(scores).exp()) == pytest.approx(1.0, abs=1e-4)

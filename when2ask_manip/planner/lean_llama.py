@@ -61,11 +61,12 @@ class LeanLlama:
         return cos[None, :, None, :], sin[None, :, None, :]  # (1, n, 1, head_dim)
 
     def forward(self, tokens: torch.Tensor, positions: torch.Tensor, mask: torch.Tensor | None,
-                past: list[LayerKV] | None = None, rows: torch.Tensor | None = None
-                ) -> tuple[torch.Tensor | None, list[LayerKV]]:
+                past: list[LayerKV] | None = None, rows: torch.Tensor | None = None,
+                head: torch.Tensor | None = None) -> tuple[torch.Tensor | None, list[LayerKV]]:
         """Logits at `rows` (None: no vocabulary projection) and every layer's keys/values
         (past ones first). tokens, positions: (n,); mask: additive, (n, past + n), None for
-        causal attention; past: the cached prefix, None for none."""
+        causal attention; past: the cached prefix, None for none; head: (k, hidden) rows of the
+        output projection to use instead of all of it (logits of k tokens only)."""
         if mask is None and past:
             raise ValueError("a forward after a cached prefix needs an explicit mask "
                              "(sdpa's is_causal would align the prefix wrongly)")
@@ -91,4 +92,5 @@ class LeanLlama:
             x = x + mlp.down_proj(F.silu(mlp.gate_proj(h)) * mlp.up_proj(h))
         if rows is None:
             return None, kv
-        return self.model.lm_head(self._norm(x[rows], self.model.model.norm.weight)), kv
+        h = self._norm(x[rows], self.model.model.norm.weight)  # (rows, hidden)
+        return (self.model.lm_head(h) if head is None else h @ head.T), kv

@@ -11,6 +11,7 @@ import threading
 from pathlib import Path
 
 from when2ask_manip.planner.lean_llama import LeanLlama, supports
+from when2ask_manip.planner.option_tree import build_tree
 from when2ask_manip.planner.packed_linear import can_pack, pack_linears
 from when2ask_manip.planner.prompts import Message, render_plain
 
@@ -90,6 +91,9 @@ class LocalModel:
             self.model = PeftModel.from_pretrained(self.model, adapter).merge_and_unload()
             self.name += f"+{Path(adapter).name}"
         self.model.to(device).eval()
+        # The output projection's weight before packing: "branch" scoring projects onto a few
+        # of its rows only (for tied embeddings this is the embedding table, no copy).
+        self._head_weight = self.model.get_output_embeddings().weight.detach()
         # bf16 on the CPU: weights packed once for oneDNN (same results, 11–16 % less latency).
         self.packed_linears = pack_linears(self.model) if pack and can_pack(self.model) else 0
         # Llama models (the bundled one included) score through a leaner forward pass with the
@@ -165,65 +169,54 @@ class LocalModel:
         return cached[1], cached[2]
 
     # ------------------------------------------------------------------------------ scoring
-    def score(self, messages: list[Message], candidates: list[str]) -> tuple[list[float], int]:
-        """Sum log-probability of each candidate answer; also the prompt's token count.
+    def score(self, messages: list[Message], candidates: list[str], scoring: str = "branch"
+              ) -> tuple[list[float], int]:
+        """Each candidate answer's score (option_tree.py: "branch", the log-probability under
+        decoding constrained to the candidates; "sequence", the full log-likelihood); also the
+        prompt's token count.
 
-        One forward pass after the cached prefix reads the query and every candidate: the
-        candidates follow the query in one sequence, and a 4-D attention mask lets each attend
-        only to the prefix, the query and its own earlier tokens (tree attention). On a CPU a
-        forward pass costs about as much for one token as for fifty (streaming the weights
-        dominates), so this is what keeps a query near 100 ms."""
+        One forward pass after the cached prefix reads the query and the candidates' token
+        tree: a 4-D attention mask lets each token attend only to the prefix and its own
+        ancestors (tree attention). On a CPU a forward pass costs about as much for one token
+        as for fifty (streaming the weights dominates), so this is what keeps a query fast."""
         torch = self._torch
         prefix, query = self.split_prompt(messages)
         with self._lock, torch.inference_mode():
             cache, n_prefix = self._prefix(prefix, "lean" if self.lean else "hf")
             q = self._ids(query)[0].tolist()
-            answers = [self._ids(c + self.answer_suffix())[0].tolist() for c in candidates]
-            tokens, owner, starts = list(q), [-1] * len(q), []
-            positions = list(range(n_prefix, n_prefix + len(q)))
-            for i, a in enumerate(answers):  # the last answer token is only ever predicted
-                starts.append(len(tokens))
-                tokens += a[:-1]
-                owner += [i] * (len(a) - 1)
-                positions += range(n_prefix + len(q), n_prefix + len(q) + len(a) - 1)
-            n = len(tokens)
-            who = torch.tensor(owner)
-            causal = torch.ones(n, n, dtype=torch.bool).tril()
-            same = (who[None, :] == -1) | (who[None, :] == who[:, None])  # [row, col]
-            allowed = torch.cat([torch.ones(n, n_prefix, dtype=torch.bool), causal & same], 1)
+            tree = build_tree(q, [self._ids(c + self.answer_suffix())[0].tolist()
+                              for c in candidates], scoring)
+            n = len(tree.tokens)
+            allowed = torch.cat([torch.ones(n, n_prefix, dtype=torch.bool), tree.allowed()], 1)
             dtype = next(self.model.parameters()).dtype
             mask = torch.zeros(1, 1, n, n_prefix + n, dtype=dtype)
             mask[0, 0].masked_fill_(~allowed, torch.finfo(dtype).min)
-            # Only the positions that predict an answer token need the vocabulary projection
-            # (about half of the sequence; the projection is a fifth of the model's weights).
-            needed = sorted({len(q) - 1} | {starts[i] + j - 1 for i, a in enumerate(answers)
-                                            for j in range(1, len(a))})
-            logits = self._tree_logits(cache, n_prefix, tokens, positions, mask, needed)
-            logp = torch.log_softmax(logits.float(), -1)  # (len(needed), vocab)
-            row = {pos: k for k, pos in enumerate(needed)}  # sequence position -> logp row
-            scores = []
-            for i, a in enumerate(answers):
-                scores.append(float(logp[row[len(q) - 1], a[0]]) + sum(
-                    float(logp[row[starts[i] + j - 1], a[j]]) for j in range(1, len(a))))
+            positions = [n_prefix + d for d in tree.depths]
+            logits = self._tree_logits(cache, n_prefix, tree.tokens, positions, mask, tree.rows,
+                                       tree.columns)
+            scores = tree.scores(logits)
         return scores, n_prefix + len(q)
 
     def _tree_logits(self, cache, n_prefix: int, tokens: list[int], positions: list[int],
-                     mask, needed: list[int]):
-        """Logits (len(needed), vocab) of one forward pass after the cached prefix."""
+                     mask, rows: list[int], columns: list[int] | None):
+        """Logits (len(rows), vocab or len(columns)) of one forward pass after the cached
+        prefix."""
         torch, dev = self._torch, self.device
-        rows = torch.tensor(needed, device=dev)
+        index = torch.tensor(rows, device=dev)
         if self.lean:
+            head = None if columns is None else self._head_weight[columns]
             return self.lean.forward(torch.tensor(tokens, device=dev),
                                      torch.tensor(positions, device=dev), mask.to(dev), cache,
-                                     rows)[0]
+                                     index, head)[0]
         kwargs = {self._cache_kw: cache}
         if self._keep_kw:
-            kwargs[self._keep_kw] = rows
+            kwargs[self._keep_kw] = index
         out = self.model(torch.tensor([tokens], device=dev), attention_mask=mask.to(dev),
                          position_ids=torch.tensor([positions], device=dev), use_cache=True,
                          **kwargs)
         self._truncate(cache, n_prefix)
-        return out.logits[0] if self._keep_kw else out.logits[0, needed]
+        logits = out.logits[0] if self._keep_kw else out.logits[0, rows]
+        return logits if columns is None else logits[:, columns]
 
     def prompt_logprobs(self, text: str) -> tuple[list[str], list[float | None], list[int]]:
         """Tokens of `text`, each one's log-probability given the text before it (None for the

@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass
 from when2ask_manip.options import TASK_ORDER, Option
 from when2ask_manip.paths import assets_dir
 from when2ask_manip.planner.cache import ResponseCache, cache_key
+from when2ask_manip.planner.option_tree import SCORINGS
 from when2ask_manip.planner.parsing import parse_option
 from when2ask_manip.planner.prompts import (
     FEW_SHOT_TEMPLATE,
@@ -46,6 +47,8 @@ class PlannerConfig:
     adapter: str | None = None  # a LoRA adapter folder to apply instead of the shipped one
     template: str | None = None  # prompt file under assets/prompts/; None = the model's default
     choice: str = "score"  # "score": likelihood over the options; "generate": parse free text
+    scoring: str = "branch"  # transformers + score: "branch" (constrained-decoding probability,
+    # read at the tokens where the options part ways) or "sequence" (full log-likelihood)
     max_retries: int = 2  # re-asks after a reply that names no option, then the fallback
     strict: bool = True  # reject facts outside the vocabulary (False: pass them through)
     cache_path: str | None = None  # JSON file shared by processes; None = in memory only
@@ -64,6 +67,8 @@ class PlannerConfig:
             raise ValueError(f"backend={self.backend!r}; allowed: {BACKENDS}")
         if self.choice not in CHOICES:
             raise ValueError(f"choice={self.choice!r}; allowed: {CHOICES}")
+        if self.scoring not in SCORINGS:
+            raise ValueError(f"scoring={self.scoring!r}; allowed: {SCORINGS}")
         if self.http_scoring not in HTTP_SCORING:
             raise ValueError(f"http_scoring={self.http_scoring!r}; allowed: {HTTP_SCORING}")
         if not isinstance(self.max_retries, int) or self.max_retries < 0:
@@ -138,8 +143,11 @@ class Planner:
         prompt = render_plain(messages)
         if self.config.log_prompts:
             log.info("planner prompt:\n%s", prompt)
-        key = cache_key(self.config.backend, f"{self.model_name}/{self.template.name}/"
-                        f"{self.config.choice}", prompt)
+        how = self.config.choice
+        if how == "score":  # each scoring rule (local or over HTTP) may choose differently
+            how += "/" + (self.config.scoring if self._local else self.config.http_scoring)
+        key = cache_key(self.config.backend, f"{self.model_name}/{self.template.name}/{how}",
+                        prompt)
         hit = self.cache.get(key)
         if hit is not None:
             self.cache_hits += 1
@@ -167,7 +175,8 @@ class Planner:
     def _ask(self, messages: list[dict]) -> tuple[str, int, int]:
         if self._local is not None:
             if self.config.choice == "score":
-                scores, n_prompt = self._local.score(messages, OPTION_NAMES)
+                scores, n_prompt = self._local.score(messages, OPTION_NAMES,
+                                                     self.config.scoring)
                 best = max(range(len(scores)), key=scores.__getitem__)
                 return OPTION_NAMES[best], n_prompt, len(OPTION_NAMES)
             return self._local.generate(messages)

@@ -8,6 +8,7 @@ import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 from when2ask_manip.planner.local_model import LocalModel
+from when2ask_manip.planner.option_tree import SCORINGS
 from when2ask_manip.planner.prompts import Message
 
 log = logging.getLogger(__name__)
@@ -61,13 +62,18 @@ class _Handler(BaseHTTPRequestHandler):
 
 class LLMServer(ThreadingHTTPServer):
     """Serves /v1/models, /v1/chat/completions (with vLLM's `guided_choice`: the choice is
-    made by log-likelihood) and /v1/completions (greedy) from one LocalModel."""
+    made by `LocalModel.score` with `scoring`) and /v1/completions (greedy) from one
+    LocalModel."""
 
     daemon_threads = True
 
-    def __init__(self, model: LocalModel, host: str = "127.0.0.1", port: int = 8000) -> None:
+    def __init__(self, model: LocalModel, host: str = "127.0.0.1", port: int = 8000,
+                 scoring: str = "branch") -> None:
+        if scoring not in SCORINGS:
+            raise ValueError(f"scoring={scoring!r}; allowed: {SCORINGS}")
         super().__init__((host, port), _Handler)
         self.model = model
+        self.scoring = scoring
 
     def chat(self, body: dict) -> dict:
         messages = body.get("messages")
@@ -80,7 +86,7 @@ class LLMServer(ThreadingHTTPServer):
         if choices is not None:
             if not isinstance(choices, list) or not all(isinstance(c, str) for c in choices):
                 raise ValueError("guided_choice must be a list of strings")
-            scores, n_prompt = self.model.score(messages, choices)
+            scores, n_prompt = self.model.score(messages, choices, self.scoring)
             text, n_completion = choices[max(range(len(scores)), key=scores.__getitem__)], 1
         else:
             text, n_prompt, n_completion = self.model.generate(
