@@ -56,6 +56,7 @@ class TrainSkillConfig:
     ppo_lr: float = 1e-4  # Adam learning rate of PPO
     ppo_epochs: int = 4  # PPO passes per rollout
     bc_coef: float = 0.0  # keep an imitation term in PPO (0: pure PPO)
+    ppo_log_std: float | None = None  # log sigma of the actions when PPO starts (None: keep)
     time_budget_s: float = 0.0  # stop after this much training wall time (0: no limit)
     checkpoint_every_s: float = 180.0  # seconds between atomic checkpoints
     threads: int = 0  # torch threads (0: torch's default)
@@ -284,6 +285,12 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
         # ---- PPO.
         ppo_cfg = PPOConfig(lr=cfg.ppo_lr, epochs=cfg.ppo_epochs, bc_coef=cfg.bc_coef,
                             minibatches=min(2, cfg.num_envs))
+        if run.phase == "ppo" and run.ppo_steps == 0 and cfg.ppo_log_std is not None:
+            # Behaviour cloning fits the mean only, so sigma is still its initial value; at
+            # sigma 0.2 the shipped Pick's sampled rollouts succeed in 0-10 % of episodes
+            # against 65 % deterministic, and PPO gets almost no success to learn from.
+            with torch.no_grad():
+                run.policy.log_std.fill_(cfg.ppo_log_std)
         while run.phase == "ppo" and run.ppo_steps < cfg.ppo_steps and not out_of_time():
             rollout = collector.collect(cfg.rollout_steps, want_labels=cfg.bc_coef > 0, rng=rng)
             stats = ppo_update(run.policy, run.opt, rollout, collector.bootstrap_value(),

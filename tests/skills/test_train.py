@@ -29,16 +29,30 @@ def test_train_writes_and_resumes(tmp_path):
     before = torch.load(run / "last.pt", weights_only=True)["state_dict"]
     with pytest.raises(FileExistsError, match="--resume"):
         train_skill(_config(tmp_path))
-    second = train_skill(_config(tmp_path, ppo_steps=256, ppo_lr=3e-5, resume=True))
+    second = train_skill(_config(tmp_path, ppo_steps=256, ppo_lr=3e-5, ppo_log_std=-4.0,
+                                 resume=True))
     assert second["steps"] == 384  # continued: only the missing 128 PPO steps were run
-    saved = torch.load(run / "last.pt", weights_only=True)["optimizer"]
-    assert [g["lr"] for g in saved["param_groups"]] == [3e-5]  # the resumed run's --ppo-lr
+    saved = torch.load(run / "last.pt", weights_only=True)
+    assert [g["lr"] for g in saved["optimizer"]["param_groups"]] == [3e-5]  # the new --ppo-lr
+    # --ppo-log-std sets sigma where PPO starts only, not in a run resumed after PPO steps.
+    assert (saved["state_dict"]["log_std"] - before["log_std"]).abs().max() < 0.1
     metrics = json.loads((run / "metrics.json").read_text())
     assert len(metrics["history"]) == 6
     after = torch.load(run / "last.pt", weights_only=True)["state_dict"]
     assert any(not torch.equal(before[k], after[k]) for k in before)
     policy, payload = load_skill_policy(run / "last.pt")
     assert payload["skill"] == "place" and payload["model_kwargs"]["hidden_size"] == 32
+
+
+def test_ppo_log_std_sets_sigma_where_ppo_starts(tmp_path):
+    train_skill(_config(tmp_path, dagger_rounds=1, warm_start_steps=64, ppo_steps=0))
+    run = tmp_path / "run"
+    warm = torch.load(run / "last.pt", weights_only=True)["state_dict"]["log_std"]
+    assert (warm == -1.6).all()  # behaviour cloning never moves sigma
+    train_skill(_config(tmp_path, dagger_rounds=1, warm_start_steps=64, ppo_steps=64,
+                        ppo_log_std=-3.0, resume=True))
+    after = torch.load(run / "last.pt", weights_only=True)["state_dict"]["log_std"]
+    assert (after - -3.0).abs().max() < 0.05  # one PPO rollout's updates move it by ~1e-3
 
 
 def test_resume_with_more_dagger_rounds_extends_the_warm_start(tmp_path):
