@@ -62,7 +62,8 @@ def _dequantized_copy(dtype_name: str) -> Path:
 class LocalModel:
     """A causal LM with a reusable KV cache of the fixed prompt prefix.
 
-    `score` returns each candidate answer's log-likelihood after the prompt (constrained choice);
+    `score` returns each candidate answer's score after the prompt (constrained choice: its
+    probability under decoding restricted to the candidates, or its full log-likelihood);
     `generate` decodes greedily. Both read only the tokens after the cached prefix, so a fixed
     instruction with examples is paid for once per process.
     """
