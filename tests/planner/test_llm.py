@@ -144,3 +144,4 @@ def test_branch_scores_equal_constrained_decoding_on_a_plain_forward():
                 want += float(logp[allowed.index(token)])
         assert score == pytest.approx(want, abs=1e-3)
     assert sum(torch.tensor(scores).exp()) == pytest.approx(1.0, abs=1e-4)
+    assert lm.score(messages, names[:1])[0] == [0.0]  # one candidate: nothing to choose

@@ -62,6 +62,12 @@ def test_a_candidate_that_prefixes_another_parts_at_its_closing_token():
     assert tree.row_choices == [[0, 2]] and tree.tokens == [*QUERY, 1]
 
 
+def test_a_single_candidate_needs_no_row_under_branch_scoring():
+    tree = build_tree(QUERY, [[1, 2, 0]], "branch")
+    assert tree.rows == [] and tree.tokens == QUERY
+    assert tree.scores(torch.zeros(0, 0)) == [0.0]
+
+
 @pytest.mark.parametrize("answers, scoring, match", [
     ([[1, 0]], "greedy", "scoring='greedy'"),
     ([[1, 0], [1, 0]], "branch", "same tokens"),

@@ -187,6 +187,8 @@ class LocalModel:
             q = self._ids(query)[0].tolist()
             tree = build_tree(q, [self._ids(c + self.answer_suffix())[0].tolist()
                               for c in candidates], scoring)
+            if not tree.rows:  # a single candidate under branch scoring: probability 1
+                return tree.scores(torch.zeros(0, 0)), n_prefix + len(q)
             n = len(tree.tokens)
             allowed = torch.cat([torch.ones(n, n_prefix, dtype=torch.bool), tree.allowed()], 1)
             dtype = next(self.model.parameters()).dtype

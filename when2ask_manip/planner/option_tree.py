@@ -59,7 +59,7 @@ class OptionTree:
             else:
                 values = torch.log_softmax(logits[r, [where[t] for t in choices]].float(), -1)
                 logp.append(dict(zip(choices, values.tolist(), strict=True)))
-        return [sum(float(logp[r][t]) for r, t in path) for path in self.paths]
+        return [float(sum(float(logp[r][t]) for r, t in path)) for path in self.paths]
 
 
 def build_tree(query: list[int], answers: list[list[int]], scoring: str = "branch"
