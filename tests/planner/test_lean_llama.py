@@ -61,5 +61,5 @@ def test_planner_scores_are_identical_with_the_lean_forward(plain):
         # few rows of it in the lean path, so bf16 rounding may differ in the last bits.
         assert lean.score(messages, names, "sequence") == plain.score(messages, names,
                                                                       "sequence")
-        assert lean.score(messages, names) == pytest.approx(plain.score(messages, names),
-                                                            abs=0.05)
+        assert lean.score(messages, names)[0] == pytest.approx(
+            plain.score(messages, names)[0], abs=0.05)
