@@ -69,8 +69,7 @@ def evaluate_planner(planner: Planner, training_facts: set[tuple[str, ...]] | No
         "confusion": confusion, "latency_uncached": _latency(uncached),
         "latency_cached": _latency(cached), "model": planner.model_name,
         "template": planner.template.name, "choice": planner.config.choice,
-        "scoring": planner.config.scoring if planner.config.backend == "transformers"
-        else planner.config.http_scoring,
+        "scoring": planner.scoring,
         "interactions": planner.interactions, "cache_hits": planner.cache_hits,
     }
     if training_facts is not None:

@@ -132,6 +132,11 @@ class Planner:
         self.template = PromptTemplate.load(
             c.template or (TUNED_TEMPLATE if tuned_default else FEW_SHOT_TEMPLATE))
 
+    @property
+    def scoring(self) -> str:
+        """The scoring rule in use: `scoring` locally, `http_scoring` over HTTP."""
+        return self.config.scoring if self._local is not None else self.config.http_scoring
+
     def plan(self, facts: list[str], current: Option | None = None) -> PlanResult:
         """The next option for an observation. A reply naming no option is re-asked up to
         max_retries times; then the current option is kept (Navigate(table) before any) and
@@ -144,8 +149,8 @@ class Planner:
         if self.config.log_prompts:
             log.info("planner prompt:\n%s", prompt)
         how = self.config.choice
-        if how == "score":  # each scoring rule (local or over HTTP) may choose differently
-            how += "/" + (self.config.scoring if self._local else self.config.http_scoring)
+        if how == "score":  # each scoring rule may choose differently
+            how += "/" + self.scoring
         key = cache_key(self.config.backend, f"{self.model_name}/{self.template.name}/{how}",
                         prompt)
         hit = self.cache.get(key)
