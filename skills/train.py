@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from skills.checkpoint import build_policy, save_skill, skill_payload
+from skills.checkpoint import build_policy, load_skill_policy, save_skill, skill_payload
 from skills.ppo import (
     PPOConfig,
     bc_updates,
@@ -42,6 +42,7 @@ class TrainSkillConfig:
     hidden_size: int = 512  # LSTM width
     fine_scale: float = 0.0  # > 0: also feed tanh(fine_scale * x) of the sub-goal-relative sensors
     warm_start_steps: int = 20_000  # env steps of DAgger data (0: PPO from scratch)
+    init_from: str = ""  # start PPO from this skill checkpoint (e.g. a shipped one), no warm start
     dagger_rounds: int = 4  # expert share per round: 1, 1/2, 1/4, ... then 0 in the last
     bc_updates: int = 300  # behaviour-cloning gradient steps after each round
     bc_lr: float = 5e-4  # Adam learning rate of the warm start
@@ -71,6 +72,11 @@ class TrainSkillConfig:
         if self.polish_updates and not self.warm_start_steps:
             raise ValueError(f"polish_updates={self.polish_updates} needs DAgger data to polish "
                              "on: set warm_start_steps > 0 or polish_updates=0")
+        if self.init_from and self.warm_start_steps:
+            raise ValueError(f"init_from={self.init_from!r} replaces the warm start: set "
+                             f"warm_start_steps=0 (got {self.warm_start_steps})")
+        if self.init_from and not Path(self.init_from).is_file():
+            raise FileNotFoundError(f"init_from={self.init_from!r}: no such checkpoint file")
         if self.depth_size % self.input_size:
             raise ValueError(f"depth_size={self.depth_size} must be a multiple of "
                              f"input_size={self.input_size}")
@@ -93,12 +99,29 @@ class _Run:
         self.policy = build_policy(cfg.skill, input_size=cfg.input_size,
                                    base_planes=cfg.base_planes, hidden_size=cfg.hidden_size,
                                    fine_scale=cfg.fine_scale)
+        if cfg.init_from:
+            self._load_init(Path(cfg.init_from))
         self.phase, self.round, self.steps, self.ppo_steps, self.wall = "dagger", 0, 0, 0, 0.0
         self.polish_done = 0
         self.history: list[dict] = []
         self.opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.bc_lr)
         if cfg.warm_start_steps == 0:
             self._enter_ppo()
+
+    def _load_init(self, path: Path) -> None:
+        """The weights of another run's checkpoint (int8 and fp16 ones are dequantized), so
+        that PPO can fine-tune a shipped skill whose training folder is gone."""
+        source, payload = load_skill_policy(path)
+        if payload["skill"] != self.cfg.skill:
+            raise ValueError(f"init_from={str(path)!r} is a {payload['skill']} checkpoint, "
+                             f"not {self.cfg.skill}")
+        theirs, ours = source.kwargs, self.policy.kwargs
+        wrong = {k: (ours[k], theirs[k]) for k in ours if theirs.get(k) != ours[k]}
+        if wrong:
+            raise ValueError(f"init_from={str(path)!r} has another architecture; set "
+                             + ", ".join(f"{k}={v[1]!r} (not {v[0]!r})"
+                                         for k, v in wrong.items()))
+        self.policy.load_state_dict(source.state_dict())
 
     def _enter_ppo(self) -> None:
         self.phase = "ppo"
@@ -152,7 +175,7 @@ class _Run:
         self.steps, self.ppo_steps, self.wall = p["step"], p["ppo_steps_done"], p["wall_s"]
         self.history = p["history"]
         self.polish_done = p.get("polish_done", 0)  # 0 in runs that predate the polish
-        if self.phase in ("ppo", "done") and self.ppo_steps == 0 and (
+        if self.phase in ("ppo", "done") and self.ppo_steps == 0 and self.cfg.warm_start_steps and (
                 self.round < self.cfg.dagger_rounds or self.polish_done < self.cfg.polish_updates):
             # Resumed with more --dagger-rounds or --polish-updates before any PPO step: the
             # warm start goes on (fresh behaviour-cloning Adam: the saved one is PPO's, unused).

@@ -123,3 +123,29 @@ def test_polish_runs_after_the_rounds_and_resumes(tmp_path):
     history = json.loads((run / "metrics.json").read_text())["history"]
     assert [h["phase"] for h in history[-2:]] == ["dagger", "polish"]
     assert history[-1]["updates"] == 100 and history[-1]["lr"] == pytest.approx(5e-4)
+
+
+def test_init_from_starts_ppo_from_a_checkpoint(tmp_path):
+    train_skill(_config(tmp_path, dagger_rounds=1, warm_start_steps=64, ppo_steps=0))
+    source = tmp_path / "run" / "last.pt"
+    src, _ = load_skill_policy(source)
+    fresh = _config(tmp_path, out_dir=str(tmp_path / "fine"), warm_start_steps=0,
+                    init_from=str(source), ppo_steps=0)
+    assert train_skill(fresh)["steps"] == 0
+    copied, _ = load_skill_policy(tmp_path / "fine" / "last.pt")
+    for k, v in src.state_dict().items():
+        assert torch.equal(copied.state_dict()[k], v), k  # no warm start, no step: the source
+    out = train_skill(_config(tmp_path, out_dir=str(tmp_path / "fine"), warm_start_steps=0,
+                              init_from=str(source), ppo_steps=64, resume=True))
+    history = json.loads((tmp_path / "fine" / "metrics.json").read_text())["history"]
+    assert out["steps"] == 64 and [h["phase"] for h in history] == ["ppo"]
+    with pytest.raises(ValueError, match="init_from=.* replaces the warm start"):
+        _config(tmp_path, init_from=str(source))
+    with pytest.raises(FileNotFoundError, match="init_from='nowhere.pt'"):
+        _config(tmp_path, warm_start_steps=0, init_from="nowhere.pt")
+    with pytest.raises(ValueError, match="is a place checkpoint, not pick"):
+        train_skill(_config(tmp_path, skill="pick", out_dir=str(tmp_path / "p"),
+                            warm_start_steps=0, init_from=str(source)))
+    with pytest.raises(ValueError, match=r"set hidden_size=32 \(not 64\)"):
+        train_skill(_config(tmp_path, out_dir=str(tmp_path / "h"), hidden_size=64,
+                            warm_start_steps=0, init_from=str(source)))
