@@ -89,6 +89,9 @@ class TrainSkillConfig:
                               nav_handoff_prob=self.nav_handoff_prob)
 
 
+_ARCH_FLAGS = ("input_size", "base_planes", "hidden_size", "fine_scale")  # policy kwargs = flags
+
+
 class _Run:
     """Mutable training state that a checkpoint captures."""
 
@@ -116,11 +119,16 @@ class _Run:
             raise ValueError(f"init_from={str(path)!r} is a {payload['skill']} checkpoint, "
                              f"not {self.cfg.skill}")
         theirs, ours = source.kwargs, self.policy.kwargs
-        wrong = {k: (ours[k], theirs[k]) for k in ours if theirs.get(k) != ours[k]}
+        wrong = {k: (ours[k], theirs.get(k)) for k in _ARCH_FLAGS if theirs.get(k) != ours[k]}
         if wrong:
             raise ValueError(f"init_from={str(path)!r} has another architecture; set "
                              + ", ".join(f"{k}={v[1]!r} (not {v[0]!r})"
                                          for k, v in wrong.items()))
+        fixed = {k: theirs.get(k) for k in ours
+                 if k not in _ARCH_FLAGS and k != "log_std_init" and theirs.get(k) != ours[k]}
+        if fixed:  # sizes no flag sets: a checkpoint that train_skill cannot have written
+            raise ValueError(f"init_from={str(path)!r} has {fixed}, which train_skill.py does "
+                             "not build")
         self.policy.load_state_dict(source.state_dict())
 
     def _enter_ppo(self) -> None:

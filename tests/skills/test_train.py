@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from skills.checkpoint import load_skill_policy
+from skills.checkpoint import build_policy, load_skill_policy, save_skill, skill_payload
 from skills.train import TrainSkillConfig, train_skill
 
 
@@ -149,3 +149,9 @@ def test_init_from_starts_ppo_from_a_checkpoint(tmp_path):
     with pytest.raises(ValueError, match=r"set hidden_size=32 \(not 64\)"):
         train_skill(_config(tmp_path, out_dir=str(tmp_path / "h"), hidden_size=64,
                             warm_start_steps=0, init_from=str(source)))
+    one_layer = tmp_path / "one_layer.pt"
+    save_skill(one_layer, skill_payload(build_policy("place", base_planes=8, hidden_size=32,
+                                                     lstm_layers=1), "place", {}, 0, "x"))
+    with pytest.raises(ValueError, match="'lstm_layers': 1}, which train_skill.py does not"):
+        train_skill(_config(tmp_path, out_dir=str(tmp_path / "l"), warm_start_steps=0,
+                            init_from=str(one_layer)))
