@@ -102,8 +102,6 @@ class _Run:
         self.policy = build_policy(cfg.skill, input_size=cfg.input_size,
                                    base_planes=cfg.base_planes, hidden_size=cfg.hidden_size,
                                    fine_scale=cfg.fine_scale)
-        if cfg.init_from:
-            self._load_init(Path(cfg.init_from))
         self.phase, self.round, self.steps, self.ppo_steps, self.wall = "dagger", 0, 0, 0, 0.0
         self.polish_done = 0
         self.history: list[dict] = []
@@ -111,9 +109,10 @@ class _Run:
         if cfg.warm_start_steps == 0:
             self._enter_ppo()
 
-    def _load_init(self, path: Path) -> None:
+    def load_init(self, path: Path) -> None:
         """The weights of another run's checkpoint (int8 and fp16 ones are dequantized), so
-        that PPO can fine-tune a shipped skill whose training folder is gone."""
+        that PPO can fine-tune a shipped skill whose training folder is gone; a fresh run's
+        starting point only (a resumed one takes its own last.pt)."""
         source, payload = load_skill_policy(path)
         if payload["skill"] != self.cfg.skill:
             raise ValueError(f"init_from={str(path)!r} is a {payload['skill']} checkpoint, "
@@ -219,6 +218,8 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
     elif not cfg.resume and (run.out / "last.pt").exists():
         raise FileExistsError(f"{run.out / 'last.pt'} exists: pass --resume to continue it or "
                               "choose another --out-dir")
+    elif cfg.init_from:
+        run.load_init(Path(cfg.init_from))
     data_path = run.out / "dagger_data.npz"
     writer = SummaryWriter(str(run.out / "tb"))
     vec = make_vec_env(cfg.env_config(),
