@@ -10,16 +10,27 @@ from mediator.env import ASK, NOT_ASK
 
 
 class AskingPolicy(abc.ABC):
-    """Decides, from the mediator's observation and last info, whether to ask the planner."""
+    """Decides, from the mediator's observation and last info, whether to ask the planner.
+
+    One policy object serves many envs at once (the rollout engine's slots): `reset(seed,
+    slot)` starts slot's episode and `act_batch` decides for several slots together; a
+    random policy keeps one generator per slot, so an episode's draws do not depend on
+    which other episodes run beside it."""
 
     name = "policy"
 
-    def reset(self, seed: int | None = None) -> None:  # noqa: B027 (optional hook)
+    def reset(self, seed: int | None = None, slot: int = 0) -> None:  # noqa: B027
         """Called at every episode start; stateless policies need nothing."""
 
     @abc.abstractmethod
-    def act(self, obs: dict[str, np.ndarray], info: dict) -> int:
+    def act(self, obs: dict[str, np.ndarray], info: dict, slot: int = 0) -> int:
         """0 = keep the current option, 1 = ask."""
+
+    def act_batch(self, obs: dict[str, np.ndarray], infos: list[dict], slots: list[int]
+                  ) -> list[int]:
+        """obs[k]: (B, ...) for the B envs `slots` -> one action each."""
+        return [self.act({k: v[i] for k, v in obs.items()}, infos[i], s)
+                for i, s in enumerate(slots)]
 
 
 class HardCodedMediator(AskingPolicy):
@@ -28,7 +39,7 @@ class HardCodedMediator(AskingPolicy):
 
     name = "hardcoded"
 
-    def act(self, obs: dict[str, np.ndarray], info: dict) -> int:
+    def act(self, obs: dict[str, np.ndarray], info: dict, slot: int = 0) -> int:
         return ASK if info.get("option") is None or info.get("option_done") else NOT_ASK
 
 
@@ -37,7 +48,7 @@ class AlwaysMediator(AskingPolicy):
 
     name = "always"
 
-    def act(self, obs: dict[str, np.ndarray], info: dict) -> int:
+    def act(self, obs: dict[str, np.ndarray], info: dict, slot: int = 0) -> int:
         return ASK
 
 
@@ -50,11 +61,13 @@ class RandomMediator(AskingPolicy):
         if not 0.0 <= p <= 1.0:
             raise ValueError(f"p={p!r}; it must lie in [0, 1]")
         self.p = p
-        self._rng = np.random.default_rng(seed)
+        self._seed = seed
+        self._rngs: dict[int, np.random.Generator] = {}
 
-    def reset(self, seed: int | None = None) -> None:
+    def reset(self, seed: int | None = None, slot: int = 0) -> None:
         if seed is not None:
-            self._rng = np.random.default_rng(seed)
+            self._rngs[slot] = np.random.default_rng(seed)
 
-    def act(self, obs: dict[str, np.ndarray], info: dict) -> int:
-        return ASK if self._rng.random() < self.p else NOT_ASK
+    def act(self, obs: dict[str, np.ndarray], info: dict, slot: int = 0) -> int:
+        rng = self._rngs.setdefault(slot, np.random.default_rng(self._seed))
+        return ASK if rng.random() < self.p else NOT_ASK

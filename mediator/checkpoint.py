@@ -74,14 +74,29 @@ class WhenToAskMediator(AskingPolicy):
     def __init__(self, path: Path, deterministic: bool = False) -> None:
         self.policy, self.meta = load_asking_policy(path)
         self.deterministic = deterministic
+        self._generators: dict[int, torch.Generator] = {}
 
-    def reset(self, seed: int | None = None) -> None:
+    def reset(self, seed: int | None = None, slot: int = 0) -> None:
         if seed is not None:
-            torch.manual_seed(seed)  # SB3 samples from torch's global generator
+            self._generators[slot] = torch.Generator().manual_seed(seed)
 
-    def act(self, obs: dict[str, np.ndarray], info: dict) -> int:
-        action, _ = self.policy.predict(obs, deterministic=self.deterministic)
-        return int(action)
+    def act(self, obs: dict[str, np.ndarray], info: dict, slot: int = 0) -> int:
+        return self.act_batch({k: np.asarray(v)[None] for k, v in obs.items()}, [info],
+                              [slot])[0]
+
+    @torch.no_grad()
+    def act_batch(self, obs: dict[str, np.ndarray], infos: list[dict], slots: list[int]
+                  ) -> list[int]:
+        """One forward over the batch; each slot samples with its own generator."""
+        x = {k: torch.as_tensor(v, dtype=torch.float32) for k, v in obs.items()}
+        probs = self.policy.get_distribution(x).distribution.probs  # (B, n_actions)
+        if self.deterministic:
+            return [int(a) for a in probs.argmax(dim=1)]
+        out = []
+        for i, s in enumerate(slots):
+            g = self._generators.setdefault(s, torch.Generator().manual_seed(0))
+            out.append(int(torch.multinomial(probs[i], 1, generator=g)))
+        return out
 
 
 class NeverMediator(WhenToAskMediator):

@@ -13,8 +13,9 @@ from mediator.baselines import AlwaysMediator, AskingPolicy, HardCodedMediator, 
 from mediator.checkpoint import NeverMediator, WhenToAskMediator
 from mediator.env import MediatorConfig, MediatorEnv
 from mediator.evaluate import evaluate
-from mediator.handoff_video import write_handoff_video
+from mediator.handoff_video import pick_handoff_failure, write_handoff_video
 from mediator.train import plot_curves
+from mediator.vec_env import EngineConfig, VecMediatorEnv
 from skills.actor import ACTORS, make_actor
 from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.paths import assets_dir
@@ -33,6 +34,9 @@ class DemoConfig:
     methods: tuple[str, ...] = METHODS  # which methods to compare
     actor: str = "scripted"  # skills: the scripted experts or the shipped learned checkpoints
     video: bool = True  # render one Hard-coded vs When2Ask hand-off video
+    num_envs: int = 8  # episodes run together by the rollout engine
+    workers: int = 2  # its worker processes
+    torch_threads: int = 2  # torch threads of this process
 
     def __post_init__(self) -> None:
         if isinstance(self.episodes, bool) or not isinstance(self.episodes, int) or \
@@ -43,6 +47,11 @@ class DemoConfig:
             raise ValueError(f"methods {bad or '[]'} not allowed; choose from {list(METHODS)}")
         if self.actor not in ACTORS:
             raise ValueError(f"actor={self.actor!r} is not allowed; use one of {ACTORS}")
+        self.engine()
+
+    def engine(self) -> EngineConfig:
+        """No more envs than episodes."""
+        return EngineConfig(min(self.num_envs, self.episodes), self.workers, self.torch_threads)
 
 
 def shipped_policy(method: str) -> Path:
@@ -66,17 +75,20 @@ def run_demo(config: DemoConfig) -> dict:
 
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    skills = make_actor(config.actor)
     planner = Planner(PlannerConfig())
     reports: dict[str, dict] = {}
     start = time.perf_counter()
     for method in config.methods:
         never = method == "never"
-        env = MediatorEnv(None if never else planner.plan,
-                          MediatorConfig(split="test", mode="options" if never else "ask"),
-                          skills=skills)
-        report = evaluate(env, make_policy(method, config.seed), config.episodes, config.seed)
-        env.close()
+        env = VecMediatorEnv(None if never else planner.plan,
+                             MediatorConfig(split="test", mode="options" if never else "ask"),
+                             actor=config.actor, engine=config.engine(),
+                             plan_many=None if never else planner.plan_many)
+        try:
+            report = evaluate(env, make_policy(method, config.seed), config.episodes,
+                              config.seed)
+        finally:
+            env.close()
         report["actor"] = config.actor
         write_json_atomic(out / f"{method}.json", report)
         reports[method] = report
@@ -90,7 +102,7 @@ def run_demo(config: DemoConfig) -> dict:
         plot_curves(meta["curves"], curves)
     video = None
     if config.video and {"hardcoded", "when2ask"} <= set(reports):
-        video = _handoff_video(out, reports, skills, planner)
+        video = _handoff_video(out, reports, make_actor(config.actor), planner)
     summary = {"actor": config.actor, "episodes": config.episodes, "table": markdown,
                "wall_time_s": time.perf_counter() - start, "machine": platform.platform(),
                "curves": str(curves) if curves else None, "video": video}
@@ -99,11 +111,9 @@ def run_demo(config: DemoConfig) -> dict:
 
 
 def _handoff_video(out: Path, reports: dict, skills, planner) -> dict:
-    stage = lambda r: r["stage1"] + r["stage2"] + r["stage3"]  # noqa: E731
-    pairs = zip(reports["hardcoded"]["episodes"], reports["when2ask"]["episodes"], strict=True)
-    chosen = next(((h, w) for h, w in pairs if not h["stage3"] and h["interactions"] >= 2
-                   and stage(w) > stage(h)), None)
-    h = chosen[0] if chosen else reports["hardcoded"]["episodes"][0]
+    chosen = pick_handoff_failure(reports["hardcoded"]["episodes"],
+                                  reports["when2ask"]["episodes"])
+    h = chosen or reports["hardcoded"]["episodes"][0]
     env = MediatorEnv(planner.plan, MediatorConfig(split="test"), skills=skills)
     info = write_handoff_video(out / "handoff.mp4", env, HardCodedMediator(),
                                WhenToAskMediator(shipped_policy("when2ask")),

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -13,7 +12,9 @@ from gymnasium import spaces
 
 from mediator.translator import translate
 from skills.base import Skill
-from skills.experts import ResetArmExpert, scripted_skill
+from skills.chain import episode_end
+from skills.executor import ExternalSkill, OptionExecutor, Segment
+from skills.experts import scripted_skill
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
 from when2ask_manip.task import SENSOR_DIM
@@ -38,8 +39,140 @@ class MediatorConfig:
     mode: str = "ask"  # "ask": {keep, ask the planner}; "options": pick the option, no LLM (Never)
 
     def __post_init__(self) -> None:
+        for name in ("frames", "depth_size", "max_episode_steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+                raise ValueError(f"{name}={value!r} is not allowed; it must be a positive int")
         if self.mode not in MODES:
             raise ValueError(f"mode={self.mode!r} is not allowed; use one of {MODES}")
+
+
+class MediatorCore:
+    """One env's side of the mediator MDP, without the planner and without learned-policy
+    forwards, so that it can live in a worker process: the PickPlaceEnv, the option executor
+    (Reset Arm, termination tests, time limits), the frame stack, the eq. 1 reward, the info.
+
+    A mediator step is `decide(asked, planned, plan_record)` (the ask's penalty and the
+    option switch, Reset Arm included) and then `act(action)` (one step of the option; None
+    lets a scripted skill act here). `skills` maps each option to a Skill; ExternalSkill
+    marks the options whose actions come from outside (the batched learned actor)."""
+
+    def __init__(self, config: MediatorConfig, skills: dict[Option, Skill],
+                 on_step=None) -> None:
+        self.config = c = config
+        self.env = PickPlaceEnv(split=c.split, depth_size=c.depth_size,
+                                max_episode_steps=c.max_episode_steps)
+        self.executor = OptionExecutor(self.env, skills, on_step, keep_frames=c.frames)
+        self._pending: Segment | None = None
+
+    @property
+    def option(self) -> Option | None:
+        return self.executor.option
+
+    def reset(self, seed: int | None = None, options: dict | None = None
+              ) -> tuple[dict[str, np.ndarray], dict]:
+        _, info = self.executor.reset(seed=seed, options=options)
+        self.interactions = 0
+        self.steps = 0
+        self.seed = seed
+        self._pending = None
+        return self.observation(), self._info(info, asked=False, plan=None, done_test=False)
+
+    def facts(self) -> list[str]:
+        """The translator's description of the current state (what the planner reads)."""
+        return translate(self.env.privileged_state())
+
+    def actor_obs(self) -> dict[str, np.ndarray]:
+        """The latest PickPlaceEnv observation (what a skill policy reads)."""
+        return self.executor.obs
+
+    def decide(self, asked: bool, planned: Option | None, plan: dict | None = None
+               ) -> tuple | None:
+        """The first half of a step: `asked` counts an interaction and `planned` is its answer
+        (or, without an ask, the option to run: mode "options"). A new option starts after
+        Reset Arm. Returns the finished step if the episode ended in Reset Arm, else None
+        (then `act` completes the step)."""
+        seg = Segment()
+        self._plan = plan
+        self._asked = asked
+        if asked:
+            self.interactions += 1
+            if planned is self.option:
+                seg.reward -= self.config.penalty
+        self.started = planned is not None and planned is not self.option
+        if self.started:
+            switch = self.executor.start(planned)
+            seg.reward += switch.reward
+            seg.info = switch.info
+            if switch.ended is not None:
+                return self._finish(seg.reward, seg.info, switch.ended, done_test=False)
+        self._pending = seg
+        return None
+
+    def act(self, action: np.ndarray | None = None) -> tuple:
+        """The second half: one control step of the running option."""
+        seg, self._pending = self._pending, None
+        if seg is None:
+            raise RuntimeError("act() needs decide() first")
+        out = self.executor.step(action)
+        return self._finish(seg.reward + out.reward, out.info, out.ended, out.done)
+
+    def record(self, info: dict, terminated: bool) -> dict:
+        """What the episode that just ended achieved (evaluation's per-episode record)."""
+        return {"seed": self.seed, "spec_index": self.env.episode_spec.index,
+                "stage1": bool(info.get("stage1")), "stage2": bool(info.get("stage2")),
+                "stage3": bool(info.get("stage3")), "interactions": self.interactions,
+                "steps": self.steps, "env_steps": self.executor.env_steps,
+                "end": episode_end(info, terminated)}
+
+    def observation(self) -> dict[str, np.ndarray]:
+        frames = self.executor.frames
+        one_hot = np.zeros(len(OPTIONS) + 1, dtype=np.float32)
+        one_hot[0 if self.option is None else 1 + OPTIONS.index(self.option)] = 1.0
+        return {"depth": np.stack([f["depth"][..., 0] for f in frames]),
+                "sensors": np.concatenate([f["sensors"] for f in frames]),
+                "option": one_hot}
+
+    def close(self) -> None:
+        self.env.close()
+
+    def _finish(self, reward: float, info: dict, ended: str | None, done_test: bool) -> tuple:
+        self.steps += 1
+        if not info:
+            info = {"stage1": False, "stage2": False, "stage3": False, "stage": 0}
+        out = self._info(info, self._asked, self._plan, done_test)
+        return (self.observation(), reward, ended == "terminated", ended == "truncated", out)
+
+    def _info(self, info: dict, asked: bool, plan: dict | None, done_test: bool) -> dict:
+        keys = ("stage1", "stage2", "stage3", "stage", "sim_error", "option_timeout")
+        out = {k: info[k] for k in keys if k in info}
+        out.update(interactions=self.interactions, asked=asked, option_done=done_test,
+                   option=None if self.option is None else self.option.value,
+                   option_steps=self.executor.option_steps, plan=plan)
+        return out
+
+
+def check_action(mode: str, action) -> None:
+    """Raises naming the bad action and the allowed ones."""
+    if mode == "options":
+        if not (isinstance(action, (int, np.integer)) and 0 <= action < len(OPTIONS)):
+            raise ValueError(f"action {action!r}; allowed: 0-{len(OPTIONS) - 1}, the "
+                             f"options {[o.value for o in OPTIONS]}")
+    elif action not in (NOT_ASK, ASK):
+        raise ValueError(f"action {action!r}; allowed: 0 (not ask), 1 (ask)")
+
+
+def observation_space(config: MediatorConfig) -> spaces.Dict:
+    c = config
+    return spaces.Dict({
+        "depth": spaces.Box(0.0, 1.0, (c.frames, c.depth_size, c.depth_size), np.float32),
+        "sensors": spaces.Box(-10.0, 10.0, (c.frames * SENSOR_DIM,), np.float32),
+        "option": spaces.Box(0.0, 1.0, (len(OPTIONS) + 1,), np.float32),
+    })
+
+
+def action_space(config: MediatorConfig) -> spaces.Discrete:
+    return spaces.Discrete(2 if config.mode == "ask" else len(OPTIONS))
 
 
 class MediatorEnv(gym.Env):
@@ -52,6 +185,9 @@ class MediatorEnv(gym.Env):
 
     In mode "options" (the Never baseline) the action is the option itself (Discrete(4), in
     Option order), no planner is consulted, and the reward is the stage rewards alone.
+
+    One env in this process, skills included; `mediator.vec_env.VecMediatorEnv` runs many
+    (the same MediatorCore in worker processes, the learned actor batched here).
     """
 
     metadata = {"render_modes": []}
@@ -59,119 +195,60 @@ class MediatorEnv(gym.Env):
     def __init__(self, planner: PlanFn | None, config: MediatorConfig | None = None,
                  skills: dict[Option, Skill] | None = None) -> None:
         self.config = c = config or MediatorConfig()
-        self.env = PickPlaceEnv(split=c.split, depth_size=c.depth_size,
-                                max_episode_steps=c.max_episode_steps)
         if planner is None and c.mode == "ask":
             raise ValueError("mode 'ask' needs a planner; only mode 'options' runs without one")
         self.planner = planner
         self.skills = skills or {o: scripted_skill(o) for o in OPTIONS}
-        self.reset_arm = ResetArmExpert()
-        self.observation_space = spaces.Dict({
-            "depth": spaces.Box(0.0, 1.0, (c.frames, c.depth_size, c.depth_size), np.float32),
-            "sensors": spaces.Box(-10.0, 10.0, (c.frames * SENSOR_DIM,), np.float32),
-            "option": spaces.Box(0.0, 1.0, (len(OPTIONS) + 1,), np.float32),
-        })
-        self.action_space = spaces.Discrete(2 if c.mode == "ask" else len(OPTIONS))
-        self._frames: deque = deque(maxlen=c.frames)
-        self.option: Option | None = None
+        self.core = MediatorCore(c, self.skills, on_step=self._on_step)
+        self.env = self.core.env
+        self.observation_space = observation_space(c)
+        self.action_space = action_space(c)
         # Called after every PickPlaceEnv step (Reset Arm steps included), e.g. to record video.
         self.on_env_step: Callable[[], None] | None = None
 
-    # --------------------------------------------------------------------------------- API
+    @property
+    def option(self) -> Option | None:
+        return self.core.option
+
+    @property
+    def interactions(self) -> int:
+        return self.core.interactions
+
+    @property
+    def steps(self) -> int:
+        return self.core.steps
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        obs, info = self.env.reset(seed=seed, options=options)
-        self._obs = obs
-        self._frames.clear()
-        for _ in range(self.config.frames):  # the stack starts full of the first frame
-            self._frames.append(obs)
-        self.option = None
-        self.option_steps = 0
-        self.interactions = 0
-        self.steps = 0
-        return self._observation(), self._info(info, asked=False, plan=None, done_test=False)
+        return self.core.reset(seed=seed, options=options)
 
     def step(self, action: int):
-        reward, plan, chosen = 0.0, None, None
+        check_action(self.config.mode, action)
         if self.config.mode == "options":
-            if not (isinstance(action, (int, np.integer)) and 0 <= action < len(OPTIONS)):
-                raise ValueError(f"action {action!r}; allowed: 0-{len(OPTIONS) - 1}, the "
-                                 f"options {[o.value for o in OPTIONS]}")
-            asked, chosen = False, OPTIONS[int(action)]
+            asked, planned, plan = False, OPTIONS[int(action)], None
         else:
-            if action not in (NOT_ASK, ASK):
-                raise ValueError(f"action {action!r}; allowed: 0 (not ask), 1 (ask)")
             asked = bool(action == ASK) or self.option is None  # no option yet: must ask
-        info: dict = {}
-        if asked:
-            plan = self.planner(translate(self.env.privileged_state()), self.option)
-            self.interactions += 1
-            if plan.option is self.option:
-                reward -= self.config.penalty
-            else:
-                chosen = plan.option
-        if chosen is not None and chosen is not self.option:
-            previous, self.option = self.option, chosen
-            if previous is not None:
-                reward_arm, ended, info = self._reset_arm()
-                reward += reward_arm
-                if ended:
-                    return self._finish(reward, info, asked, plan, ended)
-            self.skills[self.option].reset(self.env)
-            self.option_steps = 0
-        skill = self.skills[self.option]
-        obs, r, terminated, truncated, info = self.env.step(skill.act(self._obs, self.env))
-        self._push(obs)
-        reward += r
-        self.option_steps += 1
-        done_test = skill.is_done(self.env.privileged_state(), info["stop"])
-        ended = "terminated" if terminated else "truncated" if truncated else None
-        if ended is None and self.option_steps >= skill.time_limit:
-            ended, info["option_timeout"] = "truncated", self.option.value
-        return self._finish(reward, info, asked, plan, ended, done_test)
+            planned = plan = None
+            if asked:
+                result = self.planner(self.core.facts(), self.option)
+                planned = result.option
+                plan = result.to_dict() if hasattr(result, "to_dict") else None
+        ended = self.core.decide(asked, planned, plan)
+        if ended is not None:
+            return ended
+        return self.core.act()
 
     def close(self) -> None:
-        self.env.close()
+        self.core.close()
 
-    # ----------------------------------------------------------------------------- helpers
-    def _reset_arm(self) -> tuple[float, str | None, dict]:
-        reward, info = 0.0, {}
-        for _ in range(self.reset_arm.max_steps):
-            if self.reset_arm.is_done(self.env.privileged_state()):
-                break
-            obs, r, terminated, truncated, info = self.env.step(self.reset_arm.act(self.env))
-            self._push(obs)
-            reward += r
-            if terminated or truncated:
-                return reward, "terminated" if terminated else "truncated", info
-        return reward, None, info
-
-    def _finish(self, reward: float, info: dict, asked: bool, plan, ended: str | None,
-                done_test: bool = False):
-        self.steps += 1
-        if not info:
-            info = {"stage1": False, "stage2": False, "stage3": False, "stage": 0}
-        out = self._info(info, asked, plan, done_test)
-        return (self._observation(), reward, ended == "terminated", ended == "truncated", out)
-
-    def _push(self, obs: dict) -> None:
-        self._obs = obs
-        self._frames.append(obs)
+    def _on_step(self, env, label, reward, info) -> None:
         if self.on_env_step is not None:
             self.on_env_step()
 
-    def _observation(self) -> dict[str, np.ndarray]:
-        one_hot = np.zeros(len(OPTIONS) + 1, dtype=np.float32)
-        one_hot[0 if self.option is None else 1 + OPTIONS.index(self.option)] = 1.0
-        return {"depth": np.stack([f["depth"][..., 0] for f in self._frames]),
-                "sensors": np.concatenate([f["sensors"] for f in self._frames]),
-                "option": one_hot}
 
-    def _info(self, info: dict, asked: bool, plan, done_test: bool) -> dict:
-        keys = ("stage1", "stage2", "stage3", "stage", "sim_error", "option_timeout")
-        out = {k: info[k] for k in keys if k in info}
-        out.update(interactions=self.interactions, asked=asked, option_done=done_test,
-                   option=None if self.option is None else self.option.value,
-                   option_steps=self.option_steps,
-                   plan=None if plan is None or not hasattr(plan, "to_dict") else plan.to_dict())
-        return out
+def actor_skills(skills: dict[Option, Skill]) -> dict[Option, Skill]:
+    """The worker-side skills of an actor: scripted ones as they are, learned ones as
+    ExternalSkill (their forward runs batched in the main process)."""
+    from skills.learned import LearnedSkill
+
+    return {o: ExternalSkill(o) if isinstance(s, LearnedSkill) else s for o, s in skills.items()}

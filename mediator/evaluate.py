@@ -3,18 +3,31 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from tqdm import tqdm
 
 from mediator.baselines import AskingPolicy
 from mediator.env import MediatorEnv
-from skills.chain import episode_end, wilson_interval
+from mediator.vec_env import Reset, VecMediatorEnv
+from skills.chain import wilson_interval
+from when2ask_manip.options import TASK_ORDER, Option
+from when2ask_manip.specs import SPLIT_SIZES
+
+
+def episode_schedule(episodes: int, seed: int, split: str) -> list[Reset]:
+    """Episode k: reset seed seed + k on spec (seed + k) mod the split's size."""
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes <= 0:
+        raise ValueError(f"episodes={episodes!r} is not allowed; it must be a positive int")
+    n_specs = SPLIT_SIZES[split]
+    return [(seed + k, {"spec_index": (seed + k) % n_specs}) for k in range(episodes)]
 
 
 def run_episode(env: MediatorEnv, policy: AskingPolicy, seed: int,
                 spec_index: int | None = None) -> dict:
-    """One episode; returns its stage flags, interactions, steps, LLM wall time and end."""
+    """One episode in this process; returns its stage flags, interactions, steps, LLM wall
+    time and end (the same record as the rollout engine's)."""
     options = None if spec_index is None else {"spec_index": spec_index}
     obs, info = env.reset(seed=seed, options=options)
     policy.reset(seed)
@@ -24,11 +37,8 @@ def run_episode(env: MediatorEnv, policy: AskingPolicy, seed: int,
         obs, reward, terminated, truncated, info = env.step(policy.act(obs, info))
         if info["plan"] is not None:
             llm_wall += info["plan"]["latency_s"]
-    return {"seed": seed, "spec_index": env.env.episode_spec.index,
-            "stage1": bool(info.get("stage1")), "stage2": bool(info.get("stage2")),
-            "stage3": bool(info.get("stage3")), "interactions": env.interactions,
-            "steps": env.steps, "llm_wall_s": llm_wall, "wall_s": time.perf_counter() - start,
-            "end": episode_end(info, terminated)}
+    return {**env.core.record(info, terminated), "llm_wall_s": llm_wall,
+            "wall_s": time.perf_counter() - start}
 
 
 def summarize_episodes(records: list[dict]) -> dict:
@@ -42,10 +52,64 @@ def summarize_episodes(records: list[dict]) -> dict:
     return out
 
 
-def evaluate(env: MediatorEnv, policy: AskingPolicy, episodes: int, seed: int = 0) -> dict:
-    """Episode k uses reset seed seed + k on spec k (mod the split's size)."""
-    n_specs = len(env.env.specs)
-    records = [run_episode(env, policy, seed + k, (seed + k) % n_specs)
-               for k in tqdm(range(episodes), desc=f"evaluate {policy.name}", unit="ep")]
-    return {"method": policy.name, "split": env.config.split, "seed": seed,
+def evaluate(env: MediatorEnv | VecMediatorEnv, policy: AskingPolicy, episodes: int,
+             seed: int = 0) -> dict:
+    """Episode k uses reset seed seed + k on spec k (mod the split's size), whatever the
+    number of envs; records come back in episode order."""
+    schedule = episode_schedule(episodes, seed, env.config.split)
+    bar = tqdm(total=episodes, desc=f"evaluate {policy.name}", unit="ep")
+    if isinstance(env, VecMediatorEnv):
+        records = env.run_episodes(policy, schedule, progress=lambda _: bar.update())
+        engine = env.engine.to_dict()
+    else:
+        records = []
+        for s, options in schedule:
+            records.append(run_episode(env, policy, s, options["spec_index"]))
+            bar.update()
+        engine = {"num_envs": 1, "workers": 0}
+    bar.close()
+    for r in records:
+        r.pop("index", None)
+    return {"method": policy.name, "split": env.config.split, "seed": seed, "engine": engine,
             "episodes": records, "summary": summarize_episodes(records)}
+
+
+@dataclass
+class OrderPlan:
+    """A planner answer from the fixed task order (no LLM)."""
+
+    option: Option
+
+    def to_dict(self) -> dict:
+        return {"option": self.option.value, "latency_s": 0.0, "cache_hit": False}
+
+
+def fixed_order_plan(facts: list[str], current: Option | None) -> OrderPlan:
+    """The option after `current` in TASK_ORDER (the first before any; the last stays): with
+    the Hard-coded asking policy this is the fixed-order chain, run by the rollout engine."""
+    if current is None:
+        return OrderPlan(TASK_ORDER[0])
+    k = TASK_ORDER.index(current)
+    return OrderPlan(TASK_ORDER[min(k + 1, len(TASK_ORDER) - 1)])
+
+
+def evaluate_chain(env: VecMediatorEnv, episodes: int, seed: int = 0) -> dict:
+    """The actor's skills in the fixed option order on `env` (built with fixed_order_plan):
+    stage rates with 95 % intervals, mean env steps, and why episodes ended."""
+    from mediator.baselines import HardCodedMediator
+
+    report = evaluate(env, HardCodedMediator(), episodes, seed)
+    records = report["episodes"]
+    out: dict = {"episodes": len(records)}
+    for k in ("stage1", "stage2", "stage3"):
+        hits = sum(r[k] for r in records)
+        out[k] = hits / len(records)
+        out[f"{k}_ci95"] = wilson_interval(hits, len(records))
+    out["mean_steps"] = float(np.mean([r["env_steps"] for r in records]))
+    ends: dict[str, int] = {}
+    for r in records:
+        ends[r["end"]] = ends.get(r["end"], 0) + 1
+    out["ends"] = ends
+    out["engine"] = report["engine"]
+    out["per_episode"] = records
+    return out

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -58,24 +57,17 @@ def side_by_side(left: list[np.ndarray], right: list[np.ndarray]) -> list[np.nda
             for k in range(max(len(left), len(right)))]
 
 
-def find_handoff_failure(env: MediatorEnv, baseline: AskingPolicy, candidate: AskingPolicy,
-                         seeds: list[int], progress: Callable[[str], None] = print
-                         ) -> tuple[int, int] | None:
-    """The first (seed, spec) among `seeds` where the baseline fails after a hand-off (an
-    option ended and the next one failed) and the candidate reaches a later stage; None if
-    there is none."""
-    n_specs = len(env.env.specs)
-    for seed in seeds:
-        spec = seed % n_specs
-        base = run_episode(env, baseline, seed, spec)
-        progress(f"seed {seed}: {baseline.name} end={base['end']} stage3={base['stage3']}")
-        if base["stage3"] or base["interactions"] < 2:
-            continue  # succeeded, or failed inside the first option (no hand-off yet)
-        cand = run_episode(env, candidate, seed, spec)
-        stage = lambda r: r["stage1"] + r["stage2"] + r["stage3"]  # noqa: E731
-        progress(f"seed {seed}: {candidate.name} end={cand['end']} stage3={cand['stage3']}")
-        if stage(cand) > stage(base):
-            return seed, spec
+def pick_handoff_failure(baseline: list[dict], candidate: list[dict]) -> dict | None:
+    """The first episode (records of two methods on the same episodes, in order) where the
+    baseline fails after a hand-off (at least two options ran, so an option ended and a later
+    one failed) and the candidate reaches a later stage; None if there is none."""
+    stage = lambda r: r["stage1"] + r["stage2"] + r["stage3"]  # noqa: E731
+    for b, c in zip(baseline, candidate, strict=True):
+        if (b["seed"], b["spec_index"]) != (c["seed"], c["spec_index"]):
+            raise ValueError(f"records differ in episode: {b['seed']}/{b['spec_index']} vs "
+                             f"{c['seed']}/{c['spec_index']}")
+        if not b["stage3"] and b["interactions"] >= 2 and stage(c) > stage(b):
+            return b
     return None
 
 

@@ -8,6 +8,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from when2ask_manip.atomic import write_atomic
 from when2ask_manip.paths import git_sha
@@ -20,9 +21,11 @@ class TrainMediatorConfig:
     seed: int = 0  # PPO and environment seed
     penalty: float = 0.1  # lambda of eq. 1
     total_steps: int = 20_000  # mediator steps
-    n_envs: int = 2  # vectorised environments (subprocesses when > 1)
-    n_steps: int = 256  # rollout length per env
-    batch_size: int = 128  # PPO minibatch
+    num_envs: int = 16  # mediator envs stepped together by the rollout engine
+    workers: int = 2  # worker processes holding them (0: in this process)
+    torch_threads: int = 2  # torch threads of the main process (learned skills, PPO)
+    n_steps: int = 128  # rollout length per env
+    batch_size: int = 256  # PPO minibatch
     lr: float = 3e-4  # Adam learning rate
     ent_coef: float = 0.01  # entropy bonus
     depth_size: int = 64  # depth frames of the asking policy
@@ -37,38 +40,42 @@ class TrainMediatorConfig:
             raise ValueError(f"method={self.method!r} is not allowed; use 'when2ask' or 'never'")
         if self.actor not in ("scripted", "learned"):
             raise ValueError(f"actor={self.actor!r} is not allowed; use 'scripted' or 'learned'")
+        self.engine()  # names a bad num_envs, workers or threads
+
+    def engine(self):
+        from mediator.vec_env import EngineConfig
+
+        return EngineConfig(num_envs=self.num_envs, workers=self.workers,
+                            torch_threads=self.torch_threads)
 
 
-def _make_env(config: TrainMediatorConfig, rank: int):
-    def thunk():
-        from mediator.env import MediatorConfig, MediatorEnv
-        from skills.actor import make_actor
-        from when2ask_manip.planner import Planner, PlannerConfig
+def make_training_env(config: TrainMediatorConfig):
+    """The rollout engine on the training specs, one planner in this process."""
+    from mediator.env import MediatorConfig
+    from mediator.vec_env import VecMediatorEnv
+    from when2ask_manip.planner import Planner, PlannerConfig
 
-        never = config.method == "never"
-        planner = None if never else Planner(PlannerConfig(threads=1)).plan
-        env = MediatorEnv(planner, MediatorConfig(penalty=config.penalty, split="train",
-                                                  depth_size=config.depth_size,
-                                                  mode="options" if never else "ask"),
-                          skills=make_actor(config.actor))
-        env.reset(seed=config.seed * 1000 + rank)
-        return env
-
-    return thunk
+    never = config.method == "never"
+    planner = None if never else Planner(PlannerConfig(threads=config.torch_threads))
+    mediator = MediatorConfig(penalty=config.penalty, split="train",
+                              depth_size=config.depth_size,
+                              mode="options" if never else "ask")
+    # SB3 reseeds it with PPO's seed (episode k of env training: reset seed seed + k).
+    return VecMediatorEnv(None if never else planner.plan, mediator, actor=config.actor,
+                          engine=config.engine(), seed=config.seed,
+                          plan_many=None if never else planner.plan_many)
 
 
 def train_mediator(config: TrainMediatorConfig) -> dict:
     """Trains (or resumes) PPO; writes last.zip atomically, curves.json and curves.png."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     from mediator.policy import POLICY_KWARGS
 
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    thunks = [_make_env(config, k) for k in range(config.n_envs)]
-    venv = SubprocVecEnv(thunks) if config.n_envs > 1 else DummyVecEnv(thunks)
+    venv = make_training_env(config)
     last = out / "last.zip"
     curves_path = out / "curves.json"
     curves: list[dict] = json.loads(curves_path.read_text()) if (
@@ -88,12 +95,16 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
             super().__init__()
             self.episodes: list[dict] = []
             self.next_save = model.num_timesteps + config.checkpoint_every
+            self.bar = tqdm(desc=f"train {config.method}", unit="ep")
 
         def _on_step(self) -> bool:
             for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
                 if done:
                     self.episodes.append({k: float(info.get(k, 0)) for k in
                                           ("stage1", "stage2", "stage3", "interactions")})
+                    self.bar.update()
+            if self.num_timesteps % 256 < len(self.locals["dones"]):
+                self.bar.set_postfix(steps=self.num_timesteps, refresh=False)
             if self.num_timesteps >= self.next_save:
                 self._save()
                 self.next_save += config.checkpoint_every
@@ -115,10 +126,12 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
     callback = Curves()
     start = time.perf_counter()
     remaining = max(0, config.total_steps - model.num_timesteps)
-    model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=False,
-                progress_bar=True)
-    callback._save()
-    venv.close()
+    try:
+        model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=False)
+        callback._save()
+    finally:
+        callback.bar.close()
+        venv.close()
     from mediator.checkpoint import save_asking_policy
 
     sha = git_sha()

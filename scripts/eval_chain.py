@@ -6,11 +6,10 @@ import argparse
 import json
 from pathlib import Path
 
-from tqdm import tqdm
-
-from skills.actor import ACTORS, make_actor
-from skills.chain import run_chain, summarize
-from when2ask_manip.env import PickPlaceEnv
+from mediator.env import MediatorConfig
+from mediator.evaluate import evaluate_chain, fixed_order_plan
+from mediator.vec_env import EngineConfig, VecMediatorEnv
+from skills.actor import ACTORS
 from when2ask_manip.specs import SPLIT_SIZES, write_json_atomic
 
 
@@ -21,20 +20,26 @@ def main() -> None:
     parser.add_argument("--split", default="test", choices=sorted(SPLIT_SIZES))
     parser.add_argument("--episodes", type=int, default=None, help="default: every spec")
     parser.add_argument("--seed", type=int, default=0, help="reset seed of the first episode")
+    parser.add_argument("--depth-size", type=int, default=64,
+                        help="rendered depth side (the learned skills block-average it)")
+    parser.add_argument("--num-envs", type=int, default=8)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--torch-threads", type=int, default=2)
     parser.add_argument("--out", type=Path, default=None,
                         help="default: results/<actor>_chain.json")
     args = parser.parse_args()
     n = args.episodes or SPLIT_SIZES[args.split]
     out = args.out or Path(f"results/{args.actor}_chain.json")
-    # Learned skills see the head depth camera (256 px, pooled); experts need no pixels.
-    env = PickPlaceEnv(split=args.split, use_depth=args.actor == "learned")
-    skills = make_actor(args.actor)
-    results = [run_chain(env, seed=args.seed + i, spec_index=i % SPLIT_SIZES[args.split],
-                         skills=skills)
-               for i in tqdm(range(n), desc=f"{args.actor} chain ({args.split})")]
-    env.close()
-    summary = {"split": args.split, "actor": args.actor, **summarize(results),
-               "per_episode": [r.to_dict() for r in results]}
+    env = VecMediatorEnv(fixed_order_plan,
+                         MediatorConfig(split=args.split, depth_size=args.depth_size),
+                         actor=args.actor,
+                         engine=EngineConfig(args.num_envs, args.workers, args.torch_threads))
+    try:
+        summary = evaluate_chain(env, n, args.seed)
+    finally:
+        env.close()
+    summary = {"split": args.split, "actor": args.actor, "depth_size": args.depth_size,
+               **summary}
     write_json_atomic(out, summary)
     print(json.dumps({k: v for k, v in summary.items() if k != "per_episode"}, indent=1))
     print(f"wrote {out}")

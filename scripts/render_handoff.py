@@ -1,7 +1,7 @@
 """Side-by-side mp4 of one test episode under Hard-coded and When2Ask, options and asks overlaid.
 
-Without --spec it searches the test episodes for one where Hard-coded fails after a hand-off
-and When2Ask gets further, and renders that one."""
+Without --spec it evaluates both on the first --search test episodes (the rollout engine) and
+renders the first where Hard-coded fails after a hand-off and When2Ask gets further."""
 
 from __future__ import annotations
 
@@ -12,7 +12,9 @@ from pathlib import Path
 from mediator.baselines import HardCodedMediator
 from mediator.checkpoint import WhenToAskMediator
 from mediator.env import MediatorConfig, MediatorEnv
-from mediator.handoff_video import find_handoff_failure, write_handoff_video
+from mediator.evaluate import evaluate
+from mediator.handoff_video import pick_handoff_failure, write_handoff_video
+from mediator.vec_env import EngineConfig, VecMediatorEnv
 from skills.actor import ACTORS, make_actor
 from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.paths import assets_dir
@@ -28,20 +30,30 @@ def main() -> None:
     parser.add_argument("--checkpoint", type=Path,
                         default=assets_dir() / "checkpoints" / "when2ask_asking_policy.pt")
     parser.add_argument("--stride", type=int, default=2, help="record every n-th step")
+    parser.add_argument("--num-envs", type=int, default=8, help="envs of the search")
+    parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("results/handoff.mp4"))
     args = parser.parse_args()
     planner = Planner(PlannerConfig())
-    env = MediatorEnv(planner.plan, MediatorConfig(split="test"), skills=make_actor(args.actor))
     left, right = HardCodedMediator(), WhenToAskMediator(args.checkpoint)
     if args.spec is not None:
         seed, spec = (args.spec if args.seed is None else args.seed), args.spec
     else:
-        found = find_handoff_failure(env, left, right, list(range(args.search)))
+        venv = VecMediatorEnv(planner.plan, MediatorConfig(split="test"), actor=args.actor,
+                              engine=EngineConfig(min(args.num_envs, args.search),
+                                                  args.workers),
+                              plan_many=planner.plan_many)
+        try:
+            runs = [evaluate(venv, p, args.search, 0)["episodes"] for p in (left, right)]
+        finally:
+            venv.close()
+        found = pick_handoff_failure(*runs)
         if found is None:
             raise SystemExit(f"no episode among the first {args.search} where Hard-coded fails "
                              "after a hand-off and When2Ask gets further; pass --spec to "
                              "render one anyway")
-        seed, spec = found
+        seed, spec = found["seed"], found["spec_index"]
+    env = MediatorEnv(planner.plan, MediatorConfig(split="test"), skills=make_actor(args.actor))
     report = write_handoff_video(args.out, env, left, right, seed, spec, args.stride)
     env.close()
     write_json_atomic(args.out.with_suffix(".json"), {**report, "actor": args.actor})

@@ -5,8 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from skills.base import Skill
-from skills.checkpoint import LearnedSkill, load_skill_policy
+from skills.checkpoint import load_skill_policy
 from skills.experts import scripted_skill
+from skills.learned import LearnedSkill
+from skills.policy import SkillPolicy
 from skills.skill_env import SKILLS, skill_of
 from when2ask_manip.options import Option
 from when2ask_manip.paths import assets_dir
@@ -29,7 +31,18 @@ def make_actor(kind: str = "scripted", checkpoints: dict[str, Path] | None = Non
         raise ValueError(f"actor={kind!r} is not allowed; use one of {ACTORS}")
     if kind == "scripted":
         return {o: scripted_skill(o) for o in Option}
-    checkpoints = checkpoints or {}
-    policies = {name: load_skill_policy(checkpoints.get(name, shipped_skill_checkpoint(name)))[0]
-                for name in SKILLS}
+    policies, _ = load_learned_policies(checkpoints)
     return {o: LearnedSkill(policies[skill_of(o)], skill_of(o), o) for o in Option}
+
+
+def load_learned_policies(checkpoints: dict[str, Path] | None = None
+                          ) -> tuple[dict[str, SkillPolicy], dict[str, dict]]:
+    """Every skill's policy and checkpoint payload: the shipped files unless `checkpoints`
+    maps a skill name to another one."""
+    checkpoints = checkpoints or {}
+    bad = sorted(set(checkpoints) - set(SKILLS))
+    if bad:
+        raise ValueError(f"checkpoints for {bad}: no such skill; use {SKILLS}")
+    loaded = {name: load_skill_policy(Path(checkpoints.get(name, shipped_skill_checkpoint(name))))
+              for name in SKILLS}
+    return {n: p for n, (p, _) in loaded.items()}, {n: d for n, (_, d) in loaded.items()}

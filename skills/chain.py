@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from skills.base import Skill
-from skills.experts import ResetArmExpert, scripted_skill
+from skills.executor import OnStep, OptionExecutor
+from skills.experts import scripted_skill
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import TASK_ORDER, Option
 
@@ -45,47 +46,28 @@ def episode_end(info: dict, terminated: bool) -> str:
 def run_chain(env: PickPlaceEnv, seed: int, spec_index: int | None = None,
               skills: dict[Option, Skill] | None = None,
               order: Sequence[Option] = TASK_ORDER,
-              on_step: Callable[[PickPlaceEnv, str, float, dict], None] | None = None,
-              ) -> EpisodeResult:
+              on_step: OnStep | None = None) -> EpisodeResult:
     """One episode: each option in `order` runs until its termination test fires; an option
     that exceeds its time limit ends the episode (as in the paper). `on_step(env, label, reward,
     info)` is called after every step (e.g. to record video frames)."""
-    skills = skills or {o: scripted_skill(o) for o in order}
-    options = {} if spec_index is None else {"spec_index": spec_index}
-    obs, info = env.reset(seed=seed, options=options)
-    result = EpisodeResult(spec_index=info["spec_index"], seed=seed)
-    reset_arm = ResetArmExpert()
+    result: EpisodeResult | None = None
 
-    def advance(action: np.ndarray, label: str) -> bool:
-        nonlocal obs, info
-        obs, reward, terminated, truncated, info = env.step(action)
+    def record(env_: PickPlaceEnv, label: str, reward: float, info: dict) -> None:
         result.steps += 1
         result.option_steps[label] = result.option_steps.get(label, 0) + 1
         for k in ("stage1", "stage2", "stage3"):
             setattr(result, k, bool(info[k]))
         if on_step is not None:
-            on_step(env, label, reward, info)
-        if terminated or truncated:
-            result.end = episode_end(info, terminated)
-            return True
-        return False
+            on_step(env_, label, reward, info)
 
-    for k, option in enumerate(order):
-        if k > 0:
-            for _ in range(reset_arm.max_steps):
-                if reset_arm.is_done(env.privileged_state()):
-                    break
-                if advance(reset_arm.act(env), "Reset Arm"):
-                    return result
-        skill = skills[option]
-        skill.reset(env)
-        for _ in range(skill.time_limit):
-            if advance(skill.act(obs, env), option.value):
-                return result
-            if skill.is_done(env.privileged_state(), info["stop"]):
-                break
-        else:
-            result.end = f"option_timeout:{option.value}"
+    executor = OptionExecutor(env, skills or {o: scripted_skill(o) for o in order}, record)
+    _, info = executor.reset(seed=seed,
+                             options=None if spec_index is None else {"spec_index": spec_index})
+    result = EpisodeResult(spec_index=info["spec_index"], seed=seed)
+    for option in order:
+        seg = executor.run(option)
+        if seg.ended is not None:
+            result.end = episode_end(seg.info, seg.ended == "terminated")
             return result
     result.end = "plan_finished"
     return result

@@ -1,4 +1,4 @@
-"""Self-describing skill checkpoints, `load_skill`, and LearnedSkill (a policy behind Skill)."""
+"""Self-describing skill checkpoints: save, quantise, and `load_skill` / `load_skill_policy`."""
 
 from __future__ import annotations
 
@@ -8,12 +8,10 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from skills.base import Skill
+from skills.learned import LearnedSkill
 from skills.policy import SkillPolicy
-from skills.rollout import pool_depth
-from skills.skill_env import SKILL_ACTION_INDEX, SKILL_OPTIONS, option_one_hot, to_env_action
+from skills.skill_env import SKILL_ACTION_INDEX, SKILL_OPTIONS
 from when2ask_manip.atomic import torch_save_atomic
-from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
 from when2ask_manip.task import SENSOR_DIM
 
@@ -56,7 +54,11 @@ def skill_payload(policy: SkillPolicy, skill: str, config: dict, step: int, git_
                 continue
             v = v.half()
         state[k] = v
+    # The rendered depth side it was trained on (its policy block-averages it to input_size):
+    # the render size is the checkpoint's to state, not its host's to guess.
+    depth_size = int(config.get("depth_size", policy.kwargs["input_size"]))
     return {"format_version": FORMAT_VERSION, "kind": KIND, "skill": skill,
+            "depth_size": depth_size,
             "model_kwargs": dict(policy.kwargs), "state_dict": state, "weights": weights,
             "int8_scales": scales, "config": config, "step": step, "git_sha": git_sha,
             **(extra or {})}
@@ -93,42 +95,23 @@ def load_skill_policy(path: Path) -> tuple[SkillPolicy, dict]:
     return policy, payload
 
 
-class LearnedSkill(Skill):
-    """A trained skill policy run step by step with its recurrent state; reads only `obs`."""
+def skill_depth_size(payload: dict) -> int:
+    """The rendered depth side a skill checkpoint was trained on (older files: from the
+    training config)."""
+    if "depth_size" in payload:
+        return int(payload["depth_size"])
+    return int(payload.get("config", {}).get("depth_size", payload["model_kwargs"]["input_size"]))
 
-    def __init__(self, policy: SkillPolicy, skill: str, option: Option,
-                 deterministic: bool = True) -> None:
-        if option not in SKILL_OPTIONS[skill]:
-            raise ValueError(f"the {skill} skill runs {[o.value for o in SKILL_OPTIONS[skill]]}, "
-                             f"not {option.value}")
-        super().__init__(option)
-        self.policy, self.skill, self.deterministic = policy, skill, deterministic
-        self.reset(None)
 
-    def reset(self, env: PickPlaceEnv | None) -> None:
-        self._state = self.policy.initial_state(1)
-        self._prev = torch.zeros(1, 1, self.policy.action_dim)
-        self._start = torch.ones(1, 1, dtype=torch.bool)
-
-    @torch.no_grad()
-    def act(self, obs: dict[str, np.ndarray], env: PickPlaceEnv | None = None) -> np.ndarray:
-        a = self.act_skill(obs)
-        return to_env_action(self.skill, a, bool(obs["sensors"][10] > 0.5))
-
-    @torch.no_grad()
-    def act_skill(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        """The skill's own action dims, (A,)."""
-        size = self.policy.kwargs["input_size"]
-        x = {"depth": torch.as_tensor(pool_depth(obs["depth"], size), dtype=torch.float32),
-             "sensors": torch.as_tensor(obs["sensors"], dtype=torch.float32),
-             "option": torch.as_tensor(option_one_hot(self.option))}
-        x = {k: v[None, None] for k, v in x.items()}
-        mean, _, self._state = self.policy(x, self._prev, self._start, self._state)
-        act = mean if self.deterministic else self.policy.distribution(mean).sample()
-        act = act.clamp(-1.0, 1.0)
-        self._prev = act
-        self._start = torch.zeros(1, 1, dtype=torch.bool)
-        return act[0, 0].numpy().astype(np.float64)
+def check_render_size(render: int, payload: dict, path: object = "the checkpoint") -> None:
+    """A skill reads its input size, block-averaged from the render; a render that is not a
+    multiple of it is an error naming both sizes (and the size it was trained on)."""
+    size = int(payload["model_kwargs"]["input_size"])
+    if isinstance(render, bool) or not isinstance(render, int) or render <= 0 or render % size:
+        trained = skill_depth_size(payload)
+        raise ValueError(f"depth_size={render!r} does not suit the {payload['skill']} skill of "
+                         f"{path}: it reads {size}x{size} depth block-averaged from the render "
+                         f"(trained on {trained}x{trained}); use a multiple of {size}")
 
 
 def load_skill(path: Path, option: Option | None = None, deterministic: bool = True

@@ -1,70 +1,153 @@
-"""Evaluates one skill (learned or scripted) on seeded held-out episodes of its skill env."""
+"""Evaluates one skill (learned or scripted) on seeded held-out episodes of its skill env,
+many episodes at once: the envs in worker processes, the policy batched here."""
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from skills.chain import wilson_interval
-from skills.checkpoint import LearnedSkill, load_skill_policy
-from skills.skill_env import SkillEnv, SkillEnvConfig
+from skills.checkpoint import check_render_size, load_skill_policy, skill_depth_size
+from skills.learned import SkillStepper
+from skills.skill_env import SKILL_ACTION_INDEX, SkillEnv, SkillEnvConfig
 from when2ask_manip.options import Option
+from when2ask_manip.worker_pool import WorkerError, WorkerPool
+
+
+class SkillSlot:
+    """A SkillEnv in a worker; `step(None)` lets the scripted expert act there."""
+
+    def __init__(self, config: SkillEnvConfig) -> None:
+        self.env = SkillEnv(config)
+
+    def reset(self, seed: int) -> tuple:
+        return self.env.reset(seed=seed)
+
+    def step(self, action: np.ndarray | None) -> tuple:
+        if action is None:
+            action = self.env.expert_action()
+        return self.env.step(action)
+
+    def close(self) -> None:
+        self.env.close()
+
+
+@dataclass(frozen=True)
+class _SkillSlotFactory:
+    config: SkillEnvConfig
+
+    def __call__(self, slot: int) -> SkillSlot:
+        return SkillSlot(self.config)
 
 
 def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
-                   split: str = "test", depth_size: int = 128, threads: int = 0,
-                   nav_handoff_prob: float = 0.0) -> dict:
-    """Success rate (95 % Wilson interval) over `episodes` seeded episodes (seed + k).
+                   split: str = "test", depth_size: int | None = None, threads: int = 0,
+                   nav_handoff_prob: float = 0.0, num_envs: int = 8, workers: int = 2,
+                   progress: Callable[[], None] | None = None) -> dict:
+    """Success rate (95 % Wilson interval) over `episodes` seeded episodes (episode k: reset
+    seed seed + k, the same whatever num_envs is).
 
     actor: a checkpoint path (deterministic actions), "scripted" (the expert) or "random"
-    (uniform actions in [-1, 1], seeded: the floor any learned skill must beat). threads: torch
-    threads (0: torch's default; 1 is faster when several evaluations share the cores).
-    nav_handoff_prob: Navigate's share of episodes that start where the chain hands over."""
-    if episodes <= 0:
-        raise ValueError(f"episodes={episodes!r} is not allowed; it must be a positive int")
+    (uniform actions in [-1, 1], seeded per episode: the floor any learned skill must beat).
+    depth_size: rendered depth side (default: what the checkpoint was trained on; 128 for the
+    scripted and random actors). threads: torch threads here (0: torch's default).
+    nav_handoff_prob: Navigate's share of episodes that start where the chain hands over.
+    num_envs / workers: episodes run together / the worker processes that hold them."""
+    for name, value, low in (("episodes", episodes, 1), ("seed", seed, 0),
+                             ("threads", threads, 0), ("num_envs", num_envs, 1),
+                             ("workers", workers, 0)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(f"{name}={value!r} is not allowed; it must be an int >= {low}")
     if threads:
         torch.set_num_threads(threads)
-    env = SkillEnv(SkillEnvConfig(skill=skill, split=split, depth_size=depth_size,
-                                  nav_handoff_prob=nav_handoff_prob))
-    policy, rng = None, np.random.default_rng(seed)
+    stepper, render = None, 128 if depth_size is None else depth_size
     if actor not in ("scripted", "random"):
         policy, payload = load_skill_policy(Path(actor))
         if payload["skill"] != skill:
             raise ValueError(f"{actor} holds the {payload['skill']!r} skill, not {skill!r}")
-    records = []
+        render = skill_depth_size(payload) if depth_size is None else depth_size
+        check_render_size(render, payload, actor)
+        stepper = SkillStepper(policy, skill, min(num_envs, episodes))
+    config = SkillEnvConfig(skill=skill, split=split, depth_size=render,
+                            nav_handoff_prob=nav_handoff_prob)
+    n = min(num_envs, episodes)
+    pool = WorkerPool(_SkillSlotFactory(config), n, workers)
     t0 = time.perf_counter()
-    steps_total = 0
     try:
-        for k in range(episodes):
-            obs, info = env.reset(seed=seed + k)
-            runner = None if policy is None else LearnedSkill(policy, skill,
-                                                              Option(info["option"]))
-            ret, steps = 0.0, 0
-            while True:
-                if runner is not None:
-                    action = runner.act_skill(obs)
-                elif actor == "random":
-                    action = rng.uniform(-1.0, 1.0, env.action_space.shape)
-                else:
-                    action = env.expert_action()
-                obs, reward, term, trunc, info = env.step(action)
-                ret += reward
-                steps += 1
-                if term or trunc:
-                    break
-            steps_total += steps
-            records.append({"seed": seed + k, "spec_index": info["spec_index"],
-                            "option": info["option"], "success": bool(info["success"]),
-                            "timeout": bool(trunc), "steps": steps, "return": round(ret, 3)})
+        records = _run(pool, n, stepper, actor, len(SKILL_ACTION_INDEX[skill]), episodes, seed,
+                       progress)
+    except WorkerError as err:
+        raise WorkerError(err.slot, f"{skill} evaluation, env {err.slot}: {err}") from err
     finally:
-        env.close()
+        pool.close()
     wall = time.perf_counter() - t0
+    steps_total = sum(r["steps"] for r in records)
     hits = sum(r["success"] for r in records)
     return {"skill": skill, "actor": str(actor), "nav_handoff_prob": nav_handoff_prob,
-            "split": split, "seed": seed, "n": episodes, "success_rate": hits / episodes,
-            "ci95": list(wilson_interval(hits, episodes)),
+            "split": split, "seed": seed, "n": episodes, "depth_size": render,
+            "engine": {"num_envs": n, "workers": pool.n_workers,
+                       "torch_threads": torch.get_num_threads()},
+            "success_rate": hits / episodes, "ci95": list(wilson_interval(hits, episodes)),
             "mean_steps": float(np.mean([r["steps"] for r in records])),
             "ms_per_step": 1000 * wall / max(1, steps_total), "episodes": records}
+
+
+def _run(pool: WorkerPool, n: int, stepper: SkillStepper | None, actor, a_dim: int,
+         episodes: int, seed: int, progress) -> list[dict]:
+    """Episodes seed .. seed + episodes - 1 over n slots; records in episode order."""
+    queue = list(range(episodes))
+    current: dict[int, dict] = {}  # slot -> the running episode's bookkeeping
+    obs: dict[int, dict] = {}
+
+    def start(slots: list[int]) -> None:
+        todo = {}
+        for s in slots:
+            if queue:
+                k = queue.pop(0)
+                current[s] = {"k": k, "ret": 0.0, "steps": 0,
+                              "rng": np.random.default_rng(seed + k)}
+                todo[s] = (seed + k,)
+            else:
+                current.pop(s, None)
+        for s, (o, info) in pool.call("reset", todo).items():
+            obs[s] = o
+            current[s]["option"] = Option(info["option"])
+        if stepper is not None and todo:
+            stepper.reset(list(todo))
+
+    records: dict[int, dict] = {}
+    start(list(range(n)))
+    while current:
+        slots = sorted(current)
+        if stepper is not None:
+            acts = stepper.act(slots, np.stack([obs[s]["depth"] for s in slots]),
+                               np.stack([obs[s]["sensors"] for s in slots]),
+                               [current[s]["option"] for s in slots])
+            actions = {s: (acts[i],) for i, s in enumerate(slots)}
+        elif actor == "random":
+            actions = {s: (current[s]["rng"].uniform(-1.0, 1.0, a_dim),) for s in slots}
+        else:
+            actions = {s: (None,) for s in slots}
+        done = []
+        for s, (o, reward, term, trunc, info) in pool.call("step", actions).items():
+            ep = current[s]
+            obs[s] = o
+            ep["ret"] += reward
+            ep["steps"] += 1
+            if term or trunc:
+                records[ep["k"]] = {"seed": seed + ep["k"], "spec_index": info["spec_index"],
+                                    "option": info["option"], "success": bool(info["success"]),
+                                    "timeout": bool(trunc), "steps": ep["steps"],
+                                    "return": round(ep["ret"], 3)}
+                done.append(s)
+                if progress is not None:
+                    progress()
+        if done:
+            start(done)
+    return [records[k] for k in range(episodes)]
+

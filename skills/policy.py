@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import gymnasium as gym
 import torch
 import torch.nn.functional as F
@@ -14,6 +16,18 @@ N_OPTIONS = 4
 # the end-effector, distances and bearings from the base, end-effector minus rest): the skills
 # must resolve centimetres in them, far below the scale of the joint angles beside them.
 FINE_SENSOR_DIMS = slice(11, 24)
+
+
+@contextlib.contextmanager
+def _onednn(enabled: bool):
+    """oneDNN on or off for a block (torch.backends.mkldnn.flags also resets TF32 and warns
+    about it on every call)."""
+    before = torch._C._get_mkldnn_enabled()
+    torch._C._set_mkldnn_enabled(enabled)
+    try:
+        yield
+    finally:
+        torch._C._set_mkldnn_enabled(before)
 
 
 def _group_norm(channels: int) -> nn.GroupNorm:
@@ -125,10 +139,13 @@ class SkillPolicy(nn.Module):
         # state is zeroed there, per env); a per-step loop would cost ~3x in training.
         cuts = [0, *(torch.nonzero(starts[1:].any(dim=1)).flatten() + 1).tolist(), T]
         outs = []
-        for a, b in zip(cuts[:-1], cuts[1:], strict=False):
-            m = keep[a].unsqueeze(0)  # (1, B, 1)
-            out, (h, c) = self.lstm(x[a:b], (h * m, c * m))
-            outs.append(out)
+        # oneDNN's LSTM pays off on training sequences (T = 64: ~1.5x faster than the native
+        # kernel here) but costs 1.6-3x on the single steps of acting (measured on 2 cores).
+        with _onednn(enabled=T > 1):
+            for a, b in zip(cuts[:-1], cuts[1:], strict=False):
+                m = keep[a].unsqueeze(0)  # (1, B, 1)
+                out, (h, c) = self.lstm(x[a:b], (h * m, c * m))
+                outs.append(out)
         out = torch.cat(outs, 0)  # (T, B, hidden)
         return self.actor(out), self.critic(out).squeeze(-1), (h, c)
 

@@ -9,7 +9,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from skills.experts import NavigateExpert, PickExpert, PlaceExpert, ResetArmExpert
+from skills.executor import OptionExecutor
+from skills.experts import NavigateExpert, PickExpert, PlaceExpert
 from skills.termination import TIME_LIMITS, ee_at_rest, is_option_done
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.floorplan import GeodesicField
@@ -223,18 +224,12 @@ class SkillEnv(gym.Env):
                                else spec.sink_approach())
         if before is Option.PLACE:
             obs = self.env.start_holding()
-        expert = PickExpert() if before is Option.PICK else PlaceExpert()
-        expert.reset(self.env)
-        for _ in range(TIME_LIMITS[before]):
-            obs, _, terminated, _, info = self.env.step(expert.act(obs, self.env))
-            if terminated or is_option_done(before, self.env.privileged_state(), info["stop"]):
-                break
-        reset_arm = ResetArmExpert()
-        for _ in range(reset_arm.max_steps):
-            if reset_arm.is_done(self.env.privileged_state()):
-                break
-            obs, *_ = self.env.step(reset_arm.act(self.env))
-        return obs
+        executor = OptionExecutor(self.env, {before: PickExpert() if before is Option.PICK
+                                             else PlaceExpert()})
+        executor.begin(obs)
+        executor.run(before)
+        executor.run_reset_arm()
+        return executor.obs
 
     # ----------------------------------------------------------------------------- sub-goals
     def goal_pose(self) -> np.ndarray:

@@ -13,7 +13,9 @@ def _demo(args: argparse.Namespace) -> int:
 
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
     summary = run_demo(DemoConfig(episodes=args.episodes, seed=args.seed, out_dir=args.out_dir,
-                                  methods=methods, actor=args.actor, video=not args.no_video))
+                                  methods=methods, actor=args.actor, video=not args.no_video,
+                                  num_envs=args.num_envs, workers=args.workers,
+                                  torch_threads=args.torch_threads))
     print(summary["table"])
     print(f"results: {args.out_dir / 'results.json'} (and one JSON per method)")
     if summary["curves"]:
@@ -158,16 +160,36 @@ def _add_planner_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--threads", type=int, default=None)
 
 
+def _engine(args: argparse.Namespace):
+    from mediator.vec_env import EngineConfig
+
+    return EngineConfig(num_envs=args.num_envs, workers=args.workers,
+                        torch_threads=args.torch_threads)
+
+
+def _add_engine_args(p: argparse.ArgumentParser, num_envs: int = 8) -> None:
+    g = p.add_argument_group("rollout engine")
+    g.add_argument("--num-envs", type=int, default=num_envs,
+                   help=f"envs stepped together, the learned skills batched over them "
+                        f"({num_envs})")
+    g.add_argument("--workers", type=int, default=2,
+                   help="worker processes holding the envs (2 for 2 cores; 0: in this process)")
+    g.add_argument("--torch-threads", type=int, default=2,
+                   help="torch threads of the main process (the batched forwards)")
+
+
 def _evaluate(args: argparse.Namespace) -> int:
     from mediator.baselines import AlwaysMediator, HardCodedMediator, RandomMediator
     from mediator.checkpoint import NeverMediator, WhenToAskMediator
-    from mediator.env import MediatorConfig, MediatorEnv
-    from mediator.evaluate import evaluate
-    from skills.actor import make_actor
+    from mediator.env import MediatorConfig
+    from mediator.evaluate import episode_schedule, evaluate
+    from mediator.vec_env import VecMediatorEnv
     from when2ask_manip.paths import assets_dir
     from when2ask_manip.planner import Planner
     from when2ask_manip.specs import write_json_atomic
 
+    if args.seed < 0:
+        raise ValueError(f"--seed {args.seed} is not allowed; reset seeds are ints >= 0")
     learned = args.method in ("when2ask", "never")
     if learned and args.checkpoint is None:
         name = "never_policy.pt" if args.method == "never" else "when2ask_asking_policy.pt"
@@ -175,21 +197,29 @@ def _evaluate(args: argparse.Namespace) -> int:
     if learned and not Path(args.checkpoint).is_file():
         raise ValueError(f"--checkpoint {str(args.checkpoint)!r} does not exist; train one with "
                          f"scripts/train_mediator.py --method {args.method}")
+    engine = _engine(args)  # a bad --num-envs fails here, before anything loads
+    episode_schedule(args.episodes, args.seed, args.split)
+    engine.num_envs = min(engine.num_envs, args.episodes)  # no env without an episode
     policies = {"hardcoded": HardCodedMediator, "always": AlwaysMediator,
                 "random": lambda: RandomMediator(0.5, args.seed),
                 "when2ask": lambda: WhenToAskMediator(args.checkpoint, args.deterministic),
                 "never": lambda: NeverMediator(args.checkpoint, args.deterministic)}
+    policy = policies[args.method]()
     never = args.method == "never"
     planner = None if never else Planner(_planner_config(args))
-    env = MediatorEnv(None if never else planner.plan,
-                      MediatorConfig(split=args.split, penalty=args.penalty,
-                                     mode="options" if never else "ask"),
-                      skills=make_actor(args.actor))
-    report = evaluate(env, policies[args.method](), args.episodes, args.seed)
+    env = VecMediatorEnv(None if never else planner.plan,
+                         MediatorConfig(split=args.split, penalty=args.penalty,
+                                        mode="options" if never else "ask"),
+                         actor=args.actor, engine=engine,
+                         plan_many=None if never else planner.plan_many)
+    try:
+        report = evaluate(env, policy, args.episodes, args.seed)
+    finally:
+        env.close()
     if learned and args.deterministic:
         report["method"] += " (argmax)"
     report["actor"] = args.actor
-    env.close()
+    report["depth_size"] = env.config.depth_size
     report["planner"] = None if never else {
         "model": planner.model_name, "interactions": planner.interactions,
         "cache_hits": planner.cache_hits}
@@ -212,8 +242,14 @@ def _eval_skill(args: argparse.Namespace) -> int:
         raise ValueError("--scripted and --random are exclusive: pick one actor")
     actor = ("scripted" if args.scripted else "random" if args.random
              else args.checkpoint or shipped_skill_checkpoint(args.skill))
-    report = evaluate_skill(args.skill, actor, args.episodes, args.seed, args.split,
-                            threads=args.threads, nav_handoff_prob=args.nav_handoff_prob)
+    from tqdm import tqdm
+
+    with tqdm(total=args.episodes, desc=f"eval-skill {args.skill}", unit="ep") as bar:
+        report = evaluate_skill(args.skill, actor, args.episodes, args.seed, args.split,
+                                depth_size=args.depth_size, threads=args.torch_threads,
+                                nav_handoff_prob=args.nav_handoff_prob,
+                                num_envs=args.num_envs, workers=args.workers,
+                                progress=bar.update)
     lo, hi = report["ci95"]
     print(f"{args.skill} ({report['actor']}): success {report['success_rate']:.1%} "
           f"[{lo:.1%}, {hi:.1%}] over {report['n']} {args.split} episodes, "
@@ -265,6 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
                       "stage they are given; the shipped learned skills still fail often, see "
                       "the README) or the shipped learned checkpoints")
     demo.add_argument("--no-video", action="store_true", help="skip the hand-off video")
+    _add_engine_args(demo)
     demo.set_defaults(func=_demo)
 
     scene = sub.add_parser("render-scene", help="save an RGB picture of an episode's scene")
@@ -320,6 +357,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="when2ask, never: most likely action instead of a seeded sample")
     ev.add_argument("--actor", default="scripted", choices=["scripted", "learned"],
                     help="skills: scripted experts or the shipped learned checkpoints")
+    _add_engine_args(ev)
     _add_planner_args(ev)
     ev.set_defaults(func=_evaluate)
 
@@ -334,8 +372,9 @@ def build_parser() -> argparse.ArgumentParser:
     es.add_argument("--split", default="test", choices=["train", "test"])
     es.add_argument("--json", action="store_true", help="one JSON object as the last line")
     es.add_argument("--out", type=Path, default=None, help="write the report with episodes")
-    es.add_argument("--threads", type=int, default=0,
-                    help="torch threads (0: torch's default; 1 when evaluations share the cores)")
+    es.add_argument("--depth-size", type=int, default=None,
+                    help="rendered depth side (default: the checkpoint's training size, 128)")
+    _add_engine_args(es)
     es.add_argument("--nav-handoff-prob", type=float, default=0.0,
                     help="navigate: share of episodes that start where the chain hands over "
                          "(after the scripted Pick or Place)")

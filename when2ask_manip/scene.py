@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import functools
 import logging
 import xml.etree.ElementTree as ET
@@ -111,6 +112,14 @@ def scene_xml(head_camera_fovy: float = 90.0, head_camera_pitch: float = 0.5) ->
 
 def build_model(timestep: float, head_camera_fovy: float = 90.0,
                 head_camera_pitch: float = 0.5) -> mujoco.MjModel:
+    """A fresh copy of the compiled scene (each env lays out its episodes in its own model;
+    the compile runs once per process and settings: a copy takes ~0.15 s, a compile ~0.9 s)."""
+    return copy.deepcopy(_compiled_model(timestep, head_camera_fovy, head_camera_pitch))
+
+
+@functools.lru_cache(maxsize=4)
+def _compiled_model(timestep: float, head_camera_fovy: float,
+                    head_camera_pitch: float) -> mujoco.MjModel:
     """Compiles the scene and turns robosuite's arm torque motors into joint-position servos.
 
     Position servos on the compiled model mean no Python controller runs per physics substep,

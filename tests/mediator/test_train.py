@@ -13,7 +13,7 @@ from mediator.train import TrainMediatorConfig, train_mediator
 
 
 def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
-    config = TrainMediatorConfig(total_steps=128, n_envs=1, n_steps=64, batch_size=32,
+    config = TrainMediatorConfig(total_steps=128, num_envs=1, workers=0, n_steps=64, batch_size=32,
                                  depth_size=32, out_dir=str(tmp_path), checkpoint_every=64)
     meta = train_mediator(config)
     assert meta["steps"] >= 128 and (tmp_path / "last.zip").is_file()
@@ -33,7 +33,7 @@ def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
 def test_never_baseline_trains_and_loads(tmp_path):
     from mediator.checkpoint import NeverMediator
 
-    config = TrainMediatorConfig(total_steps=64, n_envs=1, n_steps=64, batch_size=32,
+    config = TrainMediatorConfig(total_steps=64, num_envs=1, workers=0, n_steps=64, batch_size=32,
                                  depth_size=32, out_dir=str(tmp_path), method="never")
     train_mediator(config)
     never = NeverMediator(tmp_path / "never_policy.pt")

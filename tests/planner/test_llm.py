@@ -83,6 +83,17 @@ def test_http_backend_against_serve_llm_matches_local(served, local_planner):
     assert result.completion_tokens > 0 and result.raw
 
 
+def test_plan_many_over_http_answers_each_ask(served, local_planner):
+    """The engine's asks of one step: distinct ones go to the server concurrently, repeats
+    come from the cache, and every ask counts as an interaction."""
+    remote = Planner(PlannerConfig(backend="http", base_url=served))
+    queries = [(facts, None) for facts, _ in CLEAR] + [(CLEAR[0][0], None)]
+    results = remote.plan_many(queries)
+    assert [r.option for r in results] == [local_planner.plan(f).option for f, _ in queries]
+    assert remote.interactions == len(queries) and remote.cache_hits == 1
+    assert results[-1].cache_hit and not results[0].cache_hit
+
+
 def test_plan_cli_json_last_line():
     out = subprocess.run([sys.executable, "-m", "when2ask_manip.cli", "plan", "--facts",
                           json.dumps([V.HOLDING, V.NEAR_SINK]), "--json"],

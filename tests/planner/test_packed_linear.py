@@ -46,4 +46,9 @@ def test_packed_planner_scores_equal_unpacked():
     names = [o.value for o in Option]
     for facts in ([V.APPLE_VISIBLE, V.NOT_HOLDING], [V.HOLDING, V.NEAR_SINK]):
         messages = PromptTemplate.load().messages(facts)
-        assert packed.score(messages, names)[0] == plain.score(messages, names)[0]
+        a, b = packed.score(messages, names)[0], plain.score(messages, names)[0]
+        # Bit-identical where the CPU has native bf16 (AMX / AVX512-BF16); without it oneDNN's
+        # prepacked kernels round differently (seen here: up to 0.11 apart in log-probability), so
+        # the claim is the same choice with scores within bf16 rounding.
+        assert max(range(len(a)), key=a.__getitem__) == max(range(len(b)), key=b.__getitem__)
+        assert max(abs(x - y) for x, y in zip(a, b, strict=True)) < 0.25, (a, b)

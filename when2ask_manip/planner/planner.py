@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import logging
 import os
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 
 from when2ask_manip.options import TASK_ORDER, Option
@@ -104,6 +106,7 @@ class Planner:
         self.interactions = 0
         self.cache_hits = 0
         self.cache = ResponseCache(c.cache_path)
+        self._lock = threading.Lock()  # counters and cache, for plan_many's threads
         self._local = self._http = None
         adapter = c.adapter
         if c.backend == "transformers":
@@ -143,7 +146,8 @@ class Planner:
         the result says fallback=True."""
         start = time.perf_counter()
         facts = validate_facts(facts, strict=self.config.strict)
-        self.interactions += 1
+        with self._lock:
+            self.interactions += 1
         messages = self.template.messages(facts)
         prompt = render_plain(messages)
         if self.config.log_prompts:
@@ -153,9 +157,11 @@ class Planner:
             how += "/" + self.scoring
         key = cache_key(self.config.backend, f"{self.model_name}/{self.template.name}/{how}",
                         prompt)
-        hit = self.cache.get(key)
+        with self._lock:
+            hit = self.cache.get(key)
+            if hit is not None:
+                self.cache_hits += 1
         if hit is not None:
-            self.cache_hits += 1
             return PlanResult(Option.from_name(hit["option"]), hit["raw"],
                               time.perf_counter() - start, 0, 0, True, hit["fallback"], 0,
                               prompt if self.config.log_prompts else None)
@@ -173,9 +179,29 @@ class Planner:
         fallback = option is None
         if fallback:
             option = current or TASK_ORDER[0]
-        self.cache.put(key, {"option": option.value, "raw": raw, "fallback": fallback})
+        with self._lock:
+            self.cache.put(key, {"option": option.value, "raw": raw, "fallback": fallback})
         return PlanResult(option, raw, time.perf_counter() - start, n_prompt, n_completion,
                           False, fallback, attempts, prompt if self.config.log_prompts else None)
+
+    def plan_many(self, queries: list[tuple[list[str], Option | None]]) -> list[PlanResult]:
+        """`plan` for the asks of several envs in one step (each counts as an interaction).
+        Distinct observations are answered first, concurrently over HTTP (the server batches
+        them) and one after another locally; repeats then come from the cache."""
+        firsts: dict[tuple, int] = {}
+        for i, (facts, current) in enumerate(queries):
+            firsts.setdefault((tuple(facts), current), i)
+        order = list(firsts.values())
+        results: dict[int, PlanResult] = {}
+        if self._http is not None and len(order) > 1:
+            with ThreadPoolExecutor(max_workers=min(8, len(order))) as pool:
+                for i, r in zip(order, pool.map(lambda i: self.plan(*queries[i]), order),
+                                strict=True):
+                    results[i] = r
+        else:
+            for i in order:
+                results[i] = self.plan(*queries[i])
+        return [results[i] if i in results else self.plan(*q) for i, q in enumerate(queries)]
 
     def _ask(self, messages: list[dict]) -> tuple[str, int, int]:
         if self._local is not None:

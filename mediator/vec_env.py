@@ -1,0 +1,424 @@
+"""The rollout engine: N mediator envs in worker processes, the learned actor batched here."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from mediator.env import (
+    ASK,
+    OPTIONS,
+    MediatorConfig,
+    MediatorCore,
+    PlanFn,
+    action_space,
+    check_action,
+    observation_space,
+)
+from skills.actor import ACTORS, load_learned_policies
+from skills.checkpoint import check_render_size
+from skills.executor import ExternalSkill
+from skills.experts import scripted_skill
+from skills.learned import BatchedActor
+from when2ask_manip.options import Option
+from when2ask_manip.worker_pool import WorkerError, WorkerPool
+
+Reset = tuple[int, dict | None]  # (reset seed, reset options) of one episode
+
+
+class MediatorSlot:
+    """The worker-side object of one env: a MediatorCore whose learned options are
+    ExternalSkill (actions from the main process), auto-reset to the episode it is given."""
+
+    def __init__(self, config: MediatorConfig, learned: frozenset[Option]) -> None:
+        skills = {o: ExternalSkill(o) if o in learned else scripted_skill(o) for o in OPTIONS}
+        self.core = MediatorCore(config, skills)
+        self.learned = learned
+
+    def reset(self, reset: Reset) -> tuple:
+        seed, options = reset
+        obs, info = self.core.reset(seed=seed, options=options)
+        return obs, info, self.core.facts()
+
+    def decide(self, asked: bool, planned: Option | None, plan: dict | None,
+               next_reset: Reset | None) -> tuple[str, Any]:
+        """("done", transition) if the episode ended in Reset Arm, else ("obs", the
+        observation the new option's first action is computed from)."""
+        ended = self.core.decide(asked, planned, plan)
+        if ended is not None:
+            return "done", self._after(ended, next_reset)
+        return "obs", self.core.actor_obs()
+
+    def act(self, action: np.ndarray | None, next_reset: Reset | None) -> tuple:
+        return self._after(self.core.act(action), next_reset)
+
+    def step(self, asked: bool, planned: Option | None, plan: dict | None,
+             action: np.ndarray | None, next_reset: Reset | None) -> tuple:
+        ended = self.core.decide(asked, planned, plan)
+        if ended is not None:
+            return self._after(ended, next_reset)
+        return self._after(self.core.act(action), next_reset)
+
+    def _after(self, transition: tuple, next_reset: Reset | None) -> tuple:
+        """(obs, reward, terminated, truncated, info, facts, record, reset): at an episode's
+        end `record` describes it and `reset` is the next episode's (obs, info, facts)."""
+        obs, reward, terminated, truncated, info = transition
+        record = reset = None
+        if terminated or truncated:
+            record = self.core.record(info, terminated)
+            if next_reset is not None:
+                reset = self.reset(next_reset)
+        return obs, reward, terminated, truncated, info, self.core.facts(), record, reset
+
+    def close(self) -> None:
+        self.core.close()
+
+
+@dataclass(frozen=True)
+class _SlotFactory:
+    """Builds slot k in its worker (picklable: it crosses the process boundary)."""
+
+    config: MediatorConfig
+    learned: frozenset[Option]
+
+    def __call__(self, slot: int) -> MediatorSlot:
+        return MediatorSlot(self.config, self.learned)
+
+
+@dataclass
+class EngineConfig:
+    """How the rollout engine runs: envs, worker processes and threads."""
+
+    num_envs: int = 8  # mediator envs stepped together
+    workers: int = 2  # worker processes holding them (0: all in this process)
+    torch_threads: int = 2  # torch threads of the main process (the batched forwards)
+    worker_threads: int = 1  # BLAS / torch threads of each worker
+
+    def __post_init__(self) -> None:
+        for name, low in (("num_envs", 1), ("workers", 0), ("torch_threads", 1),
+                          ("worker_threads", 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ValueError(f"{name}={value!r} is not allowed; it must be an int >= {low}")
+
+    def to_dict(self) -> dict:
+        return {"num_envs": self.num_envs, "workers": self.workers,
+                "torch_threads": self.torch_threads, "worker_threads": self.worker_threads}
+
+
+@dataclass
+class _Track:
+    """Main-process bookkeeping of one env's current episode."""
+
+    option: Option | None = None
+    obs: dict | None = None
+    info: dict = field(default_factory=dict)
+    facts: list[str] = field(default_factory=list)
+    reset: Reset | None = None
+    index: int = -1  # the episode's position in its schedule
+    llm_wall: float = 0.0
+    start: float = 0.0
+    active: bool = True
+    pending: tuple[int, Reset] | None = None  # the next episode, drawn at this one's first step
+
+
+class VecMediatorEnv(VecEnv):
+    """N MediatorEnvs with the stable-baselines3 VecEnv interface (SB3's PPO trains on it as
+    it is): the same observation, action, reward and info as MediatorEnv, auto-reset at an
+    episode's end (info["terminal_observation"], info["episode_record"]).
+
+    The envs step in `engine.workers` processes; the planner (one, in this process) answers
+    the asks of all envs in a step together; the learned skills run here, one forward per
+    skill per step over the envs running it. `actor` is "scripted" or "learned" (the shipped
+    skill checkpoints, or `checkpoints`: {skill name: path}).
+
+    Episodes: `episodes` yields (seed, reset options) for each new episode in turn (default:
+    seeds seed, seed + 1, ... with the spec drawn from the seed, as SB3 would reset)."""
+
+    render_mode = None  # SB3 asks; the envs render depth for their policies, no RGB
+
+    def __init__(self, planner: PlanFn | None, config: MediatorConfig | None = None,
+                 actor: str = "scripted", engine: EngineConfig | None = None,
+                 checkpoints: dict | None = None, seed: int = 0,
+                 episodes: Iterator[Reset] | None = None,
+                 plan_many: Callable[[list[tuple[list[str], Option | None]]], list] | None = None
+                 ) -> None:
+        self.config = c = config or MediatorConfig()
+        self.engine = e = engine or EngineConfig()
+        if actor not in ACTORS:
+            raise ValueError(f"actor={actor!r} is not allowed; use one of {ACTORS}")
+        if planner is None and c.mode == "ask":
+            raise ValueError("mode 'ask' needs a planner; only mode 'options' runs without one")
+        self.planner, self.actor_kind = planner, actor
+        self._plan_many = plan_many
+        torch.set_num_threads(e.torch_threads)
+        self.actor: BatchedActor | None = None
+        learned: frozenset[Option] = frozenset()
+        if actor == "learned":
+            policies, self.skill_payloads = load_learned_policies(checkpoints)
+            check_depth_sizes(c.depth_size, self.skill_payloads)
+            self.actor = BatchedActor(policies, e.num_envs)
+            learned = frozenset(self.actor.options())
+        self.learned = learned
+        super().__init__(e.num_envs, observation_space(c), action_space(c))
+        self.pool = WorkerPool(_SlotFactory(c, learned), e.num_envs, e.workers,
+                               threads_per_worker=e.worker_threads)
+        self._episodes = episodes if episodes is not None else _default_episodes(seed)
+        self._next_index = 0
+        self._tracks = [_Track() for _ in range(e.num_envs)]
+        self._actions: np.ndarray | None = None
+        self.records: list[dict] = []  # every finished episode, in finishing order
+
+    # ------------------------------------------------------------------------- VecEnv API
+    def reset(self) -> dict[str, np.ndarray]:
+        obs = self._reset_slots(list(range(self.num_envs)))
+        return _stack([obs[k] for k in range(self.num_envs)])
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self):
+        if self._actions is None:
+            raise RuntimeError("step_wait() needs step_async(actions) first")
+        actions, self._actions = self._actions, None
+        out = self._step_slots({k: int(actions[k]) for k in range(self.num_envs)})
+        obs = _stack([out[k][0] for k in range(self.num_envs)])
+        rewards = np.array([out[k][1] for k in range(self.num_envs)], np.float32)
+        dones = np.array([out[k][2] for k in range(self.num_envs)], bool)
+        infos = [out[k][3] for k in range(self.num_envs)]
+        return obs, rewards, dones, infos
+
+    def close(self) -> None:
+        self.pool.close()
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self, attr_name) for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        raise AttributeError(f"VecMediatorEnv has no per-env attribute {attr_name!r} to set")
+
+    def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:
+        raise AttributeError(f"VecMediatorEnv's envs live in workers; no {method_name!r} call")
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._indices(indices)]
+
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        self._episodes = _default_episodes(0 if seed is None else seed)
+        return [seed] * self.num_envs
+
+    def _indices(self, indices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        return [indices] if isinstance(indices, int) else list(indices)
+
+    # ----------------------------------------------------------------------- evaluation
+    def run_episodes(self, policy, episodes: Sequence[Reset],
+                     progress: Callable[[dict], None] | None = None) -> list[dict]:
+        """Runs each episode in `episodes` once under an AskingPolicy (whatever num_envs is,
+        episode k gets exactly episodes[k]); returns the records in episode order."""
+        schedule = list(episodes)
+        self._episodes = iter(schedule)
+        self._next_index = 0
+        for t in self._tracks:
+            t.active = True
+        n = min(self.num_envs, len(schedule))
+        for k in range(n, self.num_envs):
+            self._tracks[k].active = False
+        obs = self._reset_slots(list(range(n)))
+        records: dict[int, dict] = {}
+        for k in range(n):
+            policy.reset(self._tracks[k].reset[0], slot=k)
+        while len(records) < len(schedule):
+            active = [k for k in range(self.num_envs) if self._tracks[k].active]
+            acts = policy.act_batch(_stack([obs[k] for k in active]),
+                                    [self._tracks[k].info for k in active], active)
+            out = self._step_slots(dict(zip(active, (int(a) for a in acts), strict=True)))
+            for k in active:
+                o, _, done, info = out[k]
+                obs[k] = o
+                if done:
+                    rec = info["episode_record"]
+                    records[rec["index"]] = rec
+                    if progress is not None:
+                        progress(rec)
+                    if self._tracks[k].active:
+                        policy.reset(self._tracks[k].reset[0], slot=k)
+        return [records[i] for i in range(len(schedule))]
+
+    # -------------------------------------------------------------------------- internals
+    def _next_reset(self) -> tuple[int, Reset] | None:
+        try:
+            reset = next(self._episodes)
+        except StopIteration:
+            return None
+        index, self._next_index = self._next_index, self._next_index + 1
+        return index, reset
+
+    def _reset_slots(self, slots: list[int]) -> dict[int, dict]:
+        assigned = {}
+        for k in slots:
+            nxt = self._next_reset()
+            if nxt is None:
+                raise ValueError("the episode schedule ran out before every env started")
+            assigned[k] = nxt
+        out = self._call("reset", {k: (assigned[k][1],) for k in slots}, assigned)
+        obs = {}
+        for k in slots:
+            o, info, facts = out[k]
+            self._begin(k, assigned[k], info, facts)
+            self._tracks[k].obs = _last_frame(o)
+            obs[k] = o
+        return obs
+
+    def _begin(self, k: int, assigned: tuple[int, Reset], info: dict, facts: list[str]) -> None:
+        t = self._tracks[k]
+        t.index, t.reset = assigned
+        t.option, t.info, t.facts, t.llm_wall = None, info, facts, 0.0
+        t.start = time.perf_counter()
+        t.obs, t.pending = None, None
+
+    def _step_slots(self, actions: dict[int, int]) -> dict[int, tuple]:
+        """One mediator step of the given envs: {slot: (obs, reward, done, info)}."""
+        mode = self.config.mode
+        decisions: dict[int, tuple[bool, Option | None, dict | None]] = {}
+        asks: list[int] = []
+        for k, a in actions.items():
+            check_action(mode, a)
+            t = self._tracks[k]
+            if mode == "options":
+                decisions[k] = (False, OPTIONS[a], None)
+            elif a == ASK or t.option is None:  # no option yet: must ask
+                asks.append(k)
+            else:
+                decisions[k] = (False, None, None)
+        if asks:
+            queries = [(self._tracks[k].facts, self._tracks[k].option) for k in asks]
+            results = (self._plan_many(queries) if self._plan_many is not None
+                       else [self.planner(f, o) for f, o in queries])
+            for k, r in zip(asks, results, strict=True):
+                plan = r.to_dict() if hasattr(r, "to_dict") else None
+                if plan is not None:
+                    self._tracks[k].llm_wall += plan.get("latency_s", 0.0)
+                decisions[k] = (True, r.option, plan)
+        # Envs whose new option starts after Reset Arm need its observation before the actor
+        # can act: one extra round trip for those only.
+        nexts = {k: self._peek_reset(k) for k in actions}
+        staged: dict[int, tuple] = {}
+        obs_for: dict[int, dict] = {}
+        switching = [k for k in actions if self._switches(k, decisions[k][1])]
+        two_phase = [k for k in switching if self._tracks[k].option is not None
+                     and decisions[k][1] in self.learned]
+        if two_phase:
+            first = self._call("decide", {k: (*decisions[k], nexts[k]) for k in two_phase})
+            for k, (kind, payload) in first.items():
+                if kind == "done":
+                    staged[k] = payload
+                else:
+                    obs_for[k] = payload
+        running = {}
+        for k in actions:
+            if k in staged:
+                continue
+            t = self._tracks[k]
+            option = decisions[k][1] if self._switches(k, decisions[k][1]) else t.option
+            if self.actor is not None and option in self.learned:
+                if option is not t.option:
+                    self.actor.start(k, option)
+                running[k] = (option, obs_for.get(k) or self._actor_obs(k))
+        acts = self.actor.act(running) if running else {}
+        calls = {}
+        for k in actions:
+            if k in staged:
+                continue
+            if k in obs_for:
+                calls[k] = ("act", (acts.get(k), nexts[k]))
+            else:
+                calls[k] = ("step", (*decisions[k], acts.get(k), nexts[k]))
+        results: dict[int, tuple] = dict(staged)
+        for method in ("act", "step"):
+            group = {k: args for k, (m, args) in calls.items() if m == method}
+            if group:
+                results.update(self._call(method, group))
+        return {k: self._absorb(k, results[k], nexts[k]) for k in actions}
+
+    def _call(self, method: str, args: dict[int, tuple], starting: dict | None = None
+              ) -> dict[int, Any]:
+        """pool.call, with a failure named by env index and the seed of its episode (the
+        pool has shut down by then: nothing waits on the broken worker)."""
+        try:
+            return self.pool.call(method, args)
+        except WorkerError as err:
+            k = err.slot
+            reset = (starting or {}).get(k, (None, self._tracks[k].reset))[1]
+            seed = None if reset is None else reset[0]
+            raise WorkerError(k, f"env {k} (episode seed {seed}) failed in {method}: "
+                                 f"{err}") from err
+
+    def _switches(self, k: int, planned: Option | None) -> bool:
+        return planned is not None and planned is not self._tracks[k].option
+
+    def _peek_reset(self, k: int) -> Reset | None:
+        """The next episode's reset for env k, drawn now (used only if this step ends it)."""
+        t = self._tracks[k]
+        if t.pending is None:
+            t.pending = self._next_reset()
+        return None if t.pending is None else t.pending[1]
+
+    def _actor_obs(self, k: int) -> dict[str, np.ndarray]:
+        o = self._tracks[k].obs
+        if o is None:
+            raise RuntimeError(f"env {k} has no observation yet")
+        return o
+
+    def _absorb(self, k: int, result: tuple, next_reset: Reset | None) -> tuple:
+        obs, reward, terminated, truncated, info, facts, record, reset = result
+        t = self._tracks[k]
+        t.option = None if info["option"] is None else Option(info["option"])
+        t.info, t.facts = info, facts
+        t.obs = _last_frame(obs)
+        done = bool(terminated or truncated)
+        if not done:
+            return obs, reward, False, info
+        info = dict(info)
+        info["TimeLimit.truncated"] = bool(truncated and not terminated)
+        info["terminal_observation"] = obs
+        info["episode_record"] = {"index": t.index, **record, "llm_wall_s": t.llm_wall,
+                                  "wall_s": time.perf_counter() - t.start}
+        pending, t.pending = t.pending, None
+        self.records.append(info["episode_record"])
+        if reset is None:
+            t.active = False
+            return obs, reward, True, info
+        r_obs, r_info, r_facts = reset
+        self._begin(k, pending, r_info, r_facts)
+        t.obs = _last_frame(r_obs)
+        return r_obs, reward, True, info
+
+
+def check_depth_sizes(render: int, payloads: dict[str, dict]) -> None:
+    """Every skill can read `render`-pixel depth (see check_render_size)."""
+    for p in payloads.values():
+        check_render_size(render, p)
+
+
+def _default_episodes(seed: int) -> Iterator[Reset]:
+    k = 0
+    while True:
+        yield seed + k, None
+        k += 1
+
+
+def _last_frame(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The newest PickPlaceEnv observation inside a stacked mediator observation."""
+    return {"depth": obs["depth"][-1][..., None], "sensors": obs["sensors"][-24:]}
+
+
+def _stack(observations: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    return {key: np.stack([o[key] for o in observations]) for key in observations[0]}

@@ -1,0 +1,117 @@
+"""Learned skills at any batch size: one forward per skill over the envs that run it."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+from skills.base import Skill
+from skills.policy import SkillPolicy
+from skills.rollout import pool_depth
+from skills.skill_env import SKILL_OPTIONS, option_one_hot, skill_of, to_env_action
+from when2ask_manip.env import PickPlaceEnv
+from when2ask_manip.options import Option
+
+HOLDING_SENSOR = 10  # sensors[10]: is-holding (0/1)
+
+
+class SkillStepper:
+    """One skill policy stepping `n` independent slots (envs), each with its own recurrent
+    state and previous action; a call runs one forward over the slots it names."""
+
+    def __init__(self, policy: SkillPolicy, skill: str, n: int = 1,
+                 deterministic: bool = True) -> None:
+        self.policy, self.skill, self.n, self.deterministic = policy, skill, n, deterministic
+        self.input_size = int(policy.kwargs["input_size"])
+        self._h, self._c = policy.initial_state(n)  # (layers, n, hidden) each
+        self._prev = torch.zeros(n, policy.action_dim)
+        self._start = torch.ones(n, dtype=torch.bool)
+
+    def reset(self, slots: Sequence[int]) -> None:
+        """The named slots start an option: their recurrent state is cleared."""
+        idx = torch.as_tensor(list(slots), dtype=torch.long)
+        self._h[:, idx] = 0.0
+        self._c[:, idx] = 0.0
+        self._prev[idx] = 0.0
+        self._start[idx] = True
+
+    @torch.no_grad()
+    def act(self, slots: Sequence[int], depth: np.ndarray, sensors: np.ndarray,
+            options: Sequence[Option]) -> np.ndarray:
+        """depth (B, S, S, 1) with S a multiple of the policy's input, sensors (B, 24), the
+        option each slot runs -> the skill's own actions (B, A), clipped to [-1, 1]."""
+        idx = torch.as_tensor(list(slots), dtype=torch.long)
+        x = {"depth": torch.as_tensor(pool_depth(depth, self.input_size), dtype=torch.float32),
+             "sensors": torch.as_tensor(sensors, dtype=torch.float32),
+             "option": torch.as_tensor(np.stack([option_one_hot(o) for o in options]))}
+        x = {k: v[None] for k, v in x.items()}  # (1, B, ...): one time step
+        state = (self._h[:, idx], self._c[:, idx])
+        mean, _, (h, c) = self.policy(x, self._prev[idx][None], self._start[idx][None], state)
+        act = mean if self.deterministic else self.policy.distribution(mean).sample()
+        act = act[0].clamp(-1.0, 1.0)  # (B, A)
+        self._h[:, idx], self._c[:, idx] = h, c
+        self._prev[idx] = act
+        self._start[idx] = False
+        return act.numpy().astype(np.float64)
+
+
+class BatchedActor:
+    """The learned actor of `n` envs: per skill one SkillStepper; `act` groups the requests
+    by skill so that each skill runs one forward per step."""
+
+    def __init__(self, policies: dict[str, SkillPolicy], n: int, deterministic: bool = True
+                 ) -> None:
+        self.steppers = {name: SkillStepper(p, name, n, deterministic)
+                         for name, p in policies.items()}
+        self.n = n
+
+    def options(self) -> list[Option]:
+        """The options this actor runs."""
+        return [o for name in self.steppers for o in SKILL_OPTIONS[name]]
+
+    def start(self, slot: int, option: Option) -> None:
+        """Env `slot` starts `option`: its skill's recurrent state there is cleared."""
+        self.steppers[skill_of(option)].reset([slot])
+
+    def act(self, requests: dict[int, tuple[Option, dict[str, np.ndarray]]]
+            ) -> dict[int, np.ndarray]:
+        """{slot: (option, observation)} -> {slot: the 12-d env action}."""
+        by_skill: dict[str, list[int]] = {}
+        for slot, (option, _) in requests.items():
+            by_skill.setdefault(skill_of(option), []).append(slot)
+        out: dict[int, np.ndarray] = {}
+        for name, slots in by_skill.items():
+            obs = [requests[s][1] for s in slots]
+            sensors = np.stack([o["sensors"] for o in obs])
+            acts = self.steppers[name].act(slots, np.stack([o["depth"] for o in obs]), sensors,
+                                           [requests[s][0] for s in slots])
+            for k, s in enumerate(slots):
+                out[s] = to_env_action(name, acts[k], bool(sensors[k, HOLDING_SENSOR] > 0.5))
+        return out
+
+
+class LearnedSkill(Skill):
+    """A trained skill policy run step by step with its recurrent state; reads only `obs`
+    (a batch-1 SkillStepper: the same code as the batched engine)."""
+
+    def __init__(self, policy: SkillPolicy, skill: str, option: Option,
+                 deterministic: bool = True) -> None:
+        if option not in SKILL_OPTIONS[skill]:
+            raise ValueError(f"the {skill} skill runs {[o.value for o in SKILL_OPTIONS[skill]]}, "
+                             f"not {option.value}")
+        super().__init__(option)
+        self.policy, self.skill, self.deterministic = policy, skill, deterministic
+        self._stepper = SkillStepper(policy, skill, 1, deterministic)
+
+    def reset(self, env: PickPlaceEnv | None) -> None:
+        self._stepper.reset([0])
+
+    def act(self, obs: dict[str, np.ndarray], env: PickPlaceEnv | None = None) -> np.ndarray:
+        a = self.act_skill(obs)
+        return to_env_action(self.skill, a, bool(obs["sensors"][HOLDING_SENSOR] > 0.5))
+
+    def act_skill(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """The skill's own action dims, (A,)."""
+        return self._stepper.act([0], obs["depth"][None], obs["sensors"][None], [self.option])[0]

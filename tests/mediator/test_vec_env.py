@@ -1,0 +1,135 @@
+"""The rollout engine: MediatorEnv's contract step for step, seeded records whatever N is,
+the learned actor batched, faults and bad sizes.
+
+The planner is the ground-truth rule (the engine's own logic is under test; the real LLM runs
+through the engine in test_evaluate.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mediator.baselines import HardCodedMediator, RandomMediator
+from mediator.bench import rule_planner
+from mediator.env import MediatorConfig, MediatorEnv
+from mediator.evaluate import episode_schedule, evaluate
+from mediator.vec_env import EngineConfig, VecMediatorEnv
+from skills.actor import make_actor
+from when2ask_manip.worker_pool import WorkerError
+
+SMALL = MediatorConfig(split="test", depth_size=32, max_episode_steps=120)
+
+
+def _same_info(a: dict, b: dict) -> bool:
+    keys = set(a) | set(b)
+    keys -= {"terminal_observation", "episode_record", "TimeLimit.truncated"}
+    return all(a.get(k) == b.get(k) for k in keys)
+
+
+def test_scripted_episode_is_step_for_step_mediator_envs():
+    """Env 0 of the engine (2 envs in 2 workers) against MediatorEnv, same seed and actions."""
+    rng = np.random.default_rng(0)
+    actions = rng.random(200) < 0.3  # asks at random: switches, penalties, Reset Arm
+    single = MediatorEnv(rule_planner, SMALL)
+    venv = VecMediatorEnv(rule_planner, SMALL, engine=EngineConfig(num_envs=2, workers=2),
+                          seed=11)
+    try:
+        obs_a, _ = single.reset(seed=11)
+        obs_b = venv.reset()
+        for key in obs_a:
+            assert np.array_equal(obs_a[key], obs_b[key][0])
+        for t, ask in enumerate(actions):
+            obs_a, r_a, term, trunc, info_a = single.step(int(ask))
+            obs_b, r_b, dones, infos = venv.step(np.array([int(ask), 0]))
+            final = infos[0].get("terminal_observation", {k: v[0] for k, v in obs_b.items()})
+            for key in obs_a:
+                assert np.array_equal(obs_a[key], final[key]), (t, key)
+            assert r_a == pytest.approx(r_b[0]) and _same_info(info_a, infos[0]), t
+            assert bool(term or trunc) == bool(dones[0]), t
+            if dones[0]:
+                assert infos[0]["episode_record"]["seed"] == 11
+                break
+        else:
+            pytest.fail("the episode did not end within its 120-step horizon")
+    finally:
+        single.close()
+        venv.close()
+
+
+def _records(policy, n: int, workers: int, actor: str = "scripted", episodes: int = 3) -> list:
+    venv = VecMediatorEnv(rule_planner, SMALL, actor=actor,
+                          engine=EngineConfig(num_envs=n, workers=workers))
+    try:
+        records = evaluate(venv, policy, episodes, seed=4)["episodes"]
+    finally:
+        venv.close()
+    return [{k: v for k, v in r.items() if not k.endswith("wall_s")} for r in records]
+
+
+def test_records_keep_their_episode_whatever_n_and_repeat():
+    one = _records(RandomMediator(0.3), 1, 0)
+    three = _records(RandomMediator(0.3), 3, 2)
+    assert one == three  # the scripted actor: no float in the path depends on the batch
+    assert [(r["seed"], r["spec_index"]) for r in one] == [
+        (s, o["spec_index"]) for s, o in episode_schedule(3, 4, "test")]
+    assert _records(RandomMediator(0.3), 3, 2) == three
+
+
+def test_learned_actor_records_across_batch_sizes():
+    """Batch 1 in this process against batch 3 in workers: the learned skills' batched
+    forward may differ from batch 1 by float rounding (~1e-7); on these episodes the records
+    are the same, and a second run with the same N repeats exactly."""
+    alone = _records(HardCodedMediator(), 1, 0, actor="learned")
+    batched = _records(HardCodedMediator(), 3, 2, actor="learned")
+    assert alone == batched
+    assert _records(HardCodedMediator(), 3, 2, actor="learned") == batched
+
+
+def test_a_failing_episode_names_env_and_seed_and_nothing_hangs():
+    bad = iter([(7, {"spec_index": 0}), (8, {"spec_index": 999})])
+    with pytest.raises(WorkerError, match=r"env 1 \(episode seed 8\) failed in reset"):
+        VecMediatorEnv(rule_planner, SMALL, engine=EngineConfig(num_envs=2, workers=2),
+                       episodes=bad).reset()
+
+
+@pytest.mark.parametrize("field,value", [("num_envs", 0), ("num_envs", -3), ("workers", -1),
+                                         ("torch_threads", 0)])
+def test_bad_engine_sizes_are_named(field, value):
+    with pytest.raises(ValueError, match=f"{field}={value}"):
+        EngineConfig(**{field: value})
+
+
+def test_cli_rejects_bad_num_envs(capsys):
+    from when2ask_manip.cli import main
+
+    assert main(["evaluate", "--method", "hardcoded", "--num-envs", "0"]) == 2
+    assert "num_envs=0" in capsys.readouterr().err
+
+
+def test_in_process_learned_skills_match_the_engine_interface():
+    actor = make_actor("learned")
+    env = MediatorEnv(rule_planner, SMALL, skills=actor)
+    try:
+        record = evaluate(env, HardCodedMediator(), 1, seed=4)["episodes"][0]
+    finally:
+        env.close()
+    engine = _records(HardCodedMediator(), 1, 0, actor="learned", episodes=1)[0]
+    assert {k: v for k, v in record.items() if not k.endswith("wall_s")} == engine
+
+
+@pytest.mark.slow
+def test_sb3_ppo_trains_on_the_engine_with_the_learned_actor():
+    from stable_baselines3 import PPO
+
+    from mediator.policy import POLICY_KWARGS
+
+    venv = VecMediatorEnv(rule_planner, SMALL, actor="learned",
+                          engine=EngineConfig(num_envs=4, workers=2))
+    try:
+        model = PPO("MultiInputPolicy", venv, n_steps=64, batch_size=64, n_epochs=1,
+                    policy_kwargs=POLICY_KWARGS, device="cpu", seed=0, verbose=0)
+        model.learn(total_timesteps=512)
+        assert model.num_timesteps >= 512
+        assert len(venv.records) >= 1  # 120-step horizon: episodes ended and were recorded
+    finally:
+        venv.close()
