@@ -26,6 +26,7 @@ class TrainMediatorConfig:
     torch_threads: int = 2  # torch threads of the main process (learned skills, PPO)
     n_steps: int = 128  # rollout length per env
     batch_size: int = 256  # PPO minibatch
+    n_epochs: int = 4  # PPO passes per rollout (SB3's 10: updates were 80 % of a learned run)
     lr: float = 3e-4  # Adam learning rate
     ent_coef: float = 0.01  # entropy bonus
     depth_size: int = 64  # depth frames of the asking policy
@@ -84,7 +85,8 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
         model = PPO.load(last, env=venv, device="cpu")
     else:
         model = PPO("MultiInputPolicy", venv, n_steps=config.n_steps,
-                    batch_size=config.batch_size, learning_rate=config.lr,
+                    batch_size=config.batch_size, n_epochs=config.n_epochs,
+                    learning_rate=config.lr,
                     ent_coef=config.ent_coef, seed=config.seed, policy_kwargs=POLICY_KWARGS,
                     tensorboard_log=str(out / "tb"), device="cpu", verbose=0)
 

@@ -160,3 +160,24 @@ def test_horizon_truncates():
     flags = [env.step(np.zeros(12))[3] for _ in range(5)]
     assert flags == [False] * 4 + [True]
     env.close()
+
+
+def test_depth_frames_do_not_depend_on_the_offscreen_buffer(small_env):
+    """The depth camera renders into a buffer of its own size without anti-aliasing (faster
+    on the software rasteriser); its frames equal a renderer on the scene's 1280² 4x buffer."""
+    import mujoco
+
+    from when2ask_manip.camera import DEPTH_GROUPS, _scene_option
+    from when2ask_manip.scene import HEAD_CAMERA
+
+    small_env.reset(seed=3)
+    ours = small_env._depth.render(small_env.sim.data)[..., 0].copy()
+    model = small_env.sim.model
+    assert model.vis.global_.offwidth == 1280 and model.vis.quality.offsamples == 4
+    ref = mujoco.Renderer(model, 64, 64)
+    ref.enable_depth_rendering()
+    ref.update_scene(small_env.sim.data, camera=model.camera(HEAD_CAMERA).id,
+                     scene_option=_scene_option(DEPTH_GROUPS))
+    depth = np.clip(ref.render(), 0.0, small_env.config.depth_max) / small_env.config.depth_max
+    ref.close()
+    assert np.allclose(ours, depth, atol=1e-6) and ours.std() > 0.01

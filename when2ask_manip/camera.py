@@ -21,14 +21,26 @@ def _load_triton_first() -> None:
         import triton  # noqa: F401
 
 
-def _renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+def _renderer(model: mujoco.MjModel, height: int, width: int,
+              samples: int | None = None) -> mujoco.Renderer:
+    """A renderer whose offscreen buffer is `width` x `height` (with `samples` MSAA samples,
+    None: the model's): the context is sized from the model's visual settings when it is
+    made, and the scene asks for 1280 x 1280 with 4 samples (for videos), which on the
+    software rasteriser costs a depth frame ~20 % of its time and tens of MB per env."""
     _load_triton_first()
+    vis = model.vis
+    saved = (vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples)
+    vis.global_.offwidth, vis.global_.offheight = width, height
+    if samples is not None:
+        vis.quality.offsamples = samples
     try:
         return mujoco.Renderer(model, height, width)
     except mujoco.FatalError as err:
         raise RuntimeError(
             f"MuJoCo could not open an OpenGL context ({err}); on a headless machine set "
             "MUJOCO_GL=egl (or osmesa) before anything imports mujoco") from err
+    finally:
+        vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples = saved
 
 
 def _scene_option(groups: tuple[int, ...]) -> mujoco.MjvOption:
@@ -44,7 +56,8 @@ class DepthCamera:
     """Renders normalised depth (H, W, 1) float32 in [0, 1] from one named camera."""
 
     def __init__(self, model: mujoco.MjModel, camera: str, size: int, depth_max: float) -> None:
-        self._renderer = _renderer(model, size, size)
+        # Depth needs no anti-aliasing (the same frames without it, checked in the tests).
+        self._renderer = _renderer(model, size, size, samples=0)
         self._renderer.enable_depth_rendering()
         self._camera = model.camera(camera).id
         self._option = _scene_option(DEPTH_GROUPS)

@@ -1,0 +1,38 @@
+"""McNemar's exact test on hand-made records with known p-values."""
+
+from __future__ import annotations
+
+import pytest
+
+from mediator.paired_test import mcnemar_exact, paired_test
+
+
+@pytest.mark.parametrize("only_a,only_b,p", [
+    (0, 0, 1.0), (3, 3, 1.0), (0, 5, 0.0625), (5, 0, 0.0625),
+    (1, 9, 22 / 1024),  # 2 * (C(10,0) + C(10,1)) / 2^10
+    (0, 6, 2 / 64), (2, 8, 2 * (1 + 10 + 45) / 1024),
+])
+def test_known_p_values(only_a, only_b, p):
+    assert mcnemar_exact(only_a, only_b) == pytest.approx(p)
+
+
+def _records(flags):
+    return [{"seed": k, "spec_index": k % 100, "stage3": f} for k, f in enumerate(flags)]
+
+
+def test_paired_records_count_only_discordant_episodes():
+    a = _records([1, 1, 0, 0, 1, 0, 0, 0])
+    b = _records([1, 0, 1, 1, 1, 1, 1, 1])
+    out = paired_test(a, b)
+    assert (out["only_a"], out["only_b"], out["episodes"]) == (1, 5, 8)
+    assert out["p_value"] == pytest.approx(2 * (1 + 6) / 64)
+
+
+def test_unpaired_records_are_refused():
+    with pytest.raises(ValueError, match="same episodes"):
+        paired_test(_records([1]), _records([1, 0]))
+    shifted = [{**r, "seed": r["seed"] + 1} for r in _records([1, 0])]
+    with pytest.raises(ValueError, match="is paired with"):
+        paired_test(_records([1, 0]), shifted)
+    with pytest.raises(ValueError, match="only_a=-1"):
+        mcnemar_exact(-1, 2)
