@@ -33,7 +33,9 @@ class MediatorConfig:
 
     penalty: float = 0.1  # lambda of eq. 1: cost of an ask that returns the current option
     frames: int = 5  # stacked consecutive observations (the paper's five)
-    depth_size: int = 64  # side of the head depth frames the asking policy sees (rendered so)
+    depth_size: int = 64  # side of the head depth frames the asking policy sees
+    render_size: int = 0  # side of the rendered depth the skills read (0: depth_size); the
+    # asking policy's frames are block-averaged from it
     split: str = "train"  # episode specs
     max_episode_steps: int = 1500  # PickPlaceEnv horizon
     mode: str = "ask"  # "ask": {keep, ask the planner}; "options": pick the option, no LLM (Never)
@@ -45,6 +47,15 @@ class MediatorConfig:
                 raise ValueError(f"{name}={value!r} is not allowed; it must be a positive int")
         if self.mode not in MODES:
             raise ValueError(f"mode={self.mode!r} is not allowed; use one of {MODES}")
+        r = self.render_size
+        if isinstance(r, bool) or not isinstance(r, int) or r < 0 or r % self.depth_size:
+            raise ValueError(f"render_size={r!r} is not allowed; use 0 (render at depth_size) "
+                             f"or a multiple of depth_size={self.depth_size}")
+
+    @property
+    def render(self) -> int:
+        """The rendered depth side."""
+        return self.render_size or self.depth_size
 
 
 class MediatorCore:
@@ -60,7 +71,7 @@ class MediatorCore:
     def __init__(self, config: MediatorConfig, skills: dict[Option, Skill],
                  on_step=None) -> None:
         self.config = c = config
-        self.env = PickPlaceEnv(split=c.split, depth_size=c.depth_size,
+        self.env = PickPlaceEnv(split=c.split, depth_size=c.render,
                                 max_episode_steps=c.max_episode_steps)
         self.executor = OptionExecutor(self.env, skills, on_step, keep_frames=c.frames)
         self._pending: Segment | None = None
@@ -129,7 +140,12 @@ class MediatorCore:
         frames = self.executor.frames
         one_hot = np.zeros(len(OPTIONS) + 1, dtype=np.float32)
         one_hot[0 if self.option is None else 1 + OPTIONS.index(self.option)] = 1.0
-        return {"depth": np.stack([f["depth"][..., 0] for f in frames]),
+        depth = np.stack([f["depth"][..., 0] for f in frames])  # (frames, R, R)
+        if self.config.render != self.config.depth_size:
+            k = self.config.render // self.config.depth_size
+            s = self.config.depth_size
+            depth = depth.reshape(len(frames), s, k, s, k).mean(axis=(2, 4))
+        return {"depth": depth,
                 "sensors": np.concatenate([f["sensors"] for f in frames]),
                 "option": one_hot}
 

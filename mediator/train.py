@@ -30,6 +30,7 @@ class TrainMediatorConfig:
     lr: float = 3e-4  # Adam learning rate
     ent_coef: float = 0.01  # entropy bonus
     depth_size: int = 64  # depth frames of the asking policy
+    render_size: int = 0  # rendered depth the skills read (0: depth_size; a multiple of it)
     out_dir: str = "runs/mediator"  # checkpoints, TensorBoard logs, curves
     checkpoint_every: int = 4096  # steps between atomic checkpoints
     resume: bool = False  # continue from out_dir/last.zip
@@ -59,7 +60,7 @@ def make_training_env(config: TrainMediatorConfig):
     never = config.method == "never"
     planner = None if never else Planner(PlannerConfig(threads=config.torch_threads))
     mediator = MediatorConfig(penalty=config.penalty, split="train",
-                              depth_size=config.depth_size,
+                              depth_size=config.depth_size, render_size=config.render_size,
                               mode="options" if never else "ask")
     # SB3 reseeds it with PPO's seed (episode k of env training: reset seed seed + k).
     return VecMediatorEnv(None if never else planner.plan, mediator, actor=config.actor,

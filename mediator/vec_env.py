@@ -44,7 +44,7 @@ class MediatorSlot:
     def reset(self, reset: Reset) -> tuple:
         seed, options = reset
         obs, info = self.core.reset(seed=seed, options=options)
-        return obs, info, self.core.facts()
+        return obs, info, self.core.facts(), self.core.actor_obs()
 
     def decide(self, asked: bool, planned: Option | None, plan: dict | None,
                next_reset: Reset | None) -> tuple[str, Any]:
@@ -66,15 +66,17 @@ class MediatorSlot:
         return self._after(self.core.act(action), next_reset)
 
     def _after(self, transition: tuple, next_reset: Reset | None) -> tuple:
-        """(obs, reward, terminated, truncated, info, facts, record, reset): at an episode's
-        end `record` describes it and `reset` is the next episode's (obs, info, facts)."""
+        """(obs, reward, terminated, truncated, info, facts, actor obs, record, reset): at an
+        episode's end `record` describes it and `reset` is the next episode's (obs, info,
+        facts, actor obs). The actor obs is the latest full-size frame the skills read."""
         obs, reward, terminated, truncated, info = transition
         record = reset = None
         if terminated or truncated:
             record = self.core.record(info, terminated)
             if next_reset is not None:
                 reset = self.reset(next_reset)
-        return obs, reward, terminated, truncated, info, self.core.facts(), record, reset
+        return (obs, reward, terminated, truncated, info, self.core.facts(),
+                self.core.actor_obs(), record, reset)
 
     def close(self) -> None:
         self.core.close()
@@ -162,7 +164,7 @@ class VecMediatorEnv(VecEnv):
         learned: frozenset[Option] = frozenset()
         if actor == "learned":
             policies, self.skill_payloads = load_learned_policies(checkpoints)
-            check_depth_sizes(c.depth_size, self.skill_payloads)
+            check_depth_sizes(c.render, self.skill_payloads)
             self.actor = BatchedActor(policies, e.num_envs)
             learned = frozenset(self.actor.options())
         self.learned = learned
@@ -271,9 +273,9 @@ class VecMediatorEnv(VecEnv):
         out = self._call("reset", {k: (assigned[k][1],) for k in slots}, assigned)
         obs = {}
         for k in slots:
-            o, info, facts = out[k]
+            o, info, facts, actor_obs = out[k]
             self._begin(k, assigned[k], info, facts)
-            self._tracks[k].obs = _last_frame(o)
+            self._tracks[k].obs = actor_obs
             obs[k] = o
         return obs
 
@@ -378,11 +380,11 @@ class VecMediatorEnv(VecEnv):
         return o
 
     def _absorb(self, k: int, result: tuple, next_reset: Reset | None) -> tuple:
-        obs, reward, terminated, truncated, info, facts, record, reset = result
+        obs, reward, terminated, truncated, info, facts, actor_obs, record, reset = result
         t = self._tracks[k]
         t.option = None if info["option"] is None else Option(info["option"])
         t.info, t.facts = info, facts
-        t.obs = _last_frame(obs)
+        t.obs = actor_obs
         done = bool(terminated or truncated)
         if not done:
             return obs, reward, False, info
@@ -396,9 +398,9 @@ class VecMediatorEnv(VecEnv):
         if reset is None:
             t.active = False
             return obs, reward, True, info
-        r_obs, r_info, r_facts = reset
+        r_obs, r_info, r_facts, r_actor = reset
         self._begin(k, pending, r_info, r_facts)
-        t.obs = _last_frame(r_obs)
+        t.obs = r_actor
         return r_obs, reward, True, info
 
 
@@ -413,11 +415,6 @@ def _default_episodes(seed: int) -> Iterator[Reset]:
     while True:
         yield seed + k, None
         k += 1
-
-
-def _last_frame(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """The newest PickPlaceEnv observation inside a stacked mediator observation."""
-    return {"depth": obs["depth"][-1][..., None], "sensors": obs["sensors"][-24:]}
 
 
 def _stack(observations: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:

@@ -133,3 +133,22 @@ def test_sb3_ppo_trains_on_the_engine_with_the_learned_actor():
         assert len(venv.records) >= 1  # 120-step horizon: episodes ended and were recorded
     finally:
         venv.close()
+
+
+def test_asking_policy_frames_are_block_averaged_from_the_skills_render():
+    config = MediatorConfig(split="test", depth_size=16, render_size=32, max_episode_steps=50)
+    env = MediatorEnv(rule_planner, config)
+    venv = VecMediatorEnv(rule_planner, config, engine=EngineConfig(num_envs=1, workers=0),
+                          seed=5)
+    try:
+        obs, _ = env.reset(seed=5)
+        frame = env.core.actor_obs()["depth"][..., 0]  # (32, 32): what the skills read
+        assert frame.shape == (32, 32) and obs["depth"].shape == (5, 16, 16)
+        assert np.allclose(obs["depth"][-1], frame.reshape(16, 2, 16, 2).mean(axis=(1, 3)))
+        assert np.array_equal(venv.reset()["depth"][0], obs["depth"])
+        assert venv._tracks[0].obs["depth"].shape == (32, 32, 1)
+    finally:
+        env.close()
+        venv.close()
+    with pytest.raises(ValueError, match="render_size=48 .* multiple of depth_size=32"):
+        MediatorConfig(depth_size=32, render_size=48)
