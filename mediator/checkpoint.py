@@ -65,6 +65,13 @@ def load_asking_policy(path: Path):
     return policy, payload
 
 
+def mediator_sizes(payload: dict) -> dict[str, int]:
+    """The MediatorConfig depth sizes a policy was trained with: its frames' side and the
+    render the skills read (0: the same)."""
+    return {"depth_size": int(payload["observation_shapes"]["depth"][1]),
+            "render_size": int(payload.get("config", {}).get("render_size", 0))}
+
+
 class WhenToAskMediator(AskingPolicy):
     """The learned asking policy. By default it samples its action (seeded per episode), as
     during training; deterministic=True takes the most likely action instead."""

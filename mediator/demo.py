@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mediator.baselines import AlwaysMediator, AskingPolicy, HardCodedMediator, RandomMediator
-from mediator.checkpoint import NeverMediator, WhenToAskMediator
+from mediator.checkpoint import NeverMediator, WhenToAskMediator, mediator_sizes
 from mediator.env import MediatorConfig, MediatorEnv
 from mediator.evaluate import evaluate
 from mediator.handoff_video import pick_handoff_failure, write_handoff_video
@@ -80,13 +80,15 @@ def run_demo(config: DemoConfig) -> dict:
     start = time.perf_counter()
     for method in config.methods:
         never = method == "never"
+        policy = make_policy(method, config.seed)
+        sizes = mediator_sizes(policy.meta) if method in ("never", "when2ask") else {}
         env = VecMediatorEnv(None if never else planner.plan,
-                             MediatorConfig(split="test", mode="options" if never else "ask"),
+                             MediatorConfig(split="test", mode="options" if never else "ask",
+                                            **sizes),
                              actor=config.actor, engine=config.engine(),
                              plan_many=None if never else planner.plan_many)
         try:
-            report = evaluate(env, make_policy(method, config.seed), config.episodes,
-                              config.seed)
+            report = evaluate(env, policy, config.episodes, config.seed)
         finally:
             env.close()
         report["actor"] = config.actor
@@ -114,9 +116,10 @@ def _handoff_video(out: Path, reports: dict, skills, planner) -> dict:
     chosen = pick_handoff_failure(reports["hardcoded"]["episodes"],
                                   reports["when2ask"]["episodes"])
     h = chosen or reports["hardcoded"]["episodes"][0]
-    env = MediatorEnv(planner.plan, MediatorConfig(split="test"), skills=skills)
-    info = write_handoff_video(out / "handoff.mp4", env, HardCodedMediator(),
-                               WhenToAskMediator(shipped_policy("when2ask")),
+    when2ask = WhenToAskMediator(shipped_policy("when2ask"))
+    env = MediatorEnv(planner.plan, MediatorConfig(split="test", **mediator_sizes(when2ask.meta)),
+                      skills=skills)
+    info = write_handoff_video(out / "handoff.mp4", env, HardCodedMediator(), when2ask,
                                h["seed"], h["spec_index"])
     env.close()
     return {"path": info["video"], "seed": h["seed"], "spec_index": h["spec_index"],

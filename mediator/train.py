@@ -77,6 +77,7 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
 
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    _write_json(out / "run_config.json", asdict(config))
     venv = make_training_env(config)
     last = out / "last.zip"
     curves_path = out / "curves.json"
@@ -125,6 +126,8 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
         def _save(self) -> None:
             write_atomic(last, model.save, suffix=".zip")
             _write_json(curves_path, curves)
+            # The self-describing policy too, so that an interrupted run leaves a usable one.
+            export_policy(model, config, out)
 
     callback = Curves()
     start = time.perf_counter()
@@ -135,17 +138,36 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
     finally:
         callback.bar.close()
         venv.close()
-    from mediator.checkpoint import save_asking_policy
-
-    sha = git_sha()
-    name = "never_policy.pt" if config.method == "never" else "asking_policy.pt"
-    save_asking_policy(model.policy, out / name, asdict(config),
-                       int(model.num_timesteps), sha)
+    sha = export_policy(model, config, out)
     meta = {"config": asdict(config), "steps": int(model.num_timesteps),
             "wall_time_s": time.perf_counter() - start, "git_sha": sha}
     _write_json(out / "training.json", meta)
     plot_curves(curves, out / "curves.png")
     return meta
+
+
+def export_policy(model, config: TrainMediatorConfig, out: Path) -> str:
+    """Writes the run's policy as a self-describing checkpoint (asking_policy.pt, or
+    never_policy.pt for Never) next to last.zip; returns the git sha recorded in it."""
+    from mediator.checkpoint import save_asking_policy
+
+    sha = git_sha()
+    name = "never_policy.pt" if config.method == "never" else "asking_policy.pt"
+    save_asking_policy(model.policy, out / name, asdict(config), int(model.num_timesteps), sha)
+    return sha
+
+
+def export_run(out_dir: str | Path, config: TrainMediatorConfig | None = None) -> Path:
+    """The self-describing policy of a run folder from its last.zip (for a run stopped before
+    the end by code that wrote the policy only there); `config` defaults to the run's
+    run_config.json."""
+    from stable_baselines3 import PPO
+
+    out = Path(out_dir)
+    if config is None:
+        config = TrainMediatorConfig(**json.loads((out / "run_config.json").read_text()))
+    export_policy(PPO.load(out / "last.zip", device="cpu"), config, out)
+    return out / ("never_policy.pt" if config.method == "never" else "asking_policy.pt")
 
 
 def _write_json(path: Path, payload: object) -> None:

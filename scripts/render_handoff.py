@@ -10,7 +10,7 @@ import json
 from pathlib import Path
 
 from mediator.baselines import HardCodedMediator
-from mediator.checkpoint import WhenToAskMediator
+from mediator.checkpoint import WhenToAskMediator, mediator_sizes
 from mediator.env import MediatorConfig, MediatorEnv
 from mediator.evaluate import evaluate
 from mediator.handoff_video import pick_handoff_failure, write_handoff_video
@@ -36,10 +36,11 @@ def main() -> None:
     args = parser.parse_args()
     planner = Planner(PlannerConfig())
     left, right = HardCodedMediator(), WhenToAskMediator(args.checkpoint)
+    mediator = MediatorConfig(split="test", **mediator_sizes(right.meta))
     if args.spec is not None:
         seed, spec = (args.spec if args.seed is None else args.seed), args.spec
     else:
-        venv = VecMediatorEnv(planner.plan, MediatorConfig(split="test"), actor=args.actor,
+        venv = VecMediatorEnv(planner.plan, mediator, actor=args.actor,
                               engine=EngineConfig(min(args.num_envs, args.search),
                                                   args.workers),
                               plan_many=planner.plan_many)
@@ -53,7 +54,7 @@ def main() -> None:
                              "after a hand-off and When2Ask gets further; pass --spec to "
                              "render one anyway")
         seed, spec = found["seed"], found["spec_index"]
-    env = MediatorEnv(planner.plan, MediatorConfig(split="test"), skills=make_actor(args.actor))
+    env = MediatorEnv(planner.plan, mediator, skills=make_actor(args.actor))
     report = write_handoff_video(args.out, env, left, right, seed, spec, args.stride)
     env.close()
     write_json_atomic(args.out.with_suffix(".json"), {**report, "actor": args.actor})

@@ -180,7 +180,7 @@ def _add_engine_args(p: argparse.ArgumentParser, num_envs: int = 8) -> None:
 
 def _evaluate(args: argparse.Namespace) -> int:
     from mediator.baselines import AlwaysMediator, HardCodedMediator, RandomMediator
-    from mediator.checkpoint import NeverMediator, WhenToAskMediator
+    from mediator.checkpoint import NeverMediator, WhenToAskMediator, mediator_sizes
     from mediator.env import MediatorConfig
     from mediator.evaluate import episode_schedule, evaluate
     from mediator.vec_env import VecMediatorEnv
@@ -207,9 +207,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     policy = policies[args.method]()
     never = args.method == "never"
     planner = None if never else Planner(_planner_config(args))
+    sizes = mediator_sizes(policy.meta) if learned else {}  # what the policy was trained on
     env = VecMediatorEnv(None if never else planner.plan,
                          MediatorConfig(split=args.split, penalty=args.penalty,
-                                        mode="options" if never else "ask"),
+                                        mode="options" if never else "ask", **sizes),
                          actor=args.actor, engine=engine,
                          plan_many=None if never else planner.plan_many)
     try:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from mediator.checkpoint import WhenToAskMediator
+from mediator.checkpoint import WhenToAskMediator, mediator_sizes
 from mediator.train import TrainMediatorConfig, train_mediator
 
 
@@ -22,6 +22,8 @@ def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
     assert 192 <= resumed["steps"] < 128 + 192  # continued, not restarted
     payload = torch.load(tmp_path / "asking_policy.pt", weights_only=True)
     assert payload["kind"] == "when2ask_asking_policy" and payload["step"] == resumed["steps"]
+    assert mediator_sizes(payload) == {"depth_size": 32, "render_size": 0}
+    assert json.loads((tmp_path / "run_config.json").read_text())["total_steps"] == 192
     mediator = WhenToAskMediator(tmp_path / "asking_policy.pt")
     obs = {"depth": np.zeros((5, 32, 32), np.float32), "sensors": np.zeros(120, np.float32),
            "option": np.eye(5, dtype=np.float32)[0]}
