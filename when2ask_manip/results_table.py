@@ -5,6 +5,10 @@ from __future__ import annotations
 import csv
 import io
 
+from when2ask_manip.paired_test import paired_test
+
+REFERENCE = "hardcoded"  # the paired test compares each method with this one, on Stage3
+
 
 def _rate(summary: dict, key: str) -> str:
     lo, hi = summary[key]["ci95"]
@@ -13,16 +17,23 @@ def _rate(summary: dict, key: str) -> str:
 
 def results_table(reports: list[dict]) -> tuple[str, str]:
     """(Markdown, CSV) with one row per method: Stage1/2/3 success with 95 % intervals,
-    interactions, steps and LLM wall time per episode."""
+    interactions, steps and LLM wall time per episode; with a Hard-coded report among them on
+    the same episodes, also each method's McNemar exact p-value on Stage3 against it."""
     header = ["method", "episodes", "Stage1", "Stage2", "Stage3", "interactions", "steps",
               "LLM s/episode"]
+    reference = next((r for r in reports if r["method"] == REFERENCE), None)
+    if reference is not None:
+        header.append(f"Stage3 p vs {REFERENCE}")
     rows = []
     for r in reports:
         s = r["summary"]
-        rows.append([r["method"], str(len(r["episodes"])), _rate(s, "stage1_success"),
-                     _rate(s, "stage2_success"), _rate(s, "stage3_success"),
-                     f"{s['interactions']['mean']:.2f}", f"{s['steps']['mean']:.0f}",
-                     f"{s['llm_wall_s']['mean']:.2f}"])
+        row = [r["method"], str(len(r["episodes"])), _rate(s, "stage1_success"),
+               _rate(s, "stage2_success"), _rate(s, "stage3_success"),
+               f"{s['interactions']['mean']:.2f}", f"{s['steps']['mean']:.0f}",
+               f"{s['llm_wall_s']['mean']:.2f}"]
+        if reference is not None:
+            row.append(_p_value(r, reference))
+        rows.append(row)
     md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     md += ["| " + " | ".join(row) + " |" for row in rows]
     buf = io.StringIO()
@@ -30,3 +41,15 @@ def results_table(reports: list[dict]) -> tuple[str, str]:
     writer.writerow(header)
     writer.writerows(rows)
     return "\n".join(md), buf.getvalue()
+
+
+def _p_value(report: dict, reference: dict) -> str:
+    """McNemar's exact p on Stage3 (the same episodes), '-' for the reference itself or
+    for evaluations of other episodes."""
+    if report is reference:
+        return "-"
+    try:
+        test = paired_test(report["episodes"], reference["episodes"])
+    except ValueError:
+        return "n/a (other episodes)"
+    return f"{test['p_value']:.3g} ({test['only_a']} vs {test['only_b']})"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from mediator.paired_test import mcnemar_exact, paired_test
+from when2ask_manip.paired_test import mcnemar_exact, paired_test
 
 
 @pytest.mark.parametrize("only_a,only_b,p", [
@@ -36,3 +36,21 @@ def test_unpaired_records_are_refused():
         paired_test(_records([1, 0]), shifted)
     with pytest.raises(ValueError, match="only_a=-1"):
         mcnemar_exact(-1, 2)
+
+
+def test_table_reports_each_methods_p_value_against_hardcoded():
+    from when2ask_manip.results_table import results_table
+
+    def report(method, flags):
+        eps = [{**r, "stage1": r["stage3"], "stage2": r["stage3"], "interactions": 4,
+                "steps": 100, "llm_wall_s": 0.0} for r in _records(flags)]
+        n = len(eps)
+        rate = {"mean": sum(flags) / n, "ci95": (0.0, 1.0)}
+        return {"method": method, "episodes": eps,
+                "summary": {"stage1_success": rate, "stage2_success": rate,
+                            "stage3_success": rate, "interactions": {"mean": 4.0},
+                            "steps": {"mean": 100.0}, "llm_wall_s": {"mean": 0.0}}}
+
+    md, csv_text = results_table([report("hardcoded", [0] * 6), report("when2ask", [1] * 6)])
+    assert "Stage3 p vs hardcoded" in md
+    assert "| 0.0312 (6 vs 0) |" in md and md.count("| - |") == 1  # 2 / 64
