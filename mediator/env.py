@@ -87,6 +87,10 @@ class MediatorCore:
         self.steps = 0
         self.seed = seed
         self._pending = None
+        # The options run, in order, with how each ended: "done" (its termination test had
+        # passed when the next started), "switched" (left before), or the episode's end.
+        self.trace: list[dict] = []
+        self._done = False
         return self.observation(), self._info(info, asked=False, plan=None, done_test=False)
 
     def facts(self) -> list[str]:
@@ -112,6 +116,10 @@ class MediatorCore:
                 seg.reward -= self.config.penalty
         self.started = planned is not None and planned is not self.option
         if self.started:
+            if self.trace:
+                self.trace[-1]["end"] = "done" if self._done else "switched"
+            self.trace.append({"option": planned.value, "steps": 0, "end": ""})
+            self._done = False
             switch = self.executor.start(planned)
             seg.reward += switch.reward
             seg.info = switch.info
@@ -126,15 +134,20 @@ class MediatorCore:
         if seg is None:
             raise RuntimeError("act() needs decide() first")
         out = self.executor.step(action)
+        self.trace[-1]["steps"] += 1
+        self._done = self._done or out.done
         return self._finish(seg.reward + out.reward, out.info, out.ended, out.done)
 
     def record(self, info: dict, terminated: bool) -> dict:
         """What the episode that just ended achieved (evaluation's per-episode record)."""
+        end = episode_end(info, terminated)
+        if self.trace and not self.trace[-1]["end"]:
+            self.trace[-1]["end"] = end
         return {"seed": self.seed, "spec_index": self.env.episode_spec.index,
                 "stage1": bool(info.get("stage1")), "stage2": bool(info.get("stage2")),
                 "stage3": bool(info.get("stage3")), "interactions": self.interactions,
                 "steps": self.steps, "env_steps": self.executor.env_steps,
-                "end": episode_end(info, terminated)}
+                "end": end, "options": [dict(t) for t in self.trace]}
 
     def observation(self) -> dict[str, np.ndarray]:
         frames = self.executor.frames

@@ -152,3 +152,21 @@ def test_asking_policy_frames_are_block_averaged_from_the_skills_render():
         venv.close()
     with pytest.raises(ValueError, match="render_size=48 .* multiple of depth_size=32"):
         MediatorConfig(depth_size=32, render_size=48)
+
+
+def test_the_fixed_order_chain_records_how_each_option_ended():
+    from mediator.evaluate import evaluate_chain, fixed_order_plan
+
+    venv = VecMediatorEnv(fixed_order_plan, MediatorConfig(split="test", depth_size=32),
+                          engine=EngineConfig(num_envs=1, workers=0))
+    try:
+        report = evaluate_chain(venv, 1, seed=0)
+    finally:
+        venv.close()
+    record = report["per_episode"][0]
+    assert report["stage3"] == 1.0 and record["end"] == "success"
+    assert [(o["option"], o["end"]) for o in record["options"]] == [
+        ("Navigate(table)", "done"), ("Pick(apple)", "done"), ("Navigate(sink)", "done"),
+        ("Place(apple, sink)", "success")]
+    assert sum(o["steps"] for o in record["options"]) == record["steps"]
+    assert record["env_steps"] > record["steps"]  # Reset Arm steps between the options
