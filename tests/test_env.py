@@ -126,6 +126,13 @@ def test_depth_matches_distance_to_a_wall(small_env):
     ({"render_mode": "human"}, "render_mode='human'"),
     ({"physics_timestep": 0.003}, "physics_timestep=0.003"),
     ({"colour": "red"}, "colour"),
+    ({"physics_timestep": float("inf")}, "physics_timestep=inf"),
+    ({"depth_max": float("inf")}, "depth_max=inf"),
+    ({"depth_max": 1e-9}, "depth_max=1e-09"),
+    ({"head_camera_pitch": float("nan")}, "head_camera_pitch=nan"),
+    ({"control_hz": float("inf")}, "control_hz=inf"),
+    ({"grasp_assist": "no"}, "grasp_assist='no'"),
+    ({"use_depth": 1}, "use_depth=1"),
 ])
 def test_bad_config_raises_naming_the_value(kwargs, fragment):
     with pytest.raises(ValueError, match="allowed|must|divide") as err:

@@ -2,11 +2,24 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 
 from when2ask_manip.specs import SPLIT_SIZES, SPLITS
 
 RENDER_MODES = (None, "rgb_array")
+# Open-closed ranges of the numeric fields: outside them the robot freezes (no substeps), the
+# depth image goes constant, or the controller overflows, without any error.
+_RANGES = {
+    "control_hz": (0.0, 1000.0),
+    "physics_timestep": (0.0, 0.05),
+    "depth_max": (0.1, 100.0),
+    "head_camera_fovy": (0.0, 179.0),
+    "head_camera_pitch": (-math.pi / 2, math.pi / 2),
+    "max_base_speed": (0.0, 10.0),
+    "max_yaw_rate": (0.0, 20.0),
+    "max_joint_delta": (0.0, 1.0),
+}
 
 
 @dataclass(frozen=True)
@@ -47,11 +60,16 @@ class PickPlaceConfig:
         if self.render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode={self.render_mode!r} is not allowed; "
                              f"use one of {RENDER_MODES}")
-        for name in ("control_hz", "physics_timestep", "depth_max", "head_camera_fovy",
-                     "max_base_speed", "max_yaw_rate", "max_joint_delta"):
+        for name in ("use_depth", "grasp_assist"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name}={getattr(self, name)!r} is not allowed; it must be "
+                                 "True or False")
+        for name, (low, high) in _RANGES.items():
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not value > 0:
-                raise ValueError(f"{name}={value!r} is not allowed; it must be a positive number")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not math.isfinite(value) or not low < value <= high:
+                raise ValueError(f"{name}={value!r} is not allowed; it must be a number in "
+                                 f"({low:g}, {high:g}]")
         substeps = 1.0 / (self.control_hz * self.physics_timestep)
         if abs(substeps - round(substeps)) > 1e-6:
             raise ValueError(f"physics_timestep={self.physics_timestep!r} does not divide the "
