@@ -176,21 +176,42 @@ def _write_json(path: Path, payload: object) -> None:
     write_json_atomic(path, payload)
 
 
-def plot_curves(curves: list[dict], path: Path) -> None:
-    """Interactions per episode and Stage1/2/3 success against training steps (paper figs)."""
+def smoothed_curves(curves: list[dict], window: int = 50) -> dict[str, list[float]]:
+    """Per rollout: episodes so far, and each measure averaged over the last `window`
+    finished episodes (rollouts hold a few episodes each, too few for a readable curve)."""
+    out: dict[str, list[float]] = {"episodes": [], "stage1": [], "stage2": [], "stage3": [],
+                                   "interactions": []}
+    recent: list[tuple[int, dict]] = []  # (episodes, rollout) from newest back
+    total = 0
+    for c in curves:
+        total += c["episodes"]
+        recent.append((c["episodes"], c))
+        while sum(n for n, _ in recent[1:]) >= window:
+            recent.pop(0)
+        n = sum(k for k, _ in recent)
+        out["episodes"].append(total)
+        for key in ("stage1", "stage2", "stage3", "interactions"):
+            out[key].append(sum(k * r[key] for k, r in recent) / n)
+    return out
+
+
+def plot_curves(curves: list[dict], path: Path, window: int = 50) -> None:
+    """Stage1/2/3 success and interactions per episode against training episodes (the
+    paper's Fig. 4), each a running mean over the last `window` episodes."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    sm = smoothed_curves(curves, window)
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.5))
-    steps = [c["step"] for c in curves]
     for k in ("stage1", "stage2", "stage3"):
-        ax1.plot(steps, [c[k] for c in curves], label=k.capitalize())
-    ax1.set(xlabel="mediator steps", ylabel="success rate", ylim=(0, 1.05))
+        ax1.plot(sm["episodes"], sm[k], label=k.capitalize())
+    ax1.set(xlabel="training episodes", ylabel=f"success rate (last {window} episodes)",
+            ylim=(0, 1.05))
     ax1.legend()
-    ax2.plot(steps, [c["interactions"] for c in curves], color="tab:red")
-    ax2.set(xlabel="mediator steps", ylabel="interactions / episode")
+    ax2.plot(sm["episodes"], sm["interactions"], color="tab:red")
+    ax2.set(xlabel="training episodes", ylabel="interactions / episode")
     fig.tight_layout()
     tmp = path.with_name(f".{path.stem}.tmp.png")
     fig.savefig(tmp, dpi=100)

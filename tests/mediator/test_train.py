@@ -46,3 +46,14 @@ def test_never_baseline_trains_and_loads(tmp_path):
 
     with pytest.raises(ValueError, match="not a Never option policy"):
         NeverMediator(assets_dir() / "checkpoints" / "when2ask_asking_policy.pt")
+
+
+def test_smoothed_curves_average_the_last_episodes():
+    from mediator.train import smoothed_curves
+
+    curves = [{"step": 64 * (k + 1), "episodes": n, "stage1": v, "stage2": v, "stage3": v,
+               "interactions": 10 * v} for k, (n, v) in enumerate([(2, 0.0), (2, 1.0), (4, 0.5)])]
+    sm = smoothed_curves(curves, window=4)
+    assert sm["episodes"] == [2, 4, 8]
+    assert sm["stage3"] == [0.0, 0.5, 0.5]  # the last rollout alone holds 4 episodes
+    assert sm["interactions"][1] == 5.0
