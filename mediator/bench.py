@@ -10,16 +10,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from mediator.env import MediatorConfig
+from mediator.evaluate import RulePlan
 from when2ask_manip.options import Option
 from when2ask_manip.planner.vocabulary import correct_option
-
-
-@dataclass
-class RulePlan:
-    option: Option
-
-    def to_dict(self) -> dict:
-        return {"option": self.option.value, "latency_s": 0.0, "cache_hit": True}
 
 
 def rule_planner(facts: list[str], current: Option | None) -> RulePlan:

@@ -13,7 +13,7 @@ from gymnasium import spaces
 from mediator.translator import translate
 from skills.base import Skill
 from skills.chain import episode_end
-from skills.executor import ExternalSkill, OptionExecutor, Segment
+from skills.executor import OptionExecutor, Segment
 from skills.experts import scripted_skill
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
@@ -114,8 +114,7 @@ class MediatorCore:
             self.interactions += 1
             if planned is self.option:
                 seg.reward -= self.config.penalty
-        self.started = planned is not None and planned is not self.option
-        if self.started:
+        if planned is not None and planned is not self.option:
             if self.trace:
                 self.trace[-1]["end"] = "done" if self._done else "switched"
             self.trace.append({"option": planned.value, "steps": 0, "end": ""})
@@ -274,10 +273,3 @@ class MediatorEnv(gym.Env):
         if self.on_env_step is not None:
             self.on_env_step()
 
-
-def actor_skills(skills: dict[Option, Skill]) -> dict[Option, Skill]:
-    """The worker-side skills of an actor: scripted ones as they are, learned ones as
-    ExternalSkill (their forward runs batched in the main process)."""
-    from skills.learned import LearnedSkill
-
-    return {o: ExternalSkill(o) if isinstance(s, LearnedSkill) else s for o, s in skills.items()}

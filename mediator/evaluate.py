@@ -75,8 +75,8 @@ def evaluate(env: MediatorEnv | VecMediatorEnv, policy: AskingPolicy, episodes: 
 
 
 @dataclass
-class OrderPlan:
-    """A planner answer from the fixed task order (no LLM)."""
+class RulePlan:
+    """A planner answer from a rule, no LLM (the fixed task order, the ground truth)."""
 
     option: Option
 
@@ -84,13 +84,13 @@ class OrderPlan:
         return {"option": self.option.value, "latency_s": 0.0, "cache_hit": False}
 
 
-def fixed_order_plan(facts: list[str], current: Option | None) -> OrderPlan:
+def fixed_order_plan(facts: list[str], current: Option | None) -> RulePlan:
     """The option after `current` in TASK_ORDER (the first before any; the last stays): with
     the Hard-coded asking policy this is the fixed-order chain, run by the rollout engine."""
     if current is None:
-        return OrderPlan(TASK_ORDER[0])
+        return RulePlan(TASK_ORDER[0])
     k = TASK_ORDER.index(current)
-    return OrderPlan(TASK_ORDER[min(k + 1, len(TASK_ORDER) - 1)])
+    return RulePlan(TASK_ORDER[min(k + 1, len(TASK_ORDER) - 1)])
 
 
 def evaluate_chain(env: VecMediatorEnv, episodes: int, seed: int = 0) -> dict:

@@ -105,13 +105,6 @@ class WorkerPool:
         for w in range(self.n_workers):
             self._receive(w, "start")
 
-    @property
-    def slots_of_worker(self) -> list[list[int]]:
-        out: list[list[int]] = [[] for _ in range(max(1, self.n_workers))]
-        for s in range(self.n_slots):
-            out[self._owner.get(s, 0)].append(s)
-        return out
-
     def call(self, method: str, args: dict[int, Sequence[Any]]) -> dict[int, Any]:
         """Runs `method` on the given slots; returns {slot: result} for exactly those slots."""
         if self.closed:
