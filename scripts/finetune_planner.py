@@ -14,7 +14,10 @@ from when2ask_manip.paths import assets_dir
 from when2ask_manip.planner.finetune import FinetuneConfig, train_lora
 from when2ask_manip.planner.planner import ADAPTER_DIR
 from when2ask_manip.planner.vocabulary import correct_option
-from when2ask_manip.specs import SPLIT_SIZES
+
+# The training specs the shipped adapter was fine-tuned on (the split's first 32; it now holds
+# 1,000 layouts for the skills, whose translator outputs these already cover).
+PLANNER_TRAIN_SPECS = 32
 
 
 def training_observations(every: int = 5) -> list:
@@ -27,7 +30,7 @@ def training_observations(every: int = 5) -> list:
         if state.step % every == 0:
             seen.setdefault(tuple(translate(state)))
 
-    for k in range(SPLIT_SIZES["train"]):
+    for k in range(PLANNER_TRAIN_SPECS):
         run_chain(env, seed=k, spec_index=k, on_step=record)
     env.close()
     return [(list(f), correct_option(f)) for f in seen]

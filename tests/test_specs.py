@@ -13,8 +13,10 @@ from when2ask_manip.sim import KitchenSim
 
 def test_split_sizes_and_disjoint_layouts():
     train, test = specs.load_specs("train"), specs.load_specs("test")
-    assert len(train) == 32 and len(test) >= 100
+    assert len(train) == specs.SPLIT_SIZES["train"] == 1000 and len(test) == 100
     assert not {s.seed for s in train} & {s.seed for s in test}
+    assert [s.seed for s in train] == [10_000 + k for k in range(1000)]
+    assert [s.index for s in train] == list(range(1000))
     layout = lambda s: (s.table_xy, s.apple_offset, s.counter_y, s.furniture)  # noqa: E731
     assert not {layout(s) for s in train} & {layout(s) for s in test}
     assert len({layout(s) for s in test}) == len(test)
@@ -23,7 +25,7 @@ def test_split_sizes_and_disjoint_layouts():
 @pytest.mark.parametrize("split", specs.SPLITS)
 def test_shipped_files_are_what_the_generator_makes(split):
     shipped = specs.load_specs(split)
-    for index in (0, 7, len(shipped) - 1):
+    for index in (0, 7, 31, 32, 517, len(shipped) - 1):
         assert specs.generate_spec(split, index) == shipped[index]
 
 

@@ -14,7 +14,7 @@ from when2ask_manip.paths import asset_path
 
 SPEC_VERSION = 1
 SPLITS = ("train", "test")
-SPLIT_SIZES = {"train": 32, "test": 100}  # the paper's 32 training specs; >= 100 held out
+SPLIT_SIZES = {"train": 1000, "test": 100}  # training layouts (index k: seed 10,000 + k); held out
 SPLIT_BASE_SEED = {"train": 10_000, "test": 20_000}  # disjoint seed ranges
 
 # Footprints matching assets/kitchen.xml (tests check them against the compiled model).
