@@ -11,7 +11,7 @@ from gymnasium import spaces
 
 from skills.executor import OptionExecutor
 from skills.experts import NavigateExpert, PickExpert, PlaceExpert
-from skills.termination import TIME_LIMITS, ee_at_rest, is_option_done
+from skills.termination import TIME_LIMITS, ee_at_rest, is_option_done, navigate_succeeded
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.floorplan import GeodesicField
 from when2ask_manip.options import Option
@@ -32,8 +32,9 @@ SKILL_OPTIONS = {
     "pick": (Option.PICK,),
     "place": (Option.PLACE,),
 }
-# Navigate succeeds when it stops this close to the approach pose; Pick and Place start within
-# the same box, so a successful Navigate hands over a pose the next skill was trained on.
+# The box around the approach pose that Pick's and Place's start distributions cover, and where
+# the DAgger labels may stop (stop_label_fraction). Navigate's success is the sensed test in
+# skills/termination.py, which the expert's approach pose passes.
 NAV_POS_TOLERANCE = 0.15  # m
 NAV_YAW_TOLERANCE = 0.2  # rad
 
@@ -170,7 +171,7 @@ class SkillEnv(gym.Env):
         success, failure = False, terminated and state.on_floor or truncated
         if self.skill == "navigate":
             if info["stop"]:
-                success = self.at_goal(state)
+                success = navigate_succeeded(self.option, obs["sensors"])
                 failure = not success
         else:
             if self.skill == "pick" and state.holding and not self._event:
@@ -238,7 +239,8 @@ class SkillEnv(gym.Env):
             else spec.sink_approach()
 
     def at_goal(self, state: PrivilegedState, fraction: float = 1.0) -> bool:
-        """Navigate's success box (`fraction` scales both tolerances)."""
+        """Within the approach pose's box (`fraction` scales both tolerances): where the DAgger
+        labels may stop."""
         goal = self.goal_pose()
         return bool(np.linalg.norm(state.base_pose[:2] - goal[:2]) < fraction * NAV_POS_TOLERANCE
                     and abs(_wrap(state.base_pose[2] - goal[2])) < fraction * NAV_YAW_TOLERANCE)
@@ -282,7 +284,8 @@ class SkillEnv(gym.Env):
             self._expert._replan(env)  # the learner may have left the expert's path
         full = self._expert.act(env._last_obs, env)
         if self.skill == "navigate" and self.config.stop_label_fraction > 0 and \
-                self.at_goal(env.privileged_state(), self.config.stop_label_fraction):
+                self.at_goal(env.privileged_state(), self.config.stop_label_fraction) and \
+                navigate_succeeded(self.option, env._last_obs["sensors"]):
             # The learner's control is coarser than the expert's final 3 cm: teach it to stop
             # anywhere well inside the success box instead of at one exact pose.
             full[:3], full[11] = 0.0, 1.0

@@ -16,10 +16,38 @@ TIME_LIMITS = {
     Option.PLACE: 300,
 }
 RESET_ARM_STEPS = 40  # bound on the Reset Arm move that runs between options
+# Navigate's success is defined on what the robot senses, as Habitat's navigate-to-object: the
+# target within a distance of the base and in front of it, then the stop output. The target is
+# the apple for Navigate(table) (sensors 17-18: its xy distance and bearing from the base) and
+# the basin for Navigate(sink) (sensors 19-20). The distances are each approach pose's own
+# (table: 0.50-0.68 m to the apple, sink: 0.745 m to the basin centre) plus 0.15 m, the slack of
+# the pose box that Pick's and Place's start distributions cover.
+NAV_TARGET_SENSORS = {Option.NAVIGATE_TABLE: (17, 18), Option.NAVIGATE_SINK: (19, 20)}
+NAV_MAX_DISTANCE = {Option.NAVIGATE_TABLE: 0.85, Option.NAVIGATE_SINK: 0.9}  # m
+NAV_MAX_BEARING = 0.25  # rad: "facing it"
 
 
 def ee_at_rest(state: PrivilegedState) -> bool:
     return bool(np.linalg.norm(state.ee_pos - state.ee_rest_pos) < EE_REST_TOLERANCE)
+
+
+def navigate_succeeded(option: Option, sensors: np.ndarray, stop: bool = True) -> bool:
+    """Navigate's success test on the 24-d sensors: stopped with the target near and ahead."""
+    if option not in NAV_TARGET_SENSORS:
+        raise ValueError(f"option={option!r} is not a Navigate option; allowed: "
+                         f"{[o.value for o in NAV_TARGET_SENSORS]}")
+    i_dist, i_bearing = NAV_TARGET_SENSORS[option]
+    return bool(stop and sensors[i_dist] < NAV_MAX_DISTANCE[option]
+                and abs(sensors[i_bearing]) < NAV_MAX_BEARING)
+
+
+def option_succeeded(option: Option, state: PrivilegedState, sensors: np.ndarray,
+                     stop: bool) -> bool:
+    """Whether an option that has just terminated reached its sub-goal: Navigate's sensed test
+    (its termination is only the stop output), Pick's and Place's termination tests."""
+    if option in NAV_TARGET_SENSORS:
+        return navigate_succeeded(option, sensors, stop)
+    return is_option_done(option, state, stop)
 
 
 def is_option_done(option: Option, state: PrivilegedState, stop: bool) -> bool:

@@ -1,0 +1,61 @@
+"""Navigate's sensed success test: near the target, facing it, stopped."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skills.termination import NAV_MAX_BEARING, NAV_MAX_DISTANCE, navigate_succeeded
+from when2ask_manip.env import PickPlaceEnv
+from when2ask_manip.options import Option
+
+
+def _sensors(option: Option, dist: float, bearing: float) -> np.ndarray:
+    s = np.zeros(24, np.float32)
+    s[17:21] = 5.0, 2.0, 5.0, 2.0  # the other target: far and to the side
+    i = 17 if option is Option.NAVIGATE_TABLE else 19
+    s[i:i + 2] = dist, bearing
+    return s
+
+
+@pytest.mark.parametrize("option", [Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK])
+@pytest.mark.parametrize("dist_share, bearing_share, stop, ok", [
+    (0.8, 0.0, True, True),  # near, straight ahead, stopped
+    (0.8, 0.9, True, True),  # near, facing it within the tolerance
+    (0.8, -0.9, True, True),
+    (1.05, 0.0, True, False),  # just too far
+    (0.8, 1.1, True, False),  # near but not facing it
+    (0.8, -1.1, True, False),
+    (0.8, 0.0, False, False),  # in place but no stop
+])
+def test_success_on_hand_made_sensors(option, dist_share, bearing_share, stop, ok):
+    s = _sensors(option, dist_share * NAV_MAX_DISTANCE[option], bearing_share * NAV_MAX_BEARING)
+    assert navigate_succeeded(option, s, stop) is ok
+
+
+def test_the_other_target_does_not_count():
+    s = _sensors(Option.NAVIGATE_TABLE, 0.5, 0.0)  # at the apple, navigating to the sink
+    assert navigate_succeeded(Option.NAVIGATE_TABLE, s)
+    assert not navigate_succeeded(Option.NAVIGATE_SINK, s)
+
+
+def test_not_a_navigate_option_is_named():
+    with pytest.raises(ValueError, match="not a Navigate option"):
+        navigate_succeeded(Option.PICK, np.zeros(24))
+
+
+@pytest.mark.parametrize("option", [Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK])
+def test_in_the_scene_the_approach_pose_passes_and_poses_off_it_fail(option):
+    env = PickPlaceEnv(split="test", use_depth=False)
+    try:
+        env.reset(seed=0, options={"spec_index": 3})
+        spec = env.episode_spec
+        goal = spec.table_approach() if option is Option.NAVIGATE_TABLE else spec.sink_approach()
+        back = -np.array([np.cos(goal[2]), np.sin(goal[2]), 0.0])
+        cases = [(np.zeros(3), True), (0.1 * back, True), (0.35 * back, False),
+                 (np.array([0.0, 0.0, 0.5]), False), (np.array([0.0, 0.0, -0.5]), False)]
+        for offset, ok in cases:
+            obs = env.teleport_base(goal + offset)
+            assert navigate_succeeded(option, obs["sensors"]) is ok, offset
+    finally:
+        env.close()
