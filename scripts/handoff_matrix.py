@@ -1,0 +1,86 @@
+"""The hand-off matrix on the test specs: each skill from its own start distribution (eval-skill)
+beside the same skill in the fixed-order chain, for the learned skills and the scripted experts.
+Each part is written to --out-dir as it finishes and reused when it is there (resumable)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from tqdm import tqdm
+
+from mediator.env import MediatorConfig
+from mediator.evaluate import evaluate_chain, fixed_order_plan
+from mediator.handoff import handoff_matrix, matrix_markdown
+from mediator.vec_env import EngineConfig, VecMediatorEnv
+from skills.actor import ACTORS, shipped_skill_checkpoint
+from skills.evaluate import evaluate_skill
+from skills.skill_env import SKILLS
+from when2ask_manip.atomic import write_json_atomic, write_text_atomic
+
+
+def _cached(path: Path, make, episodes: int) -> dict:
+    if path.exists():
+        report = json.loads(path.read_text())
+        n = report.get("n", report.get("episodes"))
+        if n != episodes:
+            raise ValueError(f"{path} holds {n} episodes, not the {episodes} asked for: "
+                             "delete it or pass the matching episode count")
+        print(f"reusing {path}")
+        return report
+    report = make()
+    write_json_atomic(path, report)
+    print(f"wrote {path}")
+    return report
+
+
+def _skill_report(args: argparse.Namespace, actor: str, skill: str) -> dict:
+    who = "scripted" if actor == "scripted" else shipped_skill_checkpoint(skill)
+    with tqdm(total=args.skill_episodes, desc=f"{actor} {skill}", unit="ep") as bar:
+        return evaluate_skill(skill, who, args.skill_episodes, args.seed,
+                              threads=args.torch_threads, num_envs=args.num_envs,
+                              workers=args.workers, progress=bar.update)
+
+
+def _chain_report(args: argparse.Namespace, actor: str) -> dict:
+    env = VecMediatorEnv(fixed_order_plan, MediatorConfig(
+        split="test", depth_size=args.chain_depth_size), actor=actor,
+        engine=EngineConfig(args.num_envs, args.workers, args.torch_threads))
+    try:
+        return {"actor": actor, "depth_size": args.chain_depth_size,
+                **evaluate_chain(env, args.chain_episodes, args.seed)}
+    finally:
+        env.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--actors", nargs="+", default=list(ACTORS), choices=ACTORS)
+    parser.add_argument("--chain-episodes", type=int, default=100)
+    parser.add_argument("--skill-episodes", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=0, help="reset seed of the first episode")
+    parser.add_argument("--chain-depth-size", type=int, default=64,
+                        help="the chain's rendered depth side (as scripts/eval_chain.py)")
+    parser.add_argument("--num-envs", type=int, default=8)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--torch-threads", type=int, default=2)
+    parser.add_argument("--out-dir", type=Path, default=Path("results/handoff"))
+    args = parser.parse_args()
+    matrices = {}
+    for actor in args.actors:
+        reports = {skill: _cached(args.out_dir / f"{actor}_{skill}.json",
+                                  lambda a=actor, k=skill: _skill_report(args, a, k),
+                                  args.skill_episodes)
+                   for skill in SKILLS}
+        chain = _cached(args.out_dir / f"{actor}_chain.json",
+                        lambda a=actor: _chain_report(args, a), args.chain_episodes)
+        matrices[actor] = handoff_matrix(chain["per_episode"], reports)
+    write_json_atomic(args.out_dir / "matrix.json", matrices)
+    markdown = matrix_markdown(matrices)
+    write_text_atomic(args.out_dir / "matrix.md", markdown + "\n")
+    print(markdown)
+
+
+if __name__ == "__main__":
+    main()
