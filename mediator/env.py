@@ -15,6 +15,7 @@ from skills.base import Skill
 from skills.chain import episode_end
 from skills.executor import OptionExecutor, Segment
 from skills.experts import scripted_skill
+from skills.termination import option_succeeded
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
 from when2ask_manip.task import SENSOR_DIM
@@ -25,6 +26,19 @@ MODES = ("ask", "options")
 # A planner is anything that maps (facts, current option) to a result with an .option (and,
 # for the cost record, .to_dict()): when2ask_manip.planner.Planner, or a stand-in in tests.
 PlanFn = Callable[[list[str], Option | None], Any]
+# What an answer cost: kept out of info["plan"], which must repeat for the same seed and
+# actions (gymnasium's check_env compares it), and available as MediatorEnv.last_plan_cost.
+PLAN_COST_FIELDS = ("latency_s", "cache_hit", "prompt_tokens", "completion_tokens", "attempts")
+
+
+def split_plan_record(result: Any) -> tuple[dict | None, dict | None]:
+    """A planner result's (answer record for info["plan"], cost record), or (None, None) for a
+    stand-in without .to_dict()."""
+    if not hasattr(result, "to_dict"):
+        return None, None
+    record = result.to_dict()
+    cost = {k: record.pop(k) for k in PLAN_COST_FIELDS if k in record}
+    return record, cost
 
 
 @dataclass(frozen=True)
@@ -88,7 +102,8 @@ class MediatorCore:
         self.seed = seed
         self._pending = None
         # The options run, in order, with how each ended: "done" (its termination test had
-        # passed when the next started), "switched" (left before), or the episode's end.
+        # passed when the next started), "switched" (left before), or the episode's end; and
+        # "success": whether its sub-goal held when its test last passed (skills/termination).
         self.trace: list[dict] = []
         self._done = False
         return self.observation(), self._info(info, asked=False, plan=None, done_test=False)
@@ -117,7 +132,8 @@ class MediatorCore:
         if planned is not None and planned is not self.option:
             if self.trace:
                 self.trace[-1]["end"] = "done" if self._done else "switched"
-            self.trace.append({"option": planned.value, "steps": 0, "end": ""})
+            self.trace.append({"option": planned.value, "steps": 0, "end": "",
+                               "success": False})
             self._done = False
             switch = self.executor.start(planned)
             seg.reward += switch.reward
@@ -135,6 +151,10 @@ class MediatorCore:
         out = self.executor.step(action)
         self.trace[-1]["steps"] += 1
         self._done = self._done or out.done
+        if out.done:  # did it reach its sub-goal (Navigate: stopped near and facing it)?
+            self.trace[-1]["success"] = option_succeeded(
+                self.option, self.env.privileged_state(), self.executor.obs["sensors"],
+                bool(out.info["stop"]))
         return self._finish(seg.reward + out.reward, out.info, out.ended, out.done)
 
     def record(self, info: dict, terminated: bool) -> dict:
@@ -233,6 +253,8 @@ class MediatorEnv(gym.Env):
         self.action_space = action_space(c)
         # Called after every PickPlaceEnv step (Reset Arm steps included), e.g. to record video.
         self.on_env_step: Callable[[], None] | None = None
+        # The last step's planner cost record (PLAN_COST_FIELDS), None if it did not ask.
+        self.last_plan_cost: dict | None = None
 
     @property
     def option(self) -> Option | None:
@@ -248,6 +270,7 @@ class MediatorEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        self.last_plan_cost = None
         return self.core.reset(seed=seed, options=options)
 
     def step(self, action: int):
@@ -257,10 +280,11 @@ class MediatorEnv(gym.Env):
         else:
             asked = bool(action == ASK) or self.option is None  # no option yet: must ask
             planned = plan = None
+            self.last_plan_cost = None
             if asked:
                 result = self.planner(self.core.facts(), self.option)
                 planned = result.option
-                plan = result.to_dict() if hasattr(result, "to_dict") else None
+                plan, self.last_plan_cost = split_plan_record(result)
         ended = self.core.decide(asked, planned, plan)
         if ended is not None:
             return ended

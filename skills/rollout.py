@@ -63,11 +63,18 @@ class Collector:
         n = vec.num_envs
         self.n = n
         self.size = policy.kwargs["input_size"]
-        obs, _ = vec.reset()
+        self.restart()
+
+    def restart(self, seed: int | None = None) -> None:
+        """Fresh episodes in every env (env k reset with seed + 1000 k when given), so that
+        what follows depends on the seed alone, not on the episodes that were running."""
+        n = self.n
+        obs, _ = self.vec.reset(seed=None if seed is None else [seed + 1000 * k
+                                                                for k in range(n)])
         self.obs = self._prep(obs)
         self.starts = np.ones(n, bool)
-        self.prev_action = np.zeros((n, policy.action_dim), np.float32)
-        self.state = policy.initial_state(n)
+        self.prev_action = np.zeros((n, self.policy.action_dim), np.float32)
+        self.state = self.policy.initial_state(n)
         self._returns = np.zeros(n)
         self._expert_acts = np.zeros(n, bool)  # who acts in each env's current episode
 

@@ -42,8 +42,9 @@ class TrainSkillConfig:
     hidden_size: int = 512  # LSTM width
     fine_scale: float = 0.0  # > 0: also feed tanh(fine_scale * x) of the sub-goal-relative sensors
     warm_start_steps: int = 20_000  # env steps of DAgger data (0: PPO from scratch)
-    init_from: str = ""  # start PPO from this skill checkpoint (e.g. a shipped one), no warm start
-    dagger_rounds: int = 4  # expert share per round: 1, 1/2, 1/4, ... then 0 in the last
+    init_from: str = ""  # start from this skill checkpoint's weights (e.g. a shipped one)
+    dagger_rounds: int = 4  # expert share per round: s, s/2, s/4, ... then 0 in the last
+    expert_share: float = 1.0  # s: the first DAgger round's share of expert-acted episodes
     bc_updates: int = 300  # behaviour-cloning gradient steps after each round
     bc_lr: float = 5e-4  # Adam learning rate of the warm start
     bc_batch_columns: int = 8  # sequences per behaviour-cloning minibatch
@@ -72,9 +73,9 @@ class TrainSkillConfig:
         if self.polish_updates and not self.warm_start_steps:
             raise ValueError(f"polish_updates={self.polish_updates} needs DAgger data to polish "
                              "on: set warm_start_steps > 0 or polish_updates=0")
-        if self.init_from and self.warm_start_steps:
-            raise ValueError(f"init_from={self.init_from!r} replaces the warm start: set "
-                             f"warm_start_steps=0 (got {self.warm_start_steps})")
+        if not 0.0 <= self.expert_share <= 1.0:
+            raise ValueError(f"expert_share={self.expert_share!r} is not allowed; it must be "
+                             "in [0, 1]")
         if self.init_from and not Path(self.init_from).is_file():
             raise FileNotFoundError(f"init_from={self.init_from!r}: no such checkpoint file")
         if self.depth_size % self.input_size:
@@ -111,8 +112,8 @@ class _Run:
 
     def load_init(self, path: Path) -> None:
         """The weights of another run's checkpoint (int8 and fp16 ones are dequantized), so
-        that PPO can fine-tune a shipped skill whose training folder is gone; a fresh run's
-        starting point only (a resumed one takes its own last.pt)."""
+        that DAgger or PPO can go on from a shipped skill whose training folder is gone; a
+        fresh run's starting point only (a resumed one takes its own last.pt)."""
         source, payload = load_skill_policy(path)
         if payload["skill"] != self.cfg.skill:
             raise ValueError(f"init_from={str(path)!r} is a {payload['skill']} checkpoint, "
@@ -203,6 +204,25 @@ def _save_data(path: Path, data: dict[str, np.ndarray]) -> None:
     write_atomic(path, lambda tmp: np.savez(open(tmp, "wb"), **data), suffix=".npz")
 
 
+def _round_data_path(out: Path, k: int) -> Path:
+    """Round k's own DAgger data. Keyed by round and replaced, never appended: a round that
+    was interrupted before its checkpoint is collected again into the same file."""
+    return out / "dagger_data" / f"round_{k:02d}.npz"
+
+
+def load_dagger_data(out: Path, rounds: int) -> dict[str, np.ndarray]:
+    """Rounds 0 .. rounds - 1's data, as (T, columns) arrays side by side."""
+    parts = []
+    for k in range(rounds):
+        path = _round_data_path(out, k)
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: round {k}'s DAgger data is missing from the run "
+                                    f"folder {out}; it holds rounds up to {rounds - 1}")
+        with np.load(path) as saved:
+            parts.append({key: saved[key] for key in saved.files})
+    return {key: np.concatenate([p[key] for p in parts], 1) for key in parts[0]}
+
+
 def train_skill(cfg: TrainSkillConfig) -> dict:
     """Trains (or resumes) one skill; returns the final metrics. Writes out_dir/last.pt every
     checkpoint_every_s seconds and at every phase boundary."""
@@ -220,7 +240,6 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
                               "choose another --out-dir")
     elif cfg.init_from:
         run.load_init(Path(cfg.init_from))
-    data_path = run.out / "dagger_data.npz"
     writer = SummaryWriter(str(run.out / "tb"))
     vec = make_vec_env(cfg.env_config(),
                        cfg.num_envs, seed=cfg.seed * 7919 + run.steps, subprocess=cfg.subprocess)
@@ -253,25 +272,26 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
         per_round = max(chunk, cfg.warm_start_steps // max(1, cfg.dagger_rounds))
         while run.phase == "dagger" and not out_of_time():
             k = run.round
-            expert_prob = 0.0 if k == cfg.dagger_rounds - 1 else 0.5**k
+            expert_prob = 0.0 if k == cfg.dagger_rounds - 1 else cfg.expert_share * 0.5**k
+            # A round draws from (seed, round) alone, envs and minibatches: a round interrupted
+            # before its checkpoint and resumed collects and fits exactly what it would have.
+            round_rng = np.random.default_rng([cfg.seed, k])
+            collector.restart(int(round_rng.integers(2**31)))
             rollouts: list[Rollout] = []
             for _ in range(max(1, per_round // chunk)):
                 rollouts.append(collector.collect(cfg.rollout_steps, expert_prob=expert_prob,
                                                   want_labels=True, deterministic=True,
-                                                  rng=rng))
+                                                  rng=round_rng))
                 run.steps += chunk
                 bar.update(chunk)
             new = columns(rollouts)
             new["returns"] = np.concatenate(discounted_returns(rollouts, 0.99), 1)
-            data = new
-            if data_path.exists() and k > 0:
-                with np.load(data_path) as old:
-                    data = {key: np.concatenate([old[key], new[key]], 1) for key in new}
-            _save_data(data_path, data)
+            _save_data(_round_data_path(run.out, k), new)
+            data = load_dagger_data(run.out, k + 1)
             succ = [s for r in rollouts for s in r.episode_success]
             refresh_states(run.policy, data, cfg.num_envs)
             stats = bc_updates(run.policy, run.opt, data, data["returns"], cfg.bc_updates,
-                               cfg.bc_batch_columns, rng, rare_dim=stop_dim,
+                               cfg.bc_batch_columns, round_rng, rare_dim=stop_dim,
                                rare_weight=cfg.stop_weight)
             log({"phase": "dagger", "round": k, "expert_prob": expert_prob,
                  "success": float(np.mean(succ)) if succ else 0.0, "episodes": len(succ),
@@ -286,8 +306,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
         # ---- Polish: the rounds' constant learning rate leaves the fit noisy (a round's policy
         # swings in success while its loss stays flat); decaying it on all the data settles it.
         if run.phase == "polish":
-            with np.load(data_path) as saved:
-                data = {key: saved[key] for key in saved.files}
+            data = load_dagger_data(run.out, run.round)
             # Its own minibatch draws, from --seed alone: the same polish of the same data
             # whatever came before (a resumed polish draws afresh).
             polish_rng = np.random.default_rng(cfg.seed if run.polish_done == 0

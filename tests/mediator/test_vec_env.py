@@ -102,8 +102,10 @@ def test_bad_engine_sizes_are_named(field, value):
 def test_cli_rejects_bad_num_envs(capsys):
     from when2ask_manip.cli import main
 
-    assert main(["evaluate", "--method", "hardcoded", "--num-envs", "0"]) == 2
-    assert "num_envs=0" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        main(["evaluate", "--method", "hardcoded", "--num-envs", "0"])
+    assert exit_info.value.code == 2
+    assert "argument --num-envs: 0 is not a positive int" in capsys.readouterr().err
 
 
 def test_in_process_learned_skills_match_the_engine_interface():
@@ -168,5 +170,6 @@ def test_the_fixed_order_chain_records_how_each_option_ended():
     assert [(o["option"], o["end"]) for o in record["options"]] == [
         ("Navigate(table)", "done"), ("Pick(apple)", "done"), ("Navigate(sink)", "done"),
         ("Place(apple, sink)", "success")]
+    assert all(o["success"] for o in record["options"])  # each reached its sub-goal
     assert sum(o["steps"] for o in record["options"]) == record["steps"]
     assert record["env_steps"] > record["steps"]  # Reset Arm steps between the options

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from skills.checkpoint import build_policy, load_skill_policy, save_skill, skill_payload
-from skills.train import TrainSkillConfig, train_skill
+from skills.train import TrainSkillConfig, load_dagger_data, train_skill
 
 
 def _config(tmp_path, **kw) -> TrainSkillConfig:
@@ -64,8 +64,8 @@ def test_resume_with_more_dagger_rounds_extends_the_warm_start(tmp_path):
     assert more["phase"] == "done" and more["steps"] == 192
     history = json.loads((run / "metrics.json").read_text())["history"]
     assert [(h["round"], h["expert_prob"]) for h in history] == [(0, 0.0), (1, 0.5), (2, 0.0)]
-    with np.load(run / "dagger_data.npz") as data:
-        assert data["starts"].shape[1] == 3 * 2  # every round's sequences kept (2 envs)
+    data = load_dagger_data(run, 3)
+    assert data["starts"].shape[1] == 3 * 2  # every round's sequences kept (2 envs)
     # Every round's policy stays selectable; the last one is the warm start's (fp16 copy).
     assert sorted(p.name for p in (run / "rounds").iterdir()) == [
         "round_00.pt", "round_01.pt", "round_02.pt"]
@@ -139,8 +139,15 @@ def test_init_from_starts_ppo_from_a_checkpoint(tmp_path):
                               init_from=str(source), ppo_steps=64, resume=True))
     history = json.loads((tmp_path / "fine" / "metrics.json").read_text())["history"]
     assert out["steps"] == 64 and [h["phase"] for h in history] == ["ppo"]
-    with pytest.raises(ValueError, match="init_from=.* replaces the warm start"):
-        _config(tmp_path, init_from=str(source))
+    # DAgger rounds from the source's weights: the first round's policy-acted episodes are
+    # the source's, and the rounds' expert shares start at expert_share.
+    dag = train_skill(_config(tmp_path, out_dir=str(tmp_path / "dag"), init_from=str(source),
+                              warm_start_steps=128, dagger_rounds=2, expert_share=0.25,
+                              ppo_steps=0))
+    history = json.loads((tmp_path / "dag" / "metrics.json").read_text())["history"]
+    assert dag["steps"] == 128 and [h["expert_prob"] for h in history] == [0.25, 0.0]
+    with pytest.raises(ValueError, match="expert_share=1.5 is not allowed"):
+        _config(tmp_path, expert_share=1.5)
     with pytest.raises(FileNotFoundError, match="init_from='nowhere.pt'"):
         _config(tmp_path, warm_start_steps=0, init_from="nowhere.pt")
     with pytest.raises(ValueError, match="is a place checkpoint, not pick"):
@@ -155,3 +162,45 @@ def test_init_from_starts_ppo_from_a_checkpoint(tmp_path):
     with pytest.raises(ValueError, match="'lstm_layers': 1}, which train_skill.py does not"):
         train_skill(_config(tmp_path, out_dir=str(tmp_path / "l"), warm_start_steps=0,
                             init_from=str(one_layer)))
+
+
+@pytest.mark.parametrize("fail_at_call", [2, 3])  # 2: round 1's BC, after its data was written
+def test_an_interrupted_run_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch,
+                                                                fail_at_call):
+    """Killed inside a round (its data on disk, its checkpoint not) or at the polish's start,
+    then resumed: the same data, counters and weights as a run that was never stopped."""
+    import skills.train as train_module
+
+    kw = dict(dagger_rounds=2, warm_start_steps=128, polish_updates=4, ppo_steps=0)
+    whole = train_skill(_config(tmp_path, out_dir=str(tmp_path / "whole"), **kw))
+    real, calls = train_module.bc_updates, []
+
+    def failing(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == fail_at_call:
+            raise KeyboardInterrupt("killed")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(train_module, "bc_updates", failing)
+    with pytest.raises(KeyboardInterrupt):
+        train_skill(_config(tmp_path, out_dir=str(tmp_path / "cut"), **kw))
+    monkeypatch.setattr(train_module, "bc_updates", real)
+    resumed = train_skill(_config(tmp_path, out_dir=str(tmp_path / "cut"), resume=True, **kw))
+    assert resumed["steps"] == whole["steps"] == 128
+    for k in range(2):
+        with np.load(tmp_path / "whole" / "dagger_data" / f"round_{k:02d}.npz") as a, \
+                np.load(tmp_path / "cut" / "dagger_data" / f"round_{k:02d}.npz") as b:
+            assert a.files == b.files
+            for key in a.files:
+                assert np.array_equal(a[key], b[key]), (k, key)
+
+    def history(run: str) -> list[dict]:
+        entries = json.loads((tmp_path / run / "metrics.json").read_text())["history"]
+        return [{k: v for k, v in e.items() if k != "wall_s"} for e in entries]
+
+    assert history("cut") == history("whole")
+    a = torch.load(tmp_path / "whole" / "last.pt", weights_only=True)
+    b = torch.load(tmp_path / "cut" / "last.pt", weights_only=True)
+    assert (a["round"], a["polish_done"], a["step"]) == (b["round"], b["polish_done"], b["step"])
+    for key, value in a["state_dict"].items():
+        assert torch.equal(value, b["state_dict"][key]), key
