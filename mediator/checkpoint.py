@@ -11,6 +11,7 @@ import torch
 
 from mediator.baselines import AskingPolicy
 from when2ask_manip.atomic import torch_save_atomic
+from when2ask_manip.checkpoint_io import read_checkpoint
 
 FORMAT_VERSION = 1
 KIND = "when2ask_asking_policy"
@@ -45,12 +46,7 @@ def load_asking_policy(path: Path):
 
     from mediator.policy import AskingFeatures
 
-    payload = torch.load(path, map_location="cpu", weights_only=True)
-    if payload.get("kind") != KIND or payload.get("format_version") != FORMAT_VERSION:
-        raise ValueError(f"{path} is not a when2ask asking-policy checkpoint (kind="
-                         f"{payload.get('kind')!r}, format_version="
-                         f"{payload.get('format_version')!r}; expected {KIND!r}, "
-                         f"{FORMAT_VERSION})")
+    payload = read_checkpoint(Path(path), KIND, FORMAT_VERSION, "when2ask asking-policy")
     shapes = payload["observation_shapes"]
     space = gym.spaces.Dict({
         k: gym.spaces.Box(-10.0 if k == "sensors" else 0.0, 10.0 if k == "sensors" else 1.0,

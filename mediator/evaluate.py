@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,8 +36,8 @@ def run_episode(env: MediatorEnv, policy: AskingPolicy, seed: int,
     terminated = truncated = False
     while not (terminated or truncated):
         obs, reward, terminated, truncated, info = env.step(policy.act(obs, info))
-        if info["plan"] is not None:
-            llm_wall += info["plan"]["latency_s"]
+        if env.last_plan_cost is not None:
+            llm_wall += env.last_plan_cost.get("latency_s", 0.0)
     return {**env.core.record(info, terminated), "llm_wall_s": llm_wall,
             "wall_s": time.perf_counter() - start}
 
@@ -53,19 +54,26 @@ def summarize_episodes(records: list[dict]) -> dict:
 
 
 def evaluate(env: MediatorEnv | VecMediatorEnv, policy: AskingPolicy, episodes: int,
-             seed: int = 0) -> dict:
+             seed: int = 0, on_episode: Callable[[dict], None] | None = None) -> dict:
     """Episode k uses reset seed seed + k on spec k (mod the split's size), whatever the
-    number of envs; records come back in episode order."""
+    number of envs; records come back in episode order. `on_episode(record)` runs as each
+    episode finishes (in finishing order), e.g. a JsonLines log."""
     schedule = episode_schedule(episodes, seed, env.config.split)
     bar = tqdm(total=episodes, desc=f"evaluate {policy.name}", unit="ep")
+
+    def finished(record: dict) -> None:
+        bar.update()
+        if on_episode is not None:
+            on_episode(record)
+
     if isinstance(env, VecMediatorEnv):
-        records = env.run_episodes(policy, schedule, progress=lambda _: bar.update())
+        records = env.run_episodes(policy, schedule, progress=finished)
         engine = env.engine.to_dict()
     else:
         records = []
         for s, options in schedule:
             records.append(run_episode(env, policy, s, options["spec_index"]))
-            bar.update()
+            finished(records[-1])
         engine = {"num_envs": 1, "workers": 0}
     bar.close()
     for r in records:

@@ -20,6 +20,7 @@ from mediator.env import (
     action_space,
     check_action,
     observation_space,
+    split_plan_record,
 )
 from skills.actor import ACTORS, load_learned_policies
 from skills.checkpoint import check_render_size
@@ -305,9 +306,9 @@ class VecMediatorEnv(VecEnv):
             results = (self._plan_many(queries) if self._plan_many is not None
                        else [self.planner(f, o) for f, o in queries])
             for k, r in zip(asks, results, strict=True):
-                plan = r.to_dict() if hasattr(r, "to_dict") else None
-                if plan is not None:
-                    self._tracks[k].llm_wall += plan.get("latency_s", 0.0)
+                plan, cost = split_plan_record(r)
+                if cost is not None:
+                    self._tracks[k].llm_wall += cost.get("latency_s", 0.0)
                 decisions[k] = (True, r.option, plan)
         # Envs whose new option starts after Reset Arm need its observation before the actor
         # can act: one extra round trip for those only.

@@ -12,6 +12,7 @@ from skills.learned import LearnedSkill
 from skills.policy import SkillPolicy
 from skills.skill_env import SKILL_ACTION_INDEX, SKILL_OPTIONS
 from when2ask_manip.atomic import torch_save_atomic
+from when2ask_manip.checkpoint_io import read_checkpoint
 from when2ask_manip.options import Option
 from when2ask_manip.task import SENSOR_DIM
 
@@ -82,13 +83,7 @@ def save_skill(path: Path, payload: dict) -> None:
 def load_skill_policy(path: Path) -> tuple[SkillPolicy, dict]:
     """Rebuilds the policy from a checkpoint (fp16 or fp32 weights), without the trainer."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"skill checkpoint {path} does not exist")
-    payload = torch.load(path, map_location="cpu", weights_only=True)
-    if payload.get("kind") != KIND or payload.get("format_version") != FORMAT_VERSION:
-        raise ValueError(f"{path} is not a skill checkpoint (kind={payload.get('kind')!r}, "
-                         f"format_version={payload.get('format_version')!r}; expected "
-                         f"{KIND!r}, {FORMAT_VERSION})")
+    payload = read_checkpoint(path, KIND, FORMAT_VERSION, "skill")
     policy = build_policy(payload["skill"], **payload["model_kwargs"])
     policy.load_state_dict(_dequantize(payload))
     policy.eval()

@@ -50,3 +50,35 @@ def test_argparse_rejects(argv):
     with pytest.raises(SystemExit) as err:
         main(argv)
     assert err.value.code == 2
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["evaluate", "--method", "hardcoded", "--seed", "-1"], "argument --seed: -1 is not allowed"),
+    (["render-scene", "--seed", "-7"], "argument --seed: -7 is not allowed"),
+    (["render-scene", "--out", "noext"], "noext has suffix '(none)'; allowed: .png"),
+    (["eval-skill", "--skill", "place", "--out", "."], "is a directory"),
+    (["table", "x.json", "--csv", "t.txt"], "allowed: .csv"),
+    (["plan", "--threads", "-2"], "argument --threads: -2 is not a positive int"),
+    (["evaluate", "--method", "hardcoded", "--torch-threads", "0"], "--torch-threads: 0"),
+])
+def test_bad_values_and_output_paths_are_refused_before_any_work(argv, message, capsys):
+    with pytest.raises(SystemExit) as err:
+        main(argv)
+    assert err.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_an_output_under_a_file_is_refused(tmp_path, capsys):
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(SystemExit):
+        main(["eval-skill", "--skill", "place", "--out", str(tmp_path / "f" / "r.json")])
+    assert "is a file, not a folder" in capsys.readouterr().err
+
+
+def test_eval_skill_streams_each_episode_to_a_jsonl(tmp_path):
+    out = tmp_path / "place.json"
+    assert main(["eval-skill", "--skill", "place", "--scripted", "--episodes", "3",
+                 "--num-envs", "2", "--workers", "0", "--out", str(out)]) == 0
+    report = json.loads(out.read_text())
+    lines = (tmp_path / "place.episodes.jsonl").read_text().splitlines()
+    logged = sorted((json.loads(line) for line in lines), key=lambda r: r["seed"])
+    assert logged == report["episodes"] and len(logged) == 3

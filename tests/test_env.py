@@ -188,3 +188,17 @@ def test_depth_frames_do_not_depend_on_the_offscreen_buffer(small_env):
     depth = np.clip(ref.render(), 0.0, small_env.config.depth_max) / small_env.config.depth_max
     ref.close()
     assert np.allclose(ours, depth, atol=1e-6) and ours.std() > 0.01
+
+
+def test_a_failing_script_prints_its_error_and_no_robosuite_or_egl_noise():
+    import subprocess
+    import sys
+
+    code = ("from when2ask_manip.env import PickPlaceEnv\n"
+            "env = PickPlaceEnv(render_mode='rgb_array')\n"
+            "env.reset(seed=0)\nenv.render()\n"
+            "raise SystemExit('failed on purpose')\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 1
+    assert proc.stderr.strip() == "failed on purpose", proc.stderr

@@ -36,8 +36,36 @@ def write_json_atomic(path: Path, payload: object) -> None:
     write_atomic(path, write)
 
 
+def write_text_atomic(path: Path, text: str) -> None:
+    """Writes a text file atomically."""
+    write_atomic(path, lambda tmp: Path(tmp).write_text(text))
+
+
 def torch_save_atomic(path: Path, payload: object) -> None:
     """torch.save atomically."""
     import torch
 
     write_atomic(path, lambda tmp: torch.save(payload, tmp))
+
+
+class JsonLines:
+    """Appends one JSON record per line as results come in, flushed each time, so that a
+    crash or Ctrl-C keeps every finished record (the summary file is written at the end)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "w")  # a new run starts a new log
+
+    def __call__(self, record: dict) -> None:
+        self._file.write(json.dumps(record) + "\n")
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def episodes_log_path(summary: Path) -> Path:
+    """Where a result file's per-episode log goes: results/x.json -> results/x.episodes.jsonl."""
+    summary = Path(summary)
+    return summary.with_name(f"{summary.stem}.episodes.jsonl")

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import atexit
 import importlib.util
+import weakref
 
 import mujoco
 import numpy as np
@@ -11,6 +13,31 @@ import numpy as np
 # 2 for geoms that are both and 3 for decoration (see assets/kitchen.xml).
 DEPTH_GROUPS = (0, 2)
 RGB_GROUPS = (1, 2, 3)
+
+
+# Every renderer made here, closed at exit while the EGL bindings still exist: left to the
+# garbage collector at interpreter shutdown, each one printed ~8 lines of "Exception ignored in
+# Renderer.__del__ ... 'NoneType' object has no attribute 'eglGetCurrentContext'".
+# The hook is registered after the first context exists, so that it runs before mujoco.egl's
+# own exit hook (atexit runs last-registered first), which terminates the EGL display.
+_LIVE_RENDERERS: weakref.WeakSet = weakref.WeakSet()
+_exit_hook_registered = False
+
+
+def _close_live_renderers() -> None:
+    for renderer in list(_LIVE_RENDERERS):
+        try:
+            renderer.close()
+        except Exception:  # noqa: BLE001 (a context the driver already dropped: nothing to free)
+            pass
+
+
+def _track(renderer: mujoco.Renderer) -> None:
+    global _exit_hook_registered
+    _LIVE_RENDERERS.add(renderer)
+    if not _exit_hook_registered:
+        atexit.register(_close_live_renderers)
+        _exit_hook_registered = True
 
 
 def _load_triton_first() -> None:
@@ -34,7 +61,9 @@ def _renderer(model: mujoco.MjModel, height: int, width: int,
     if samples is not None:
         vis.quality.offsamples = samples
     try:
-        return mujoco.Renderer(model, height, width)
+        renderer = mujoco.Renderer(model, height, width)
+        _track(renderer)
+        return renderer
     except mujoco.FatalError as err:
         raise RuntimeError(
             f"MuJoCo could not open an OpenGL context ({err}); on a headless machine set "

@@ -157,7 +157,7 @@ def _add_planner_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--http-scoring", default="guided_choice", choices=["guided_choice", "logprobs"],
                    help="http + score: vLLM guided_choice, or /v1/completions log-probabilities")
     g.add_argument("--dtype", default="bfloat16", choices=["float32", "bfloat16", "float16"])
-    g.add_argument("--threads", type=int, default=None)
+    g.add_argument("--threads", type=_positive_int, default=None)
 
 
 def _engine(args: argparse.Namespace):
@@ -169,12 +169,12 @@ def _engine(args: argparse.Namespace):
 
 def _add_engine_args(p: argparse.ArgumentParser, num_envs: int = 8) -> None:
     g = p.add_argument_group("rollout engine")
-    g.add_argument("--num-envs", type=int, default=num_envs,
+    g.add_argument("--num-envs", type=_positive_int, default=num_envs,
                    help=f"envs stepped together, the learned skills batched over them "
                         f"({num_envs})")
-    g.add_argument("--workers", type=int, default=2,
+    g.add_argument("--workers", type=_nonneg_int, default=2,
                    help="worker processes holding the envs (2 for 2 cores; 0: in this process)")
-    g.add_argument("--torch-threads", type=int, default=2,
+    g.add_argument("--torch-threads", type=_positive_int, default=2,
                    help="torch threads of the main process (the batched forwards)")
 
 
@@ -184,6 +184,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     from mediator.env import MediatorConfig
     from mediator.evaluate import episode_schedule, evaluate
     from mediator.vec_env import VecMediatorEnv
+    from when2ask_manip.atomic import JsonLines, episodes_log_path
     from when2ask_manip.paths import assets_dir
     from when2ask_manip.planner import Planner
     from when2ask_manip.specs import write_json_atomic
@@ -213,10 +214,13 @@ def _evaluate(args: argparse.Namespace) -> int:
                                         mode="options" if never else "ask", **sizes),
                          actor=args.actor, engine=engine,
                          plan_many=None if never else planner.plan_many)
+    log = JsonLines(episodes_log_path(args.json)) if args.json else None
     try:
-        report = evaluate(env, policy, args.episodes, args.seed)
+        report = evaluate(env, policy, args.episodes, args.seed, on_episode=log)
     finally:
         env.close()
+        if log is not None:
+            log.close()
     if learned and args.deterministic:
         report["method"] += " (argmax)"
     report["actor"] = args.actor
@@ -230,13 +234,14 @@ def _evaluate(args: argparse.Namespace) -> int:
           f"interactions {s['interactions']['mean']:.2f}  steps {s['steps']['mean']:.0f}")
     if args.json:
         write_json_atomic(args.json, report)
-        print(f"wrote {args.json}")
+        print(f"wrote {args.json} (episodes as they finished: {log.path})")
     return 0
 
 
 def _eval_skill(args: argparse.Namespace) -> int:
     from skills.actor import shipped_skill_checkpoint
     from skills.evaluate import evaluate_skill
+    from when2ask_manip.atomic import JsonLines, episodes_log_path
     from when2ask_manip.specs import write_json_atomic
 
     if args.scripted and args.random:
@@ -245,19 +250,25 @@ def _eval_skill(args: argparse.Namespace) -> int:
              else args.checkpoint or shipped_skill_checkpoint(args.skill))
     from tqdm import tqdm
 
-    with tqdm(total=args.episodes, desc=f"eval-skill {args.skill}", unit="ep") as bar:
-        report = evaluate_skill(args.skill, actor, args.episodes, args.seed, args.split,
-                                depth_size=args.depth_size, threads=args.torch_threads,
-                                nav_handoff_prob=args.nav_handoff_prob,
-                                num_envs=args.num_envs, workers=args.workers,
-                                progress=bar.update)
+    log = JsonLines(episodes_log_path(args.out)) if args.out else None
+    # delay: a bad input fails before the bar would show, and its error stays one line.
+    with tqdm(total=args.episodes, desc=f"eval-skill {args.skill}", unit="ep", delay=2) as bar:
+        try:
+            report = evaluate_skill(args.skill, actor, args.episodes, args.seed, args.split,
+                                    depth_size=args.depth_size, threads=args.torch_threads,
+                                    nav_handoff_prob=args.nav_handoff_prob,
+                                    num_envs=args.num_envs, workers=args.workers,
+                                    progress=bar.update, on_episode=log)
+        finally:
+            if log is not None:
+                log.close()
     lo, hi = report["ci95"]
     print(f"{args.skill} ({report['actor']}): success {report['success_rate']:.1%} "
           f"[{lo:.1%}, {hi:.1%}] over {report['n']} {args.split} episodes, "
           f"{report['mean_steps']:.0f} steps mean, {report['ms_per_step']:.1f} ms/step")
     if args.out:
         write_json_atomic(args.out, report)
-        print(f"wrote {args.out}")
+        print(f"wrote {args.out} (episodes as they finished: {log.path})")
     if args.json:
         print(json.dumps({k: v for k, v in report.items() if k != "episodes"}))
     return 0
@@ -282,6 +293,32 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _nonneg_int(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} is not allowed; it must be an int >= 0")
+    return value
+
+
+def _out_file(*suffixes: str):
+    """An output path checked before any work: not a directory, one of `suffixes`, and a
+    parent folder that exists or can be made."""
+    def parse(text: str) -> Path:
+        path = Path(text)
+        if path.is_dir():
+            raise argparse.ArgumentTypeError(f"{text} is a directory; give a file path")
+        if path.suffix.lower() not in suffixes:
+            raise argparse.ArgumentTypeError(
+                f"{text} has suffix {path.suffix or '(none)'!r}; allowed: {', '.join(suffixes)}")
+        for parent in path.absolute().parents:
+            if parent.exists():
+                if not parent.is_dir():
+                    raise argparse.ArgumentTypeError(f"{text}: {parent} is a file, not a folder")
+                break
+        return path
+    return parse
+
+
 def build_parser() -> argparse.ArgumentParser:
     from when2ask_manip.planner.vocabulary import EVAL_PHRASINGS
 
@@ -293,7 +330,8 @@ def build_parser() -> argparse.ArgumentParser:
                           "curves, hand-off video")
     demo.add_argument("--episodes", type=_positive_int, default=10,
                       help="test episodes per method (10; the paper's protocol: 250)")
-    demo.add_argument("--seed", type=int, default=0, help="reset seed of the first episode")
+    demo.add_argument("--seed", type=_nonneg_int, default=0,
+                      help="reset seed of the first episode")
     demo.add_argument("--out-dir", type=Path, default=Path("results/demo"))
     demo.add_argument("--methods", default="hardcoded,always,random,never,when2ask",
                       help="comma-separated subset of the five methods")
@@ -307,13 +345,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     scene = sub.add_parser("render-scene", help="save an RGB picture of an episode's scene")
     scene.add_argument("--split", default="test", choices=["train", "test"])
-    scene.add_argument("--spec-index", type=int, default=0)
-    scene.add_argument("--seed", type=int, default=0)
+    scene.add_argument("--spec-index", type=_nonneg_int, default=0)
+    scene.add_argument("--seed", type=_nonneg_int, default=0)
     scene.add_argument("--camera", default="third_person",
                        choices=["third_person", "overhead", "head_depth"])
     scene.add_argument("--width", type=_positive_int, default=960)
     scene.add_argument("--height", type=_positive_int, default=720)
-    scene.add_argument("--out", type=Path, default=Path("results/scene.png"))
+    scene.add_argument("--out", type=_out_file(".png", ".jpg", ".jpeg"),
+                       default=Path("results/scene.png"))
     scene.set_defaults(func=_render_scene)
 
     plan = sub.add_parser("plan", help="ask the planner for the next option once")
@@ -325,7 +364,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     peval = sub.add_parser("planner-eval", help="accuracy and latency over every situation")
     peval.add_argument("--json", action="store_true", help="one JSON object as the last line")
-    peval.add_argument("--out", type=Path, default=None, help="also write the report here")
+    peval.add_argument("--out", type=_out_file(".json"), default=None,
+                       help="also write the report here")
     peval.add_argument("--phrasings", default=",".join(EVAL_PHRASINGS),
                        help="comma-separated fact wordings to ask in: train, heldout, fresh "
                             "(fresh: written after the shipped adapter, never looked at to tune)")
@@ -339,7 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--untuned", action="store_true")
     serve.add_argument("--adapter", default=None)
     serve.add_argument("--dtype", default="bfloat16", choices=["float32", "bfloat16", "float16"])
-    serve.add_argument("--threads", type=int, default=None)
+    serve.add_argument("--threads", type=_positive_int, default=None)
     serve.add_argument("--scoring", default="branch", choices=["branch", "sequence"],
                        help="how guided_choice chooses (see planner-eval --scoring)")
     serve.set_defaults(func=_serve_llm)
@@ -349,9 +389,10 @@ def build_parser() -> argparse.ArgumentParser:
                     choices=["hardcoded", "always", "random", "never", "when2ask"])
     ev.add_argument("--episodes", type=_positive_int, default=20)
     ev.add_argument("--split", default="test", choices=["train", "test"])
-    ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--seed", type=_nonneg_int, default=0)
     ev.add_argument("--penalty", type=float, default=0.1, help="lambda of eq. 1")
-    ev.add_argument("--json", type=Path, default=None, help="write episodes and summary here")
+    ev.add_argument("--json", type=_out_file(".json"), default=None,
+                    help="write episodes and summary here")
     ev.add_argument("--checkpoint", type=Path, default=None,
                     help="when2ask / never: policy checkpoint (default: the shipped one)")
     ev.add_argument("--deterministic", action="store_true",
@@ -369,10 +410,12 @@ def build_parser() -> argparse.ArgumentParser:
     es.add_argument("--scripted", action="store_true", help="evaluate the scripted expert")
     es.add_argument("--random", action="store_true", help="evaluate uniform random actions")
     es.add_argument("--episodes", type=_positive_int, default=50)
-    es.add_argument("--seed", type=int, default=0, help="reset seed of the first episode")
+    es.add_argument("--seed", type=_nonneg_int, default=0,
+                    help="reset seed of the first episode")
     es.add_argument("--split", default="test", choices=["train", "test"])
     es.add_argument("--json", action="store_true", help="one JSON object as the last line")
-    es.add_argument("--out", type=Path, default=None, help="write the report with episodes")
+    es.add_argument("--out", type=_out_file(".json"), default=None,
+                    help="write the report with episodes")
     es.add_argument("--depth-size", type=int, default=None,
                     help="rendered depth side (default: the checkpoint's training size, 128)")
     _add_engine_args(es)
@@ -383,7 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     table = sub.add_parser("table", help="combine evaluate JSON files into the paper's Table 2")
     table.add_argument("results", nargs="+", help="JSON files written by evaluate --json")
-    table.add_argument("--csv", type=Path, default=None)
+    table.add_argument("--csv", type=_out_file(".csv"), default=None)
     table.set_defaults(func=_table)
     return parser
 

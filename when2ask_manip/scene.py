@@ -42,10 +42,22 @@ ARM_KV = np.array([50.0, 50.0, 40.0, 40.0, 15.0, 10.0, 5.0])
 log = logging.getLogger(__name__)
 
 
+def _errors_only(record: logging.LogRecord) -> bool:
+    return record.levelno >= logging.ERROR
+
+
+def _quiet_robosuite() -> None:
+    """robosuite logs five setup warnings at import (no private macro file, no
+    robosuite_models, no mink IK); none concerns this use of it. Its logger resets its level
+    when the package loads, so the filter goes on the logger itself, which that keeps."""
+    logger = logging.getLogger("robosuite_logs")
+    if _errors_only not in logger.filters:
+        logger.addFilter(_errors_only)
+
+
 def _robosuite_world_xml() -> str:
     """robosuite's PandaOmron (arm + Omron base + Panda gripper) merged with the kitchen."""
-    # robosuite prints setup warnings at import; they say nothing about this use of it.
-    logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
+    _quiet_robosuite()
     from robosuite.models import MujocoWorldBase
     from robosuite.models.base import MujocoXML
     from robosuite.models.bases import robot_base_factory

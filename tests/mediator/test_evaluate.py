@@ -30,3 +30,25 @@ def test_evaluate_rejects_missing_checkpoint(tmp_path, capsys):
     code = main(["evaluate", "--method", "when2ask", "--episodes", "1",
                  "--checkpoint", str(tmp_path / "nope.pt")])
     assert code == 2 and "nope.pt" in capsys.readouterr().err
+
+
+def test_mediator_env_passes_gymnasium_check_env_with_the_real_planner(monkeypatch):
+    """info["plan"] repeats for the same seed and actions; what the answer cost (latency,
+    cache hit) is kept apart, on last_plan_cost."""
+    from gymnasium.utils.env_checker import check_env
+
+    from mediator.env import ASK, MediatorConfig, MediatorEnv
+    from when2ask_manip.planner import Planner, PlannerConfig
+
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    env = MediatorEnv(Planner(PlannerConfig()).plan, MediatorConfig(depth_size=32))
+    try:
+        check_env(env, skip_render_check=True)
+        env.reset(seed=0)
+        _, _, _, _, info = env.step(ASK)
+        assert info["plan"]["option"] == "Navigate(table)" and "latency_s" not in info["plan"]
+        assert env.last_plan_cost["latency_s"] > 0 and "cache_hit" in env.last_plan_cost
+        env.step(0)
+        assert env.last_plan_cost is None
+    finally:
+        env.close()

@@ -7,6 +7,8 @@ import hashlib
 import json
 import os
 import tempfile
+import time
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -69,13 +71,32 @@ class ResponseCache:
         return (st.st_mtime_ns, st.st_size)
 
     def _read(self) -> dict[str, dict]:
+        """The entries on disk. A file that is not a JSON object is set aside (renamed, with a
+        warning naming both files) and the cache starts afresh; entries that are not
+        {str: dict} are dropped with a warning. A bad cache is never fatal mid-run."""
         try:
-            return json.loads(self.path.read_text())  # type: ignore[union-attr]
+            raw = self.path.read_bytes()  # type: ignore[union-attr]
         except FileNotFoundError:
             return {}
-        except json.JSONDecodeError as err:
-            raise ValueError(f"planner cache file {self.path} is not valid JSON ({err}); "
-                             "delete it to start a new cache") from err
+        try:
+            data = json.loads(raw)
+            problem = None if isinstance(data, dict) else f"a JSON {type(data).__name__}"
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            problem = f"not valid JSON ({err})"
+        if problem is not None:
+            aside = self.path.with_name(f"{self.path.name}.corrupt-{time.time_ns()}")
+            try:
+                os.replace(self.path, aside)  # type: ignore[arg-type]
+            except FileNotFoundError:
+                pass  # another process set it aside first
+            warnings.warn(f"planner cache file {self.path} is {problem}, not a JSON object; "
+                          f"moved it to {aside} and started a new cache", stacklevel=3)
+            return {}
+        good = {k: v for k, v in data.items() if isinstance(k, str) and isinstance(v, dict)}
+        if len(good) < len(data):
+            warnings.warn(f"planner cache file {self.path}: dropped {len(data) - len(good)} "
+                          "entries that are not {key: reply object}", stacklevel=3)
+        return good
 
     def _reload(self) -> None:
         stamp = self._stamp()
