@@ -202,3 +202,18 @@ def test_a_failing_script_prints_its_error_and_no_robosuite_or_egl_noise():
                           timeout=300)
     assert proc.returncode == 1
     assert proc.stderr.strip() == "failed on purpose", proc.stderr
+
+
+def test_make_max_episode_steps_is_gymnasiums_time_limit_within_the_env_horizon():
+    """gymnasium.make consumes max_episode_steps for its TimeLimit (the env never sees it), as
+    the README says; the env's own horizon is PickPlaceConfig.max_episode_steps."""
+    env = gym.make(ENV_ID, use_depth=False, max_episode_steps=5)
+    env.reset(seed=0)
+    truncated = [env.step(np.zeros(12))[3] for _ in range(5)]
+    assert truncated == [False] * 4 + [True]
+    assert env.unwrapped.config.max_episode_steps == 1500
+    env.close()
+    own = PickPlaceEnv(use_depth=False, max_episode_steps=3)
+    own.reset(seed=0)
+    assert [own.step(np.zeros(12))[3] for _ in range(3)] == [False, False, True]
+    own.close()

@@ -124,8 +124,10 @@ def _serve_llm(args: argparse.Namespace) -> int:
     adapter = args.adapter
     if adapter is None and args.model is None and not args.untuned:
         adapter = shipped_adapter()
+    # Bound before the model loads: a busy port is one line, at once.
+    server = LLMServer(None, args.host, args.port, scoring=args.scoring)
     model = LocalModel(args.model, dtype=args.dtype, adapter=adapter, threads=args.threads)
-    server = LLMServer(model, args.host, args.port, scoring=args.scoring)
+    server.model = model
     print(f"serving {model.name} at http://{args.host}:{server.server_port}/v1", flush=True)
     try:
         server.serve_forever()

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import re
 import subprocess
 import sys
 
@@ -42,21 +40,6 @@ def test_repeated_observation_is_a_cache_hit_and_still_an_interaction(local_plan
     assert second.cache_hit and second.option is first.option and second.prompt_tokens == 0
     assert local_planner.interactions == before[0] + 2
     assert local_planner.cache_hits >= before[1] + 1
-
-
-@pytest.fixture(scope="module")
-def served():
-    proc = subprocess.Popen([sys.executable, "-m", "when2ask_manip.cli", "serve-llm",
-                             "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                            text=True, env={**os.environ, "HF_HUB_OFFLINE": "1"})
-    try:
-        line = proc.stdout.readline()
-        match = re.search(r"http://127\.0\.0\.1:(\d+)/v1", line)
-        assert match, f"serve-llm printed {line!r}"
-        yield match.group(0)
-    finally:
-        proc.terminate()
-        proc.wait(timeout=30)
 
 
 def test_http_backend_against_serve_llm_matches_local(served, local_planner):

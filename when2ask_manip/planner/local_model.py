@@ -8,6 +8,7 @@ import os
 import shutil
 import tempfile
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
 from when2ask_manip.planner.lean_llama import LeanLlama, supports
@@ -234,8 +235,10 @@ class LocalModel:
         tokens = [self.tokenizer.decode([t]) for t in enc.input_ids]
         return tokens, values, [int(a) for a, _ in enc.offset_mapping]
 
-    def generate(self, messages: list[Message], max_new_tokens: int = 16) -> tuple[str, int, int]:
-        """Greedy continuation of the prompt: (text, prompt tokens, completion tokens)."""
+    def generate(self, messages: list[Message], max_new_tokens: int = 16,
+                 should_stop: Callable[[], bool] | None = None) -> tuple[str, int, int]:
+        """Greedy continuation of the prompt: (text, prompt tokens, completion tokens).
+        `should_stop()` is asked before each token (a server's time limit, a gone client)."""
         torch = self._torch
         prefix, query = self.split_prompt(messages)
         with self._lock, torch.inference_mode():
@@ -245,6 +248,8 @@ class LocalModel:
             produced: list[int] = []
             eos = self.tokenizer.eos_token_id
             for _ in range(max_new_tokens):
+                if should_stop is not None and should_stop():
+                    break
                 logits, _ = self._forward(ids, cache)
                 token = int(logits[0, -1].argmax())
                 if token == eos:

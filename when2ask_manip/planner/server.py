@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import logging
+import select
+import socket
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
@@ -13,10 +15,27 @@ from when2ask_manip.planner.prompts import Message
 
 log = logging.getLogger(__name__)
 
+# Server limits: one request cannot hold the model (and its lock) for long, nor the memory.
+MAX_TOKENS_LIMIT = 256  # most tokens one request may generate; more is a 400
+REQUEST_TIME_LIMIT_S = 30.0  # generation stops here (finish_reason "length")
+MAX_BODY_BYTES = 1_000_000  # larger bodies are a 413, unread
+SOCKET_TIMEOUT_S = 10.0  # headers or a body that stall this long: the connection is dropped
+MODEL_ALIASES = ("default",)  # names that mean "the one model here" (the planner's default)
+
+
+def _client_gone(sock: socket.socket) -> bool:
+    """Whether the peer has closed its end (readable with nothing to read)."""
+    try:
+        readable, _, _ = select.select([sock], [], [], 0)
+        return bool(readable) and sock.recv(1, socket.MSG_PEEK) == b""
+    except (OSError, ValueError):
+        return True
+
 
 class _Handler(BaseHTTPRequestHandler):
     server: LLMServer  # type: ignore[assignment]
     protocol_version = "HTTP/1.1"
+    timeout = SOCKET_TIMEOUT_S  # applied to the connection: stalled headers or bodies end it
 
     def log_message(self, fmt: str, *args) -> None:  # route to logging, not stderr
         log.info("%s %s", self.address_string(), fmt % args)
@@ -42,80 +61,175 @@ class _Handler(BaseHTTPRequestHandler):
             self._error(404, f"no route {self.path}")
 
     def do_POST(self) -> None:  # noqa: N802
-        try:
-            length = int(self.headers.get("Content-Length", "0"))
-            body = json.loads(self.rfile.read(length) or b"{}")
-        except (ValueError, json.JSONDecodeError) as err:
-            self._error(400, f"request body is not JSON: {err}")
+        body = self._read_body()
+        if body is None:
             return
         route = self.path.rstrip("/")
         try:
-            if route in ("/v1/chat/completions", "/chat/completions"):
-                self._send(200, self.server.chat(body))
-            elif route in ("/v1/completions", "/completions"):
-                self._send(200, self.server.complete(body))
-            else:
-                self._error(404, f"no route {self.path}")
+            if route not in _ROUTES:
+                self._error(404, f"no route {self.path}; POST routes: {sorted(_ROUTES)}")
+                return
+            model = body.get("model")
+            if model is not None and model not in (self.server.model.name, *MODEL_ALIASES):
+                self._error(404, f"model {model!r} not found; this server serves "
+                                 f"{self.server.model.name!r} (or {', '.join(MODEL_ALIASES)})")
+                return
+            handler = getattr(self.server, _ROUTES[route])
+            self._send(200, handler(body, lambda: _client_gone(self.connection)))
         except ValueError as err:
             self._error(400, str(err))
+
+    def _read_body(self) -> dict | None:
+        """The request's JSON object, or None after answering a 4xx (and, where the body is
+        left unread, dropping the connection)."""
+        raw = self.headers.get("Content-Length", "0")
+        try:
+            length = int(raw)
+            if length < 0:
+                raise ValueError
+        except ValueError:
+            self.close_connection = True
+            self._error(400, f"Content-Length {raw!r} is not allowed; it must be an int >= 0")
+            return None
+        if length > MAX_BODY_BYTES:
+            self.close_connection = True
+            self._error(413, f"request body of {length} bytes; the limit is {MAX_BODY_BYTES}")
+            return None
+        try:
+            data = self.rfile.read(length)
+        except TimeoutError:
+            self.close_connection = True
+            self._error(408, f"the body did not arrive within {SOCKET_TIMEOUT_S:.0f} s")
+            return None
+        if len(data) < length:
+            self.close_connection = True
+            return None  # the client hung up mid-body: nobody to answer
+        try:
+            body = json.loads(data or b"{}")
+        except (ValueError, UnicodeDecodeError) as err:
+            self._error(400, f"request body is not JSON: {err}")
+            return None
+        if not isinstance(body, dict):
+            self._error(400, f"request body must be a JSON object, not {type(body).__name__}")
+            return None
+        return body
+
+
+_ROUTES = {"/v1/chat/completions": "chat", "/chat/completions": "chat",
+           "/v1/completions": "complete", "/completions": "complete"}
+
+
+def _max_tokens(body: dict, default: int = 16, allow_zero: bool = False) -> int:
+    """The request's max_tokens, checked: an int in [1 (0 with echo), MAX_TOKENS_LIMIT]."""
+    value = body.get("max_tokens", default)
+    if value is None:
+        return default
+    low = 0 if allow_zero else 1
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= \
+            MAX_TOKENS_LIMIT:
+        raise ValueError(f"max_tokens={value!r} is not allowed; it must be an int in "
+                         f"[{low}, {MAX_TOKENS_LIMIT}] (this server's limit)")
+    return value
 
 
 class LLMServer(ThreadingHTTPServer):
     """Serves /v1/models, /v1/chat/completions (with vLLM's `guided_choice`: the choice is
     made by `LocalModel.score` with `scoring`) and /v1/completions (greedy) from one
-    LocalModel."""
+    LocalModel, within the limits above.
+
+    The socket is bound when it is made, so that a busy port fails before a model loads:
+    pass model=None and set `.model` afterwards."""
 
     daemon_threads = True
 
-    def __init__(self, model: LocalModel, host: str = "127.0.0.1", port: int = 8000,
+    def __init__(self, model: LocalModel | None, host: str = "127.0.0.1", port: int = 8000,
                  scoring: str = "branch") -> None:
         if scoring not in SCORINGS:
             raise ValueError(f"scoring={scoring!r}; allowed: {SCORINGS}")
-        super().__init__((host, port), _Handler)
+        try:
+            super().__init__((host, port), _Handler)
+        except OSError as err:
+            raise ValueError(f"cannot listen on {host}:{port}: {err.strerror or err}") from err
         self.model = model
         self.scoring = scoring
 
-    def chat(self, body: dict) -> dict:
-        messages = body.get("messages")
-        if not isinstance(messages, list) or not messages or not all(
-                isinstance(m, dict) and {"role", "content"} <= set(m) for m in messages):
-            raise ValueError("messages must be a non-empty list of {role, content} objects")
-        if messages[-1]["role"] != "user":
-            raise ValueError("the last message must be the user's")
+    def chat(self, body: dict, client_gone=lambda: False) -> dict:
+        messages = _messages(body.get("messages"))
         choices = body.get("guided_choice")
         if choices is not None:
-            if not isinstance(choices, list) or not all(isinstance(c, str) for c in choices):
-                raise ValueError("guided_choice must be a list of strings")
+            if not isinstance(choices, list) or not choices or not all(
+                    isinstance(c, str) for c in choices):
+                raise ValueError("guided_choice must be a non-empty list of strings")
             scores, n_prompt = self.model.score(messages, choices, self.scoring)
             text, n_completion = choices[max(range(len(scores)), key=scores.__getitem__)], 1
+            finish = "stop"
         else:
-            text, n_prompt, n_completion = self.model.generate(
-                messages, int(body.get("max_tokens") or 16))
-        return self._completion("chat.completion", {"index": 0, "finish_reason": "stop",
+            text, n_prompt, n_completion, finish = self._generate(
+                messages, _max_tokens(body), client_gone)
+        return self._completion("chat.completion", {"index": 0, "finish_reason": finish,
                                 "message": {"role": "assistant", "content": text}},
                                 n_prompt, n_completion)
 
-    def complete(self, body: dict) -> dict:
+    def complete(self, body: dict, client_gone=lambda: False) -> dict:
         """Greedy text, or with echo=true and max_tokens=0 the prompt's own token
         log-probabilities (the OpenAI legacy `logprobs` object), which clients use to score
         candidate answers on servers without guided choice."""
         prompt = body.get("prompt")
         if not isinstance(prompt, str):
-            raise ValueError("prompt must be a string")
-        if body.get("echo") and not body.get("max_tokens"):
+            raise ValueError(f"prompt must be a string, not {type(prompt).__name__}")
+        max_tokens = _max_tokens(body, allow_zero=bool(body.get("echo")))
+        if body.get("echo") and max_tokens == 0:
             tokens, logprobs, offsets = self.model.prompt_logprobs(prompt)
             choice = {"index": 0, "text": prompt, "finish_reason": "length",
                       "logprobs": {"tokens": tokens, "token_logprobs": logprobs,
                                    "text_offset": offsets}}
             return self._completion("text_completion", choice, len(tokens), 0)
         messages: list[Message] = [{"role": "user", "content": prompt}]
-        text, n_prompt, n_completion = self.model.generate(messages,
-                                                           int(body.get("max_tokens") or 16))
+        text, n_prompt, n_completion, finish = self._generate(messages, max_tokens, client_gone)
         return self._completion("text_completion", {"index": 0, "text": text,
-                                "finish_reason": "stop"}, n_prompt, n_completion)
+                                "finish_reason": finish}, n_prompt, n_completion)
+
+    def _generate(self, messages: list[Message], max_tokens: int, client_gone
+                  ) -> tuple[str, int, int, str]:
+        """Greedy text that stops at the time limit or when the client has gone."""
+        deadline = time.monotonic() + REQUEST_TIME_LIMIT_S
+        cut = []
+
+        def should_stop() -> bool:
+            if time.monotonic() > deadline or client_gone():
+                cut.append(True)
+                return True
+            return False
+
+        text, n_prompt, n_completion = self.model.generate(messages, max_tokens, should_stop)
+        finish = "length" if cut or n_completion >= max_tokens else "stop"
+        return text, n_prompt, n_completion, finish
 
     def _completion(self, kind: str, choice: dict, n_prompt: int, n_completion: int) -> dict:
         return {"id": f"w2a-{time.time_ns()}", "object": kind, "created": int(time.time()),
                 "model": self.model.name, "choices": [choice],
                 "usage": {"prompt_tokens": n_prompt, "completion_tokens": n_completion,
                           "total_tokens": n_prompt + n_completion}}
+
+
+ROLES = ("system", "user", "assistant")
+
+
+def _messages(messages: object) -> list[Message]:
+    """The chat messages, checked field by field (a 400 names the first bad one)."""
+    if not isinstance(messages, list) or not messages:
+        raise ValueError("messages must be a non-empty list of {role, content} objects, not "
+                         f"{type(messages).__name__}")
+    for k, m in enumerate(messages):
+        if not isinstance(m, dict):
+            raise ValueError(f"messages[{k}] must be a {{role, content}} object, not "
+                             f"{type(m).__name__}")
+        if m.get("role") not in ROLES:
+            raise ValueError(f"messages[{k}].role={m.get('role')!r}; allowed: {ROLES}")
+        if not isinstance(m.get("content"), str):
+            raise ValueError(f"messages[{k}].content must be a string, not "
+                             f"{type(m.get('content')).__name__} (content-part lists are not "
+                             "supported)")
+    if messages[-1]["role"] != "user":
+        raise ValueError("the last message must be the user's")
+    return messages  # type: ignore[return-value]
