@@ -83,6 +83,10 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
     curves_path = out / "curves.json"
     curves: list[dict] = json.loads(curves_path.read_text()) if (
         config.resume and curves_path.is_file()) else []
+    # Training wall time of the segments before this one (written with every checkpoint).
+    progress_path = out / "progress.json"
+    wall_before = float(json.loads(progress_path.read_text())["wall_s"]) if (
+        config.resume and last.is_file() and progress_path.is_file()) else 0.0
     if config.resume and last.is_file():
         model = PPO.load(last, env=venv, device="cpu")
     else:
@@ -109,10 +113,15 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
                     self.bar.update()
             if self.num_timesteps % 256 < len(self.locals["dones"]):
                 self.bar.set_postfix(steps=self.num_timesteps, refresh=False)
+            return True
+
+        def _on_rollout_start(self) -> None:
+            # Only here, after the last rollout's update: a checkpoint taken inside a rollout
+            # counts steps that no update used, and a resume from it would skip them.
             if self.num_timesteps >= self.next_save:
                 self._save()
-                self.next_save += config.checkpoint_every
-            return True
+                while self.next_save <= self.num_timesteps:
+                    self.next_save += config.checkpoint_every
 
         def _on_rollout_end(self) -> None:
             if self.episodes:
@@ -126,11 +135,14 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
         def _save(self) -> None:
             write_atomic(last, model.save, suffix=".zip")
             _write_json(curves_path, curves)
+            _write_json(progress_path, {"steps": int(model.num_timesteps),
+                                        "updates": int(model._n_updates),
+                                        "wall_s": wall_before + time.perf_counter() - start})
             # The self-describing policy too, so that an interrupted run leaves a usable one.
             export_policy(model, config, out)
 
-    callback = Curves()
     start = time.perf_counter()
+    callback = Curves()
     remaining = max(0, config.total_steps - model.num_timesteps)
     try:
         model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=False)
@@ -140,7 +152,8 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
         venv.close()
     sha = export_policy(model, config, out)
     meta = {"config": asdict(config), "steps": int(model.num_timesteps),
-            "wall_time_s": time.perf_counter() - start, "git_sha": sha}
+            "updates": int(model._n_updates),
+            "wall_time_s": wall_before + time.perf_counter() - start, "git_sha": sha}
     _write_json(out / "training.json", meta)
     plot_curves(curves, out / "curves.png")
     return meta

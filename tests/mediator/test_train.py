@@ -57,3 +57,34 @@ def test_smoothed_curves_average_the_last_episodes():
     assert sm["episodes"] == [2, 4, 8]
     assert sm["stage3"] == [0.0, 0.5, 0.5]  # the last rollout alone holds 4 episodes
     assert sm["interactions"][1] == 5.0
+
+
+def test_a_run_killed_in_a_rollout_resumes_without_losing_or_repeating_updates(tmp_path,
+                                                                               monkeypatch):
+    """Killed inside the second PPO update: the resume starts from the checkpoint taken after
+    the first update, so steps and updates match an uninterrupted run, and the wall time in
+    training.json covers both segments."""
+    from stable_baselines3 import PPO
+
+    base = dict(total_steps=192, num_envs=1, workers=0, n_steps=64, batch_size=32, n_epochs=2,
+                depth_size=32, checkpoint_every=64)
+    whole = train_mediator(TrainMediatorConfig(**base, out_dir=str(tmp_path / "whole")))
+    assert (whole["steps"], whole["updates"]) == (192, 3 * 2)  # rollouts x epochs (SB3 counts)
+    real_train, calls = PPO.train, []
+
+    def killed_in_the_second(self):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt("killed")
+        return real_train(self)
+
+    monkeypatch.setattr(PPO, "train", killed_in_the_second)
+    cut = tmp_path / "cut"
+    with pytest.raises(KeyboardInterrupt):
+        train_mediator(TrainMediatorConfig(**base, out_dir=str(cut)))
+    monkeypatch.setattr(PPO, "train", real_train)
+    saved = json.loads((cut / "progress.json").read_text())
+    assert (saved["steps"], saved["updates"]) == (64, 2)  # the checkpoint after update 1
+    resumed = train_mediator(TrainMediatorConfig(**base, out_dir=str(cut), resume=True))
+    assert (resumed["steps"], resumed["updates"]) == (whole["steps"], whole["updates"])
+    assert resumed["wall_time_s"] > saved["wall_s"] > 0
