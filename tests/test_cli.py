@@ -82,3 +82,19 @@ def test_eval_skill_streams_each_episode_to_a_jsonl(tmp_path):
     lines = (tmp_path / "place.episodes.jsonl").read_text().splitlines()
     logged = sorted((json.loads(line) for line in lines), key=lambda r: r["seed"])
     assert logged == report["episodes"] and len(logged) == 3
+
+
+@pytest.mark.parametrize("content, message", [
+    (None, "is a directory"), ("[1]", "holds a JSON list"), ("{bad", "is not JSON"),
+    ('{"method": "x"}', "missing ['episodes', 'summary']"),
+    ('{"method": "x", "episodes": [], "summary": {}}', "missing ['summary.stage1_success'"),
+])
+def test_table_names_the_bad_file(tmp_path, capsys, content, message):
+    path = tmp_path / "sub" if content is None else tmp_path / "r.json"
+    if content is None:
+        path.mkdir()
+    else:
+        path.write_text(content)
+    assert main(["table", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(path) in err[0] and message in err[0], err

@@ -277,9 +277,9 @@ def _eval_skill(args: argparse.Namespace) -> int:
 
 
 def _table(args: argparse.Namespace) -> int:
-    from when2ask_manip.results_table import results_table
+    from when2ask_manip.results_table import load_report, results_table
 
-    markdown, csv_text = results_table([json.loads(Path(p).read_text()) for p in args.results])
+    markdown, csv_text = results_table([load_report(Path(p)) for p in args.results])
     print(markdown)
     if args.csv:
         args.csv.parent.mkdir(parents=True, exist_ok=True)
@@ -434,10 +434,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from when2ask_manip.planner.http_client import PlannerUnavailable
+
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError) as err:  # bad input: one clear line, no traceback
+    except (ValueError, FileNotFoundError, PlannerUnavailable) as err:
+        # Bad input or an unreachable server: one clear line, no traceback.
         print(f"when2ask-manip {args.command}: error: {err}", file=sys.stderr)
         return 2
 

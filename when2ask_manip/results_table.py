@@ -4,10 +4,39 @@ from __future__ import annotations
 
 import csv
 import io
+import json
+from pathlib import Path
 
 from when2ask_manip.paired_test import paired_test
 
 REFERENCE = "hardcoded"  # the paired test compares each method with this one, on Stage3
+
+
+SUMMARY_KEYS = ("stage1_success", "stage2_success", "stage3_success", "interactions", "steps",
+                "llm_wall_s")
+
+
+def load_report(path: Path) -> dict:
+    """One `evaluate --json` file, checked: a ValueError naming the file and what is wrong."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path} is a directory; give evaluate --json result files")
+    if not path.is_file():
+        raise FileNotFoundError(f"result file {path} does not exist")
+    try:
+        report = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path} is not JSON ({err})") from err
+    if not isinstance(report, dict):
+        raise ValueError(f"{path} holds a JSON {type(report).__name__}, not an evaluate report")
+    missing = [k for k in ("method", "episodes", "summary") if k not in report]
+    summary = report.get("summary")
+    if not missing and isinstance(summary, dict):
+        missing = [f"summary.{k}" for k in SUMMARY_KEYS if k not in summary]
+    if missing or not isinstance(report["episodes"], list):
+        raise ValueError(f"{path} is not an evaluate --json report: missing "
+                         f"{missing or ['a list of episodes']}")
+    return report
 
 
 def _rate(summary: dict, key: str) -> str:

@@ -112,3 +112,12 @@ def test_bad_planner_config(monkeypatch):
         PlannerConfig(scoring="mean")
     with pytest.raises(ValueError, match="server URL"):
         Planner(PlannerConfig(backend="http"))
+
+
+def test_the_cli_reports_an_unreachable_server_in_one_line(capsys):
+    from when2ask_manip.cli import main
+
+    code = main(["plan", "--backend", "http", "--base-url", "http://127.0.0.1:9/v1",
+                 "--timeout", "0.5", "--facts", '["robot is not holding the apple"]'])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "127.0.0.1:9" in err[0], err
