@@ -59,6 +59,7 @@ def test_smoothed_curves_average_the_last_episodes():
     assert sm["interactions"][1] == 5.0
 
 
+@pytest.mark.slow
 def test_a_run_killed_in_a_rollout_resumes_without_losing_or_repeating_updates(tmp_path,
                                                                                monkeypatch):
     """Killed inside the second PPO update: the resume starts from the checkpoint taken after

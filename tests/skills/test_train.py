@@ -164,7 +164,8 @@ def test_init_from_starts_ppo_from_a_checkpoint(tmp_path):
                             init_from=str(one_layer)))
 
 
-@pytest.mark.parametrize("fail_at_call", [2, 3])  # 2: round 1's BC, after its data was written
+@pytest.mark.parametrize("fail_at_call", [  # 2: round 1's BC, after its data was written
+    2, pytest.param(3, marks=pytest.mark.slow)])  # 3: the polish's start
 def test_an_interrupted_run_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch,
                                                                 fail_at_call):
     """Killed inside a round (its data on disk, its checkpoint not) or at the polish's start,
