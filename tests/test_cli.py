@@ -23,7 +23,7 @@ def test_demo_compares_methods_and_writes_table_and_video(tmp_path, capsys):
         report = json.loads((out / f"{method}.json").read_text())
         assert len(report["episodes"]) == 1 and report["actor"] == "scripted"
         assert report["summary"]["interactions"]["mean"] == report["episodes"][0]["interactions"]
-    assert (out / "table.csv").read_text().startswith("method,episodes,Stage1")
+    assert (out / "table.csv").read_text().startswith("method,episodes,stage1,stage1_ci95_low")
     summary = json.loads((out / "results.json").read_text())
     frames = iio.imread(summary["video"]["path"], index=None)
     assert frames.shape[-1] == 3 and frames.shape[2] == 2 * 640  # two episodes side by side

@@ -54,3 +54,10 @@ def test_table_reports_each_methods_p_value_against_hardcoded():
     md, csv_text = results_table([report("hardcoded", [0] * 6), report("when2ask", [1] * 6)])
     assert "Stage3 p vs hardcoded" in md
     assert "| 0.0312 (6 vs 0) |" in md and md.count("| - |") == 1  # 2 / 64
+    assert "95 % Wilson intervals" in md and "McNemar's exact test" in md
+    import csv
+    rows = list(csv.DictReader(csv_text.splitlines()))
+    assert rows[1]["method"] == "when2ask" and float(rows[1]["stage3"]) == 1.0
+    assert float(rows[1]["stage3_p_vs_hardcoded"]) == 0.03125
+    assert (rows[1]["stage3_only_this"], rows[1]["stage3_only_hardcoded"]) == ("6", "0")
+    assert rows[0]["stage3_p_vs_hardcoded"] == "" and float(rows[0]["stage3_ci95_high"]) == 1.0

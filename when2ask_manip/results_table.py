@@ -65,11 +65,42 @@ def results_table(reports: list[dict]) -> tuple[str, str]:
         rows.append(row)
     md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     md += ["| " + " | ".join(row) + " |" for row in rows]
+    md += ["", "Brackets: 95 % Wilson intervals over the episodes."
+           + (f" p: McNemar's exact test on Stage3 against {REFERENCE} on the same episodes "
+              "(episodes only this method / only the reference reached Stage3)."
+              if reference is not None else "")]
+    return "\n".join(md), _csv(reports, reference)
+
+
+def _csv(reports: list[dict], reference: dict | None) -> str:
+    """The same table with every number in its own column (rates in [0, 1])."""
+    header = ["method", "episodes"]
+    for k in (1, 2, 3):
+        header += [f"stage{k}", f"stage{k}_ci95_low", f"stage{k}_ci95_high"]
+    header += ["interactions", "steps", "llm_s_per_episode"]
+    if reference is not None:
+        header += [f"stage3_p_vs_{REFERENCE}", "stage3_only_this", f"stage3_only_{REFERENCE}"]
     buf = io.StringIO()
     writer = csv.writer(buf)
     writer.writerow(header)
-    writer.writerows(rows)
-    return "\n".join(md), buf.getvalue()
+    for r in reports:
+        s = r["summary"]
+        row: list = [r["method"], len(r["episodes"])]
+        for k in (1, 2, 3):
+            rate = s[f"stage{k}_success"]
+            row += [rate["mean"], *rate["ci95"]]
+        row += [s["interactions"]["mean"], s["steps"]["mean"], s["llm_wall_s"]["mean"]]
+        if reference is not None:
+            test = None
+            if r is not reference:
+                try:
+                    test = paired_test(r["episodes"], reference["episodes"])
+                except ValueError:
+                    test = None
+            row += ["", "", ""] if test is None else [test["p_value"], test["only_a"],
+                                                       test["only_b"]]
+        writer.writerow(row)
+    return buf.getvalue()
 
 
 def _p_value(report: dict, reference: dict) -> str:
