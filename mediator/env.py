@@ -151,7 +151,8 @@ class MediatorCore:
         out = self.executor.step(action)
         self.trace[-1]["steps"] += 1
         self._done = self._done or out.done
-        if out.done:  # did it reach its sub-goal (Navigate: stopped near and facing it)?
+        if out.done or out.ended is not None:  # did it reach its sub-goal (Navigate:
+            # stopped near and facing its target; Place: the apple placed, Stage3)?
             self.trace[-1]["success"] = option_succeeded(
                 self.option, self.env.privileged_state(), self.executor.obs["sensors"],
                 bool(out.info["stop"]))

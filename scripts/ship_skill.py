@@ -34,6 +34,9 @@ def main() -> None:
     parser.add_argument("--checkpoint", default="last.pt", help="file in the run folder")
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--report", type=Path, default=None,
+                        help="also write the shipped file's whole eval-skill report (episodes "
+                             "included) here, e.g. for scripts/handoff_matrix.py to reuse")
     args = parser.parse_args()
     source = args.run / args.checkpoint
     policy, payload = load_skill_policy(source)
@@ -44,7 +47,7 @@ def main() -> None:
     save_skill(target, slim)
     # The figure is the shipped (int8) file's, the one eval-skill reproduces; the fp32 source
     # on the first 10 episodes shows what quantisation changed.
-    report = evaluate_skill(skill, target, args.episodes, args.seed, split="test", threads=1)
+    report = evaluate_skill(skill, target, args.episodes, args.seed, split="test", threads=2)
     check = evaluate_skill(skill, source, min(10, args.episodes), args.seed, split="test",
                            threads=1)
     meta = {"checkpoint": target.name, "skill": skill, "training_command":
@@ -58,6 +61,8 @@ def main() -> None:
                             f"{args.episodes} --seed {args.seed} --json",
             "size_bytes": target.stat().st_size}
     write_json_atomic(target.with_suffix(".json"), meta)
+    if args.report is not None:
+        write_json_atomic(args.report, report)
     print(f"{skill}: {report['success_rate']:.1%} over {args.episodes} test episodes -> {target} "
           f"({meta['size_bytes'] / 1e6:.1f} MB)")
 

@@ -43,10 +43,14 @@ def navigate_succeeded(option: Option, sensors: np.ndarray, stop: bool = True) -
 
 def option_succeeded(option: Option, state: PrivilegedState, sensors: np.ndarray,
                      stop: bool) -> bool:
-    """Whether an option that has just terminated reached its sub-goal: Navigate's sensed test
-    (its termination is only the stop output), Pick's and Place's termination tests."""
+    """Whether an option reached its sub-goal, when it terminated or the episode ended:
+    Navigate's sensed test (its termination is only the stop output), Pick's termination test
+    (holding, arm at rest), Place's apple placed (the episode ends there, on Stage3, before
+    the arm is back at rest)."""
     if option in NAV_TARGET_SENSORS:
         return navigate_succeeded(option, sensors, stop)
+    if option is Option.PLACE:
+        return state.placed
     return is_option_done(option, state, stop)
 
 
