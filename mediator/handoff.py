@@ -45,11 +45,11 @@ def chain_handoffs(records: Sequence[dict]) -> dict[str, dict]:
 
 def own_start_rates(reports: dict[str, dict]) -> dict[str, dict]:
     """Per option, its success in its skill env (eval-skill reports by skill name; Navigate's
-    episodes are split by the option they ran)."""
+    episodes are split by the option they ran). A skill without a report gets n = 0."""
     out = {}
     for option in TASK_ORDER:
-        episodes = [e for e in reports[OPTION_SKILL[option]]["episodes"]
-                    if e["option"] == option.value]
+        report = reports.get(OPTION_SKILL[option], {"episodes": []})
+        episodes = [e for e in report["episodes"] if e["option"] == option.value]
         out[option.value] = _rate(sum(e["success"] for e in episodes), len(episodes))
     return out
 

@@ -24,10 +24,9 @@ def _cached(path: Path, make, episodes: int) -> dict:
     if path.exists():
         report = json.loads(path.read_text())
         n = report.get("n", report.get("episodes"))
-        if n != episodes:
-            raise ValueError(f"{path} holds {n} episodes, not the {episodes} asked for: "
-                             "delete it or pass the matching episode count")
-        print(f"reusing {path}")
+        # Reused as it is: each matrix cell shows its own episode count.
+        print(f"reusing {path} ({n} episodes" + (f", not {episodes}" if n != episodes else "")
+              + ")")
         return report
     report = make()
     write_json_atomic(path, report)
@@ -66,13 +65,15 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--torch-threads", type=int, default=2)
     parser.add_argument("--out-dir", type=Path, default=Path("results/handoff"))
+    parser.add_argument("--skip-own-start", nargs="*", default=[], choices=SKILLS,
+                        help="skills whose own-start evaluation is not run (their cells: n 0)")
     args = parser.parse_args()
     matrices = {}
     for actor in args.actors:
         reports = {skill: _cached(args.out_dir / f"{actor}_{skill}.json",
                                   lambda a=actor, k=skill: _skill_report(args, a, k),
                                   args.skill_episodes)
-                   for skill in SKILLS}
+                   for skill in SKILLS if skill not in args.skip_own_start}
         chain = _cached(args.out_dir / f"{actor}_chain.json",
                         lambda a=actor: _chain_report(args, a), args.chain_episodes)
         matrices[actor] = handoff_matrix(chain["per_episode"], reports)

@@ -54,3 +54,9 @@ def test_a_record_out_of_the_fixed_order_is_named():
     bad = {"seed": 9, "options": [{"option": "Pick(apple)", "success": True}]}
     with pytest.raises(ValueError, match="seed=9 ran 'Pick\\(apple\\)' as option 0"):
         chain_handoffs([bad])
+
+
+def test_a_skill_without_a_report_has_no_own_start_episodes():
+    own = own_start_rates({"pick": {"episodes": [{"option": "Pick(apple)", "success": True}]}})
+    assert own["Pick(apple)"]["n"] == 1 and own["Place(apple, sink)"]["n"] == 0
+    assert "– (0)" in matrix_markdown({"learned": handoff_matrix(RECORDS, {})})

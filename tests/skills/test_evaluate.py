@@ -11,8 +11,13 @@ def test_scripted_navigate_from_handoff_starts_is_reported():
     report = evaluate_skill("navigate", "scripted", 2, seed=3, depth_size=64,
                             nav_handoff_prob=1.0)
     assert report["nav_handoff_prob"] == 1.0 and report["n"] == 2
-    assert report["success_rate"] == 1.0, report["episodes"]
+    table, sink = report["episodes"]
     assert [e["seed"] for e in report["episodes"]] == [3, 4]
+    assert sink["option"] == "Navigate(sink)" and sink["success"]  # after Pick, holding it
+    # After Place the apple is in the basin: Navigate(table)'s target (the apple, sensed) is
+    # not at the table, so the expert's stop there is not a success by the sensed test.
+    assert table["option"] == "Navigate(table)" and not table["success"]
+    assert not table["timeout"]
 
 
 def test_bad_handoff_prob_is_named():
