@@ -141,6 +141,9 @@ class LLMServer(ThreadingHTTPServer):
     pass model=None and set `.model` afterwards."""
 
     daemon_threads = True
+    # The listen backlog (socketserver's default is 5): a burst of concurrent clients on a
+    # busy machine was reset at connect before the accept loop caught up.
+    request_queue_size = 128
 
     def __init__(self, model: LocalModel | None, host: str = "127.0.0.1", port: int = 8000,
                  scoring: str = "branch") -> None:
