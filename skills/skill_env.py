@@ -74,7 +74,10 @@ class SkillEnvConfig:
     start_lateral: float = 0.2  # m, Pick/Place start: up to this far to either side of it
     start_yaw_noise: float = 0.3  # rad, Pick/Place start: heading offset either way
     nav_holding_prob: float = 0.2  # Navigate: chance of the "other" holding state for a target
-    nav_handoff_prob: float = 0.0  # Navigate: chance to start where the chain hands over
+    # Navigate: chance to start where the chain hands over (Navigate(sink) after Pick; and
+    # Navigate(table) after Place, where the apple is already in the basin, so that its sensed
+    # success test, which looks for the apple, cannot pass: a start for learning not to stop)
+    nav_handoff_prob: float = 0.0
     slack_penalty: float = 0.002  # per step
     success_bonus: float = 2.5
     event_bonus: float = 1.0  # grasp (Pick) or release into the basin (Place)

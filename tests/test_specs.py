@@ -25,7 +25,7 @@ def test_split_sizes_and_disjoint_layouts():
 @pytest.mark.parametrize("split", specs.SPLITS)
 def test_shipped_files_are_what_the_generator_makes(split):
     shipped = specs.load_specs(split)
-    for index in (0, 7, 31, 32, 517, len(shipped) - 1):
+    for index in sorted({i for i in (0, 7, 31, 32, 517) if i < len(shipped)} | {len(shipped) - 1}):
         assert specs.generate_spec(split, index) == shipped[index]
 
 
