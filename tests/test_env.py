@@ -122,7 +122,7 @@ def test_depth_matches_distance_to_a_wall(small_env):
     ({"depth_size": 0}, "depth_size=0"),
     ({"depth_size": 64.0}, "depth_size=64.0"),
     ({"split": "val"}, "split='val'"),
-    ({"split": "train", "spec_index": 32}, "spec_index=32"),
+    ({"split": "train", "spec_index": 1000}, "spec_index=1000"),
     ({"render_mode": "human"}, "render_mode='human'"),
     ({"physics_timestep": 0.003}, "physics_timestep=0.003"),
     ({"colour": "red"}, "colour"),
