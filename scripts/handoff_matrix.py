@@ -39,7 +39,7 @@ def _skill_report(args: argparse.Namespace, actor: str, skill: str) -> dict:
     with tqdm(total=args.skill_episodes, desc=f"{actor} {skill}", unit="ep") as bar:
         return evaluate_skill(skill, who, args.skill_episodes, args.seed,
                               threads=args.torch_threads, num_envs=args.num_envs,
-                              workers=args.workers, progress=bar.update)
+                              workers=args.workers, progress=lambda _: bar.update())
 
 
 def _chain_report(args: argparse.Namespace, actor: str) -> dict:

@@ -48,8 +48,7 @@ class _SkillSlotFactory:
 def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
                    split: str = "test", depth_size: int | None = None, threads: int = 0,
                    nav_handoff_prob: float = 0.0, num_envs: int = 8, workers: int = 2,
-                   progress: Callable[[], None] | None = None,
-                   on_episode: Callable[[dict], None] | None = None) -> dict:
+                   progress: Callable[[dict], None] | None = None) -> dict:
     """Success rate (95 % Wilson interval) over `episodes` seeded episodes (episode k: reset
     seed seed + k, the same whatever num_envs is).
 
@@ -59,7 +58,7 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
     scripted and random actors). threads: torch threads here (0: torch's default).
     nav_handoff_prob: Navigate's share of episodes that start where the chain hands over.
     num_envs / workers: episodes run together / the worker processes that hold them.
-    on_episode(record): runs as each episode finishes (e.g. a JsonLines log)."""
+    progress(record): runs as each episode finishes (a progress bar, a JsonLines log)."""
     for name, value, low in (("episodes", episodes, 1), ("seed", seed, 0),
                              ("threads", threads, 0), ("num_envs", num_envs, 1),
                              ("workers", workers, 0)):
@@ -82,7 +81,7 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
     t0 = time.perf_counter()
     try:
         records = _run(pool, n, stepper, actor, len(SKILL_ACTION_INDEX[skill]), episodes, seed,
-                       progress, on_episode)
+                       progress)
     except WorkerError as err:
         raise WorkerError(err.slot, f"{skill} evaluation, env {err.slot}: {err}") from err
     finally:
@@ -100,7 +99,7 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
 
 
 def _run(pool: WorkerPool, n: int, stepper: SkillStepper | None, actor, a_dim: int,
-         episodes: int, seed: int, progress, on_episode) -> list[dict]:
+         episodes: int, seed: int, progress) -> list[dict]:
     """Episodes seed .. seed + episodes - 1 over n slots; records in episode order."""
     queue = list(range(episodes))
     current: dict[int, dict] = {}  # slot -> the running episode's bookkeeping
@@ -148,9 +147,7 @@ def _run(pool: WorkerPool, n: int, stepper: SkillStepper | None, actor, a_dim: i
                                     "return": round(ep["ret"], 3)}
                 done.append(s)
                 if progress is not None:
-                    progress()
-                if on_episode is not None:
-                    on_episode(records[ep["k"]])
+                    progress(records[ep["k"]])
         if done:
             start(done)
     return [records[k] for k in range(episodes)]

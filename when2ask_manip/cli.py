@@ -260,7 +260,8 @@ def _eval_skill(args: argparse.Namespace) -> int:
                                     depth_size=args.depth_size, threads=args.torch_threads,
                                     nav_handoff_prob=args.nav_handoff_prob,
                                     num_envs=args.num_envs, workers=args.workers,
-                                    progress=bar.update, on_episode=log)
+                                    progress=lambda record: (
+                                        bar.update(), log is not None and log(record)))
         finally:
             if log is not None:
                 log.close()
