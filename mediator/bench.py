@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mediator.env import MediatorConfig
-from mediator.evaluate import RulePlan
+from when2ask_manip.mediator.env import MediatorConfig
+from when2ask_manip.mediator.evaluate import RulePlan
 from when2ask_manip.options import Option
 from when2ask_manip.planner.vocabulary import correct_option
 
@@ -54,8 +54,8 @@ def _make_mediator_env(depth_size: int, rank: int):
     def thunk():
         import torch
 
-        from mediator.env import MediatorEnv
-        from skills.actor import make_actor
+        from when2ask_manip.mediator.env import MediatorEnv
+        from when2ask_manip.skills.actor import make_actor
 
         torch.set_num_threads(1)
         env = MediatorEnv(rule_planner, MediatorConfig(split="train", depth_size=depth_size),
@@ -85,7 +85,7 @@ def bench_rollout(sizes: tuple[int, ...] = (2, 8, 16, 32), workers: int = 2,
     workers (the limit: what stepping and rendering cost without any policy)."""
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    from mediator.vec_env import EngineConfig, VecMediatorEnv
+    from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
     from when2ask_manip.worker_pool import WorkerPool
 
     rng = np.random.default_rng(seed)

@@ -9,9 +9,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from mediator.baselines import AskingPolicy
 from when2ask_manip.atomic import torch_save_atomic
 from when2ask_manip.checkpoint_io import read_checkpoint
+from when2ask_manip.mediator.baselines import AskingPolicy
 
 FORMAT_VERSION = 1
 KIND = "when2ask_asking_policy"
@@ -44,7 +44,7 @@ def load_asking_policy(path: Path):
     """Rebuilds the SB3 actor-critic from a checkpoint, without the training script."""
     from stable_baselines3.common.policies import MultiInputActorCriticPolicy
 
-    from mediator.policy import AskingFeatures
+    from when2ask_manip.mediator.policy import AskingFeatures
 
     payload = read_checkpoint(Path(path), KIND, FORMAT_VERSION, "when2ask asking-policy")
     shapes = payload["observation_shapes"]
@@ -68,14 +68,15 @@ def mediator_sizes(payload: dict) -> dict[str, int]:
             "render_size": int(payload.get("config", {}).get("render_size", 0))}
 
 
-class WhenToAskMediator(AskingPolicy):
-    """The learned asking policy. By default it samples its action (seeded per episode), as
-    during training; deterministic=True takes the most likely action instead."""
+class SB3AskingPolicy(AskingPolicy):
+    """An SB3 actor-critic as an asking policy. By default it samples its action (seeded per
+    episode), as during training; deterministic=True takes the most likely action instead.
+    `meta` describes what it was trained on (observation shapes, config)."""
 
-    name = "when2ask"
+    name = "sb3"
 
-    def __init__(self, path: Path, deterministic: bool = False) -> None:
-        self.policy, self.meta = load_asking_policy(path)
+    def __init__(self, policy, meta: dict, deterministic: bool = False) -> None:
+        self.policy, self.meta = policy, meta
         self.deterministic = deterministic
         self._generators: dict[int, torch.Generator] = {}
 
@@ -100,6 +101,41 @@ class WhenToAskMediator(AskingPolicy):
             g = self._generators.setdefault(s, torch.Generator().manual_seed(0))
             out.append(int(torch.multinomial(probs[i], 1, generator=g)))
         return out
+
+
+class WhenToAskMediator(SB3AskingPolicy):
+    """The learned asking policy (When2Ask), from its self-describing checkpoint."""
+
+    name = "when2ask"
+
+    def __init__(self, path: Path, deterministic: bool = False) -> None:
+        super().__init__(*load_asking_policy(path), deterministic)
+
+
+class SB3Mediator(SB3AskingPolicy):
+    """A user's asking policy: a stable-baselines3 PPO `.zip` trained on the mediator env (its
+    actions keep / ask), run through the same protocol as the built-in methods."""
+
+    name = "sb3"
+
+    def __init__(self, path: Path, deterministic: bool = False) -> None:
+        from stable_baselines3 import PPO
+
+        try:
+            model = PPO.load(str(path), device="cpu")
+        except Exception as err:  # a foreign zip, a missing custom class, a truncated file
+            raise ValueError(f"{path}: not a stable-baselines3 PPO file this install can load "
+                             f"({type(err).__name__}: {err})") from err
+        space = model.observation_space
+        if not isinstance(space, gym.spaces.Dict) or "depth" not in space.spaces or \
+                getattr(model.action_space, "n", None) != 2:
+            raise ValueError(f"{path}: a policy over {space} with actions {model.action_space}"
+                             "; an asking policy reads the mediator's Dict observation and "
+                             "takes Discrete(2) (keep, ask)")
+        meta = {"observation_shapes": {k: list(s.shape) for k, s in space.spaces.items()},
+                "n_actions": 2, "config": {}}
+        super().__init__(model.policy.eval(), meta, deterministic)
+        self.name = f"sb3:{Path(path).stem}"
 
 
 class NeverMediator(WhenToAskMediator):

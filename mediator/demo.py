@@ -9,19 +9,16 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from mediator.baselines import AlwaysMediator, AskingPolicy, HardCodedMediator, RandomMediator
-from mediator.checkpoint import NeverMediator, WhenToAskMediator, mediator_sizes
-from mediator.env import MediatorConfig, MediatorEnv
-from mediator.evaluate import evaluate
-from mediator.handoff_video import pick_handoff_failure, write_handoff_video
-from mediator.train import plot_curves
-from mediator.vec_env import EngineConfig, VecMediatorEnv
-from skills.actor import ACTORS, make_actor
 from when2ask_manip.atomic import write_json_atomic
-from when2ask_manip.paths import assets_dir
-from when2ask_manip.results_table import results_table
-
-METHODS = ("hardcoded", "always", "random", "never", "when2ask")
+from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
+from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
+from when2ask_manip.mediator.evaluate import evaluate
+from when2ask_manip.mediator.handoff_video import pick_handoff_failure, write_handoff_video
+from when2ask_manip.mediator.methods import LEARNED, METHODS, make_policy, shipped_policy
+from when2ask_manip.mediator.results_table import results_table
+from when2ask_manip.mediator.train import plot_curves
+from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
+from when2ask_manip.skills.actor import ACTORS, make_actor
 
 
 @dataclass(frozen=True)
@@ -54,18 +51,6 @@ class DemoConfig:
         return EngineConfig(min(self.num_envs, self.episodes), self.workers, self.torch_threads)
 
 
-def shipped_policy(method: str) -> Path:
-    name = "never_policy.pt" if method == "never" else "when2ask_asking_policy.pt"
-    return assets_dir() / "checkpoints" / name
-
-
-def make_policy(method: str, seed: int) -> AskingPolicy:
-    return {"hardcoded": HardCodedMediator, "always": AlwaysMediator,
-            "random": lambda: RandomMediator(0.5, seed),
-            "when2ask": lambda: WhenToAskMediator(shipped_policy("when2ask")),
-            "never": lambda: NeverMediator(shipped_policy("never"))}[method]()
-
-
 def run_demo(config: DemoConfig) -> dict:
     """Evaluates every method on the same seeded episodes; writes one JSON per method, the
     table (Markdown and CSV), the shipped asking policy's learning curves and a hand-off
@@ -81,7 +66,7 @@ def run_demo(config: DemoConfig) -> dict:
     for method in config.methods:
         never = method == "never"
         policy = make_policy(method, config.seed)
-        sizes = mediator_sizes(policy.meta) if method in ("never", "when2ask") else {}
+        sizes = mediator_sizes(policy.meta) if method in LEARNED else {}
         env = VecMediatorEnv(None if never else planner.plan,
                              MediatorConfig(split="test", mode="options" if never else "ask",
                                             **sizes),
@@ -119,7 +104,7 @@ def _handoff_video(out: Path, reports: dict, skills, planner) -> dict:
     when2ask = WhenToAskMediator(shipped_policy("when2ask"))
     env = MediatorEnv(planner.plan, MediatorConfig(split="test", **mediator_sizes(when2ask.meta)),
                       skills=skills)
-    info = write_handoff_video(out / "handoff.mp4", env, HardCodedMediator(), when2ask,
+    info = write_handoff_video(out / "handoff.mp4", env, make_policy("hardcoded"), when2ask,
                                h["seed"], h["spec_index"])
     env.close()
     return {"path": info["video"], "seed": h["seed"], "spec_index": h["spec_index"],

@@ -10,14 +10,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from mediator.translator import translate
-from skills.base import Skill
-from skills.chain import episode_end
-from skills.executor import OptionExecutor, Segment
-from skills.experts import scripted_skill
-from skills.termination import option_succeeded
 from when2ask_manip.env import PickPlaceEnv
+from when2ask_manip.mediator.translator import translate
 from when2ask_manip.options import Option
+from when2ask_manip.skills.base import Skill
+from when2ask_manip.skills.chain import episode_end
+from when2ask_manip.skills.executor import OptionExecutor, Segment
+from when2ask_manip.skills.experts import scripted_skill
+from when2ask_manip.skills.termination import option_succeeded
 from when2ask_manip.task import SENSOR_DIM
 
 OPTIONS = list(Option)

@@ -9,11 +9,11 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm import tqdm
 
-from mediator.baselines import AskingPolicy
-from mediator.env import MediatorEnv
-from mediator.vec_env import Reset, VecMediatorEnv
-from skills.chain import wilson_interval
+from when2ask_manip.mediator.baselines import AskingPolicy
+from when2ask_manip.mediator.env import MediatorEnv
+from when2ask_manip.mediator.vec_env import Reset, VecMediatorEnv
 from when2ask_manip.options import TASK_ORDER, Option
+from when2ask_manip.skills.chain import wilson_interval
 from when2ask_manip.specs import SPLIT_SIZES
 
 
@@ -104,7 +104,7 @@ def fixed_order_plan(facts: list[str], current: Option | None) -> RulePlan:
 def evaluate_chain(env: VecMediatorEnv, episodes: int, seed: int = 0) -> dict:
     """The actor's skills in the fixed option order on `env` (built with fixed_order_plan):
     stage rates with 95 % intervals, mean env steps, and why episodes ended."""
-    from mediator.baselines import HardCodedMediator
+    from when2ask_manip.mediator.baselines import HardCodedMediator
 
     report = evaluate(env, HardCodedMediator(), episodes, seed)
     records = report["episodes"]

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from skills.chain import wilson_interval
 from when2ask_manip.options import TASK_ORDER, Option
+from when2ask_manip.skills.chain import wilson_interval
 
 # The skill-env report (eval-skill) that holds each option's own-start episodes.
 OPTION_SKILL = {Option.NAVIGATE_TABLE: "navigate", Option.PICK: "pick",

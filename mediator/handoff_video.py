@@ -6,10 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mediator.baselines import AskingPolicy
-from mediator.env import MediatorEnv
-from mediator.evaluate import run_episode
-from when2ask_manip.video import overlay, write_mp4
+from when2ask_manip.mediator.baselines import AskingPolicy
+from when2ask_manip.mediator.env import MediatorEnv
+from when2ask_manip.mediator.evaluate import run_episode
+from when2ask_manip.mediator.video import overlay, write_mp4
 
 ASK_FLASH_FRAMES = 4  # recorded frames that show "ASK" after each query
 

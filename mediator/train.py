@@ -11,7 +11,9 @@ import numpy as np
 from tqdm import tqdm
 
 from when2ask_manip.atomic import write_atomic
+from when2ask_manip.mediator.methods import LEARNED, RUN_FILES
 from when2ask_manip.paths import git_sha
+from when2ask_manip.skills.names import ACTORS
 
 
 @dataclass(frozen=True)
@@ -38,14 +40,14 @@ class TrainMediatorConfig:
     actor: str = "scripted"  # skills: scripted experts or the shipped learned checkpoints
 
     def __post_init__(self) -> None:
-        if self.method not in ("when2ask", "never"):
-            raise ValueError(f"method={self.method!r} is not allowed; use 'when2ask' or 'never'")
-        if self.actor not in ("scripted", "learned"):
-            raise ValueError(f"actor={self.actor!r} is not allowed; use 'scripted' or 'learned'")
+        if self.method not in LEARNED:
+            raise ValueError(f"method={self.method!r} is not allowed; use one of {LEARNED}")
+        if self.actor not in ACTORS:
+            raise ValueError(f"actor={self.actor!r} is not allowed; use one of {ACTORS}")
         self.engine()  # names a bad num_envs, workers or threads
 
     def engine(self):
-        from mediator.vec_env import EngineConfig
+        from when2ask_manip.mediator.vec_env import EngineConfig
 
         return EngineConfig(num_envs=self.num_envs, workers=self.workers,
                             torch_threads=self.torch_threads)
@@ -53,8 +55,8 @@ class TrainMediatorConfig:
 
 def make_training_env(config: TrainMediatorConfig):
     """The rollout engine on the training specs, one planner in this process."""
-    from mediator.env import MediatorConfig
-    from mediator.vec_env import VecMediatorEnv
+    from when2ask_manip.mediator.env import MediatorConfig
+    from when2ask_manip.mediator.vec_env import VecMediatorEnv
     from when2ask_manip.planner import Planner, PlannerConfig
 
     never = config.method == "never"
@@ -73,7 +75,7 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from mediator.policy import POLICY_KWARGS
+    from when2ask_manip.mediator.policy import POLICY_KWARGS
 
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -162,11 +164,11 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
 def export_policy(model, config: TrainMediatorConfig, out: Path) -> str:
     """Writes the run's policy as a self-describing checkpoint (asking_policy.pt, or
     never_policy.pt for Never) next to last.zip; returns the git sha recorded in it."""
-    from mediator.checkpoint import save_asking_policy
+    from when2ask_manip.mediator.checkpoint import save_asking_policy
 
     sha = git_sha()
-    name = "never_policy.pt" if config.method == "never" else "asking_policy.pt"
-    save_asking_policy(model.policy, out / name, asdict(config), int(model.num_timesteps), sha)
+    save_asking_policy(model.policy, out / RUN_FILES[config.method], asdict(config),
+                       int(model.num_timesteps), sha)
     return sha
 
 
@@ -180,7 +182,7 @@ def export_run(out_dir: str | Path, config: TrainMediatorConfig | None = None) -
     if config is None:
         config = TrainMediatorConfig(**json.loads((out / "run_config.json").read_text()))
     export_policy(PPO.load(out / "last.zip", device="cpu"), config, out)
-    return out / ("never_policy.pt" if config.method == "never" else "asking_policy.pt")
+    return out / RUN_FILES[config.method]
 
 
 def _write_json(path: Path, payload: object) -> None:

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from mediator.env import (
+from when2ask_manip.mediator.env import (
     ASK,
     OPTIONS,
     MediatorConfig,
@@ -22,12 +22,12 @@ from mediator.env import (
     observation_space,
     split_plan_record,
 )
-from skills.actor import ACTORS, load_learned_policies
-from skills.checkpoint import check_render_size
-from skills.executor import ExternalSkill
-from skills.experts import scripted_skill
-from skills.learned import BatchedActor
 from when2ask_manip.options import Option
+from when2ask_manip.skills.actor import ACTORS, load_learned_policies
+from when2ask_manip.skills.checkpoint import check_render_size
+from when2ask_manip.skills.executor import ExternalSkill
+from when2ask_manip.skills.experts import scripted_skill
+from when2ask_manip.skills.learned import BatchedActor
 from when2ask_manip.worker_pool import WorkerError, WorkerPool
 
 Reset = tuple[int, dict | None]  # (reset seed, reset options) of one episode

@@ -7,8 +7,8 @@ import argparse
 import json
 from pathlib import Path
 
-from mediator.bench import bench_rollout
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.mediator.bench import bench_rollout
 
 
 def main() -> None:

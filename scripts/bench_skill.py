@@ -6,8 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
-from skills.bench import bench_skill
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.skills.bench import bench_skill
 
 
 def main() -> None:

@@ -6,10 +6,10 @@ import argparse
 import json
 from pathlib import Path
 
-from mediator.env import MediatorConfig
-from mediator.evaluate import evaluate_chain, fixed_order_plan
-from mediator.vec_env import EngineConfig, VecMediatorEnv
-from skills.actor import ACTORS
+from when2ask_manip.mediator.env import MediatorConfig
+from when2ask_manip.mediator.evaluate import evaluate_chain, fixed_order_plan
+from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
+from when2ask_manip.skills.actor import ACTORS
 from when2ask_manip.specs import SPLIT_SIZES, write_json_atomic
 
 

@@ -6,14 +6,14 @@ import argparse
 import json
 from pathlib import Path
 
-from mediator.translator import translate
-from skills.chain import run_chain
 from when2ask_manip.config_args import add_config_args, config_from_args
 from when2ask_manip.env import PickPlaceEnv
+from when2ask_manip.mediator.translator import translate
 from when2ask_manip.paths import assets_dir
 from when2ask_manip.planner.finetune import FinetuneConfig, train_lora
 from when2ask_manip.planner.planner import ADAPTER_DIR
 from when2ask_manip.planner.vocabulary import correct_option
+from when2ask_manip.skills.chain import run_chain
 
 # The training specs the shipped adapter was fine-tuned on (the split's first 32; it now holds
 # 1,000 layouts for the skills, whose translator outputs these already cover).

@@ -10,14 +10,14 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from mediator.env import MediatorConfig
-from mediator.evaluate import evaluate_chain, fixed_order_plan
-from mediator.handoff import handoff_matrix, matrix_markdown
-from mediator.vec_env import EngineConfig, VecMediatorEnv
-from skills.actor import ACTORS, shipped_skill_checkpoint
-from skills.evaluate import evaluate_skill
-from skills.skill_env import SKILLS
 from when2ask_manip.atomic import write_json_atomic, write_text_atomic
+from when2ask_manip.mediator.env import MediatorConfig
+from when2ask_manip.mediator.evaluate import evaluate_chain, fixed_order_plan
+from when2ask_manip.mediator.handoff import handoff_matrix, matrix_markdown
+from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
+from when2ask_manip.skills.actor import ACTORS, shipped_skill_checkpoint
+from when2ask_manip.skills.evaluate import evaluate_skill
+from when2ask_manip.skills.skill_env import SKILLS
 
 
 def _cached(path: Path, make, episodes: int) -> dict:

@@ -9,16 +9,16 @@ import argparse
 import json
 from pathlib import Path
 
-from mediator.baselines import HardCodedMediator
-from mediator.checkpoint import WhenToAskMediator, mediator_sizes
-from mediator.env import MediatorConfig, MediatorEnv
-from mediator.evaluate import evaluate
-from mediator.handoff_video import pick_handoff_failure, write_handoff_video
-from mediator.vec_env import EngineConfig, VecMediatorEnv
-from skills.actor import ACTORS, make_actor
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.mediator.baselines import HardCodedMediator
+from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
+from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
+from when2ask_manip.mediator.evaluate import evaluate
+from when2ask_manip.mediator.handoff_video import pick_handoff_failure, write_handoff_video
+from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
 from when2ask_manip.paths import assets_dir
 from when2ask_manip.planner import Planner, PlannerConfig
+from when2ask_manip.skills.actor import ACTORS, make_actor
 
 
 def main() -> None:

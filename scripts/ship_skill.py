@@ -8,16 +8,16 @@ import argparse
 import shlex
 from pathlib import Path
 
-from skills.actor import shipped_skill_checkpoint
-from skills.checkpoint import load_skill_policy, save_skill, skill_payload
-from skills.evaluate import evaluate_skill
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.skills.actor import shipped_skill_checkpoint
+from when2ask_manip.skills.checkpoint import load_skill_policy, save_skill, skill_payload
+from when2ask_manip.skills.evaluate import evaluate_skill
 
 _DEFAULT_FLAGS = {"subprocess": True, "resume": False}
 
 
 def _train_command(config: dict) -> str:
-    from skills.train import TrainSkillConfig
+    from when2ask_manip.skills.train import TrainSkillConfig
 
     defaults = TrainSkillConfig()
     flags = []

@@ -6,8 +6,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from skills.evaluate import evaluate_skill
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.skills.evaluate import evaluate_skill
 
 
 def main() -> None:

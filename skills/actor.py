@@ -4,16 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from skills.base import Skill
-from skills.checkpoint import load_skill_policy
-from skills.experts import scripted_skill
-from skills.learned import LearnedSkill
-from skills.policy import SkillPolicy
-from skills.skill_env import SKILLS, skill_of
 from when2ask_manip.options import Option
 from when2ask_manip.paths import assets_dir
-
-ACTORS = ("scripted", "learned")
+from when2ask_manip.skills.base import Skill
+from when2ask_manip.skills.checkpoint import load_skill_policy
+from when2ask_manip.skills.experts import scripted_skill
+from when2ask_manip.skills.learned import LearnedSkill
+from when2ask_manip.skills.names import ACTORS
+from when2ask_manip.skills.policy import SkillPolicy
+from when2ask_manip.skills.skill_env import SKILLS, skill_of
 
 
 def shipped_skill_checkpoint(skill: str) -> Path:

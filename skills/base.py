@@ -6,9 +6,9 @@ import abc
 
 import numpy as np
 
-from skills.termination import TIME_LIMITS, is_option_done
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
+from when2ask_manip.skills.termination import TIME_LIMITS, is_option_done
 from when2ask_manip.task import PrivilegedState
 
 

@@ -9,10 +9,10 @@ import numpy as np
 import torch
 import torchvision
 
-from skills.checkpoint import build_policy
-from skills.ppo import bc_updates
-from skills.rollout import Collector, make_vec_env
-from skills.skill_env import SkillEnvConfig
+from when2ask_manip.skills.checkpoint import build_policy
+from when2ask_manip.skills.ppo import bc_updates
+from when2ask_manip.skills.rollout import Collector, make_vec_env
+from when2ask_manip.skills.skill_env import SkillEnvConfig
 
 
 def _best(fn, repeats: int) -> float:

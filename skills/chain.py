@@ -7,11 +7,11 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from skills.base import Skill
-from skills.executor import OnStep, OptionExecutor
-from skills.experts import scripted_skill
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import TASK_ORDER, Option
+from when2ask_manip.skills.base import Skill
+from when2ask_manip.skills.executor import OnStep, OptionExecutor
+from when2ask_manip.skills.experts import scripted_skill
 
 
 @dataclass

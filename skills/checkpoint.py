@@ -8,12 +8,12 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from skills.learned import LearnedSkill
-from skills.policy import SkillPolicy
-from skills.skill_env import SKILL_ACTION_INDEX, SKILL_OPTIONS
 from when2ask_manip.atomic import torch_save_atomic
 from when2ask_manip.checkpoint_io import read_checkpoint
 from when2ask_manip.options import Option
+from when2ask_manip.skills.learned import LearnedSkill
+from when2ask_manip.skills.policy import SkillPolicy
+from when2ask_manip.skills.skill_env import SKILL_ACTION_INDEX, SKILL_OPTIONS
 from when2ask_manip.task import SENSOR_DIM
 
 FORMAT_VERSION = 1

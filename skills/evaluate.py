@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from skills.chain import wilson_interval
-from skills.checkpoint import check_render_size, load_skill_policy, skill_depth_size
-from skills.learned import SkillStepper
-from skills.skill_env import SKILL_ACTION_INDEX, SkillEnv, SkillEnvConfig
 from when2ask_manip.options import Option
+from when2ask_manip.skills.chain import wilson_interval
+from when2ask_manip.skills.checkpoint import check_render_size, load_skill_policy, skill_depth_size
+from when2ask_manip.skills.learned import SkillStepper
+from when2ask_manip.skills.skill_env import SKILL_ACTION_INDEX, SkillEnv, SkillEnvConfig
 from when2ask_manip.worker_pool import WorkerError, WorkerPool
 
 

@@ -9,10 +9,10 @@ from typing import Any
 
 import numpy as np
 
-from skills.base import Skill
-from skills.experts import ResetArmExpert
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
+from when2ask_manip.skills.base import Skill
+from when2ask_manip.skills.experts import ResetArmExpert
 
 RESET_ARM = "Reset Arm"  # the label of Reset Arm steps (in on_step calls and step counts)
 # on_step(env, label, reward, info) runs after every env step: the option's or Reset Arm's.

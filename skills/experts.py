@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from skills.base import Skill
-from skills.ik import ik_step
-from skills.termination import RESET_ARM_STEPS, ee_at_rest
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
 from when2ask_manip.scene import ARM_REST_QPOS
+from when2ask_manip.skills.base import Skill
+from when2ask_manip.skills.ik import ik_step
+from when2ask_manip.skills.termination import RESET_ARM_STEPS, ee_at_rest
 from when2ask_manip.specs import COUNTER_HEIGHT, PRE_APPROACH_STANDOFF
 from when2ask_manip.task import PrivilegedState
 

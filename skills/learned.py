@@ -7,12 +7,12 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from skills.base import Skill
-from skills.policy import SkillPolicy
-from skills.rollout import pool_depth
-from skills.skill_env import SKILL_OPTIONS, option_one_hot, skill_of, to_env_action
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
+from when2ask_manip.skills.base import Skill
+from when2ask_manip.skills.policy import SkillPolicy
+from when2ask_manip.skills.rollout import pool_depth
+from when2ask_manip.skills.skill_env import SKILL_OPTIONS, option_one_hot, skill_of, to_env_action
 
 HOLDING_SENSOR = 10  # sensors[10]: is-holding (0/1)
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from skills.policy import SkillPolicy
-from skills.rollout import Rollout
+from when2ask_manip.skills.policy import SkillPolicy
+from when2ask_manip.skills.rollout import Rollout
 
 
 @dataclass(frozen=True)

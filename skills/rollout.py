@@ -8,8 +8,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from skills.policy import SkillPolicy
-from skills.skill_env import SkillEnv, SkillEnvConfig
+from when2ask_manip.skills.policy import SkillPolicy
+from when2ask_manip.skills.skill_env import SkillEnv, SkillEnvConfig
 
 
 def make_vec_env(config: SkillEnvConfig, num_envs: int, seed: int,

@@ -9,15 +9,20 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from skills.executor import OptionExecutor
-from skills.experts import NavigateExpert, PickExpert, PlaceExpert
-from skills.termination import TIME_LIMITS, ee_at_rest, is_option_done, navigate_succeeded
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.floorplan import GeodesicField
 from when2ask_manip.options import Option
+from when2ask_manip.skills.executor import OptionExecutor
+from when2ask_manip.skills.experts import NavigateExpert, PickExpert, PlaceExpert
+from when2ask_manip.skills.names import SKILLS
+from when2ask_manip.skills.termination import (
+    TIME_LIMITS,
+    ee_at_rest,
+    is_option_done,
+    navigate_succeeded,
+)
 from when2ask_manip.task import SENSOR_DIM, PrivilegedState
 
-SKILLS = ("navigate", "pick", "place")
 PICK_TEACHERS = ("phased", "funnel")  # see PickExpert
 OPTIONS = list(Option)
 # Which slices of the 12-d env action each skill drives (the rest is held: no base motion for

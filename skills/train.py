@@ -12,8 +12,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from skills.checkpoint import build_policy, load_skill_policy, save_skill, skill_payload
-from skills.ppo import (
+from when2ask_manip.atomic import write_atomic, write_json_atomic
+from when2ask_manip.paths import git_sha
+from when2ask_manip.skills.checkpoint import (
+    build_policy,
+    load_skill_policy,
+    save_skill,
+    skill_payload,
+)
+from when2ask_manip.skills.ppo import (
     PPOConfig,
     bc_updates,
     columns,
@@ -21,10 +28,8 @@ from skills.ppo import (
     ppo_update,
     refresh_states,
 )
-from skills.rollout import Collector, Rollout, make_vec_env
-from skills.skill_env import SkillEnvConfig
-from when2ask_manip.atomic import write_atomic, write_json_atomic
-from when2ask_manip.paths import git_sha
+from when2ask_manip.skills.rollout import Collector, Rollout, make_vec_env
+from when2ask_manip.skills.skill_env import SkillEnvConfig
 
 
 @dataclass(frozen=True)

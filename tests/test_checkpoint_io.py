@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import torch
 
-from mediator.checkpoint import load_asking_policy
-from skills.actor import shipped_skill_checkpoint
-from skills.checkpoint import load_skill_policy
 from when2ask_manip.cli import main
+from when2ask_manip.mediator.checkpoint import load_asking_policy
+from when2ask_manip.skills.actor import shipped_skill_checkpoint
+from when2ask_manip.skills.checkpoint import load_skill_policy
 
 
 def _bad_files(tmp_path) -> dict:

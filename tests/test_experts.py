@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skills.chain import run_chain, summarize
-from skills.experts import GRIP_OPEN, NavigateExpert, PickExpert
-from skills.termination import is_option_done
 from when2ask_manip.options import Option
+from when2ask_manip.skills.chain import run_chain, summarize
+from when2ask_manip.skills.experts import GRIP_OPEN, NavigateExpert, PickExpert
+from when2ask_manip.skills.termination import is_option_done
 from when2ask_manip.task import STAGE_REWARDS
 
 

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from mediator.baselines import AlwaysMediator, HardCodedMediator, RandomMediator
-from mediator.env import ASK, NOT_ASK, MediatorConfig, MediatorEnv
-from mediator.evaluate import run_episode
+from when2ask_manip.mediator.baselines import AlwaysMediator, HardCodedMediator, RandomMediator
+from when2ask_manip.mediator.env import ASK, NOT_ASK, MediatorConfig, MediatorEnv
+from when2ask_manip.mediator.evaluate import run_episode
 from when2ask_manip.options import Option
 from when2ask_manip.planner.vocabulary import correct_option
 

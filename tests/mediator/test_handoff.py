@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import pytest
 
-from mediator.handoff import chain_handoffs, handoff_matrix, matrix_markdown, own_start_rates
+from when2ask_manip.mediator.handoff import (
+    chain_handoffs,
+    handoff_matrix,
+    matrix_markdown,
+    own_start_rates,
+)
 
 ORDER = ["Navigate(table)", "Pick(apple)", "Navigate(sink)", "Place(apple, sink)"]
 

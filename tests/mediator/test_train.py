@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from mediator.checkpoint import WhenToAskMediator, mediator_sizes
-from mediator.train import TrainMediatorConfig, train_mediator
+from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
+from when2ask_manip.mediator.train import TrainMediatorConfig, train_mediator
 
 
 def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
@@ -33,7 +33,7 @@ def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
 
 
 def test_never_baseline_trains_and_loads(tmp_path):
-    from mediator.checkpoint import NeverMediator
+    from when2ask_manip.mediator.checkpoint import NeverMediator
 
     config = TrainMediatorConfig(total_steps=64, num_envs=1, workers=0, n_steps=64, batch_size=32,
                                  depth_size=32, out_dir=str(tmp_path), method="never")
@@ -49,7 +49,7 @@ def test_never_baseline_trains_and_loads(tmp_path):
 
 
 def test_smoothed_curves_average_the_last_episodes():
-    from mediator.train import smoothed_curves
+    from when2ask_manip.mediator.train import smoothed_curves
 
     curves = [{"step": 64 * (k + 1), "episodes": n, "stage1": v, "stage2": v, "stage3": v,
                "interactions": 10 * v} for k, (n, v) in enumerate([(2, 0.0), (2, 1.0), (4, 0.5)])]

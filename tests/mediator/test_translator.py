@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from mediator.translator import translate
-from skills.chain import run_chain
+from when2ask_manip.mediator.translator import translate
 from when2ask_manip.options import Option
 from when2ask_manip.planner import vocabulary as V
+from when2ask_manip.skills.chain import run_chain
 
 
 def test_facts_follow_the_episode(physics_env):

@@ -9,12 +9,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mediator.baselines import HardCodedMediator, RandomMediator
-from mediator.bench import rule_planner
-from mediator.env import MediatorConfig, MediatorEnv
-from mediator.evaluate import episode_schedule, evaluate
-from mediator.vec_env import EngineConfig, VecMediatorEnv
-from skills.actor import make_actor
+from when2ask_manip.mediator.baselines import HardCodedMediator, RandomMediator
+from when2ask_manip.mediator.bench import rule_planner
+from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
+from when2ask_manip.mediator.evaluate import episode_schedule, evaluate
+from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
+from when2ask_manip.skills.actor import make_actor
 from when2ask_manip.worker_pool import WorkerError
 
 SMALL = MediatorConfig(split="test", depth_size=32, max_episode_steps=120)
@@ -123,7 +123,7 @@ def test_in_process_learned_skills_match_the_engine_interface():
 def test_sb3_ppo_trains_on_the_engine_with_the_learned_actor():
     from stable_baselines3 import PPO
 
-    from mediator.policy import POLICY_KWARGS
+    from when2ask_manip.mediator.policy import POLICY_KWARGS
 
     venv = VecMediatorEnv(rule_planner, SMALL, actor="learned",
                           engine=EngineConfig(num_envs=4, workers=2))
@@ -157,7 +157,7 @@ def test_asking_policy_frames_are_block_averaged_from_the_skills_render():
 
 
 def test_the_fixed_order_chain_records_how_each_option_ended():
-    from mediator.evaluate import evaluate_chain, fixed_order_plan
+    from when2ask_manip.mediator.evaluate import evaluate_chain, fixed_order_plan
 
     venv = VecMediatorEnv(fixed_order_plan, MediatorConfig(split="test", depth_size=32),
                           engine=EngineConfig(num_envs=1, workers=0))

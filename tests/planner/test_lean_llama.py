@@ -39,7 +39,13 @@ def test_lean_logits_equal_transformers_with_and_without_a_prefix(plain):
                                    torch.finfo(got.dtype).min)
         tail, _ = lean.forward(ids[cut:], torch.arange(cut, n), mask, past,
                                rows=torch.arange(n - cut))
-        assert torch.equal(tail, want[cut:])
+        # Against transformers' own cached forward: bf16 attention over a cached prefix rounds
+        # differently from the full-sequence forward on some CPUs (0.53 apart on an AMD EPYC,
+        # equal on the CI machine), in transformers as in the lean path.
+        first = plain.model(ids[None, :cut], use_cache=True)
+        hf_tail = plain.model(ids[None, cut:], past_key_values=first.past_key_values).logits[0]
+        assert torch.equal(tail, hf_tail)
+        assert torch.equal(tail.argmax(-1), want[cut:].argmax(-1))
 
 
 def test_a_prefix_forward_needs_a_mask(plain):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from skills.evaluate import evaluate_skill
+from when2ask_manip.skills.evaluate import evaluate_skill
 
 
 def test_scripted_navigate_from_handoff_starts_is_reported():
@@ -41,7 +41,7 @@ def test_bad_sizes_are_named(field, value):
 
 
 def test_a_render_the_skill_cannot_read_names_both_sizes():
-    from skills.actor import shipped_skill_checkpoint
+    from when2ask_manip.skills.actor import shipped_skill_checkpoint
 
     with pytest.raises(ValueError, match=r"depth_size=48 .*reads 32x32.*trained on 128x128"):
         evaluate_skill("navigate", shipped_skill_checkpoint("navigate"), 1, depth_size=48)
@@ -52,7 +52,7 @@ def test_shipped_navigate_reads_64_and_128_renders_alike():
     """The render size is the host's choice among multiples of the policy's input (32): the
     shipped Navigate, trained on 128x128 renders, succeeds about as often on 64x64 ones
     (measured: 15 of the same 20 test episodes at both)."""
-    from skills.actor import shipped_skill_checkpoint
+    from when2ask_manip.skills.actor import shipped_skill_checkpoint
 
     path = shipped_skill_checkpoint("navigate")
     hits = {s: sum(e["success"] for e in evaluate_skill("navigate", path, 10, seed=0,

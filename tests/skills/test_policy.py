@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from skills.checkpoint import (
+from when2ask_manip.options import Option
+from when2ask_manip.skills.checkpoint import (
     LearnedSkill,
     build_policy,
     load_skill,
@@ -14,9 +15,8 @@ from skills.checkpoint import (
     save_skill,
     skill_payload,
 )
-from skills.policy import DepthResNet
-from skills.skill_env import option_one_hot
-from when2ask_manip.options import Option
+from when2ask_manip.skills.policy import DepthResNet
+from when2ask_manip.skills.skill_env import option_one_hot
 
 T, B = 6, 3
 
@@ -118,7 +118,7 @@ def test_navigate_skill_rejects_a_pick_option(policy):
 
 def test_refresh_states_chains_chunks_in_collection_order(policy):
     """Chunk r + 1 of env i starts from the state chunk r of env i ended in."""
-    from skills.ppo import refresh_states
+    from when2ask_manip.skills.ppo import refresh_states
 
     n, T2 = 2, 4
     obs = _obs(T2, 2 * n, seed=3)

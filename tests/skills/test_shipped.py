@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from skills.actor import make_actor, shipped_skill_checkpoint
-from skills.checkpoint import load_skill
-from skills.evaluate import evaluate_skill
 from when2ask_manip.options import Option
+from when2ask_manip.skills.actor import make_actor, shipped_skill_checkpoint
+from when2ask_manip.skills.checkpoint import load_skill
+from when2ask_manip.skills.evaluate import evaluate_skill
 
 EPISODES = {"navigate": 6, "pick": 6, "place": 20}
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skills.experts import HOVER_HEIGHT, PickExpert, funnel_target
-from skills.skill_env import NAV_POS_TOLERANCE, SkillEnv, SkillEnvConfig
 from when2ask_manip.options import Option
+from when2ask_manip.skills.experts import HOVER_HEIGHT, PickExpert, funnel_target
+from when2ask_manip.skills.skill_env import NAV_POS_TOLERANCE, SkillEnv, SkillEnvConfig
 
 
 @pytest.fixture(scope="module")

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skills.termination import NAV_MAX_BEARING, NAV_MAX_DISTANCE, navigate_succeeded
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
+from when2ask_manip.skills.termination import NAV_MAX_BEARING, NAV_MAX_DISTANCE, navigate_succeeded
 
 
 def _sensors(option: Option, dist: float, bearing: float) -> np.ndarray:

@@ -8,8 +8,13 @@ import numpy as np
 import pytest
 import torch
 
-from skills.checkpoint import build_policy, load_skill_policy, save_skill, skill_payload
-from skills.train import TrainSkillConfig, load_dagger_data, train_skill
+from when2ask_manip.skills.checkpoint import (
+    build_policy,
+    load_skill_policy,
+    save_skill,
+    skill_payload,
+)
+from when2ask_manip.skills.train import TrainSkillConfig, load_dagger_data, train_skill
 
 
 def _config(tmp_path, **kw) -> TrainSkillConfig:
@@ -170,7 +175,7 @@ def test_an_interrupted_run_resumes_to_the_uninterrupted_result(tmp_path, monkey
                                                                 fail_at_call):
     """Killed inside a round (its data on disk, its checkpoint not) or at the polish's start,
     then resumed: the same data, counters and weights as a run that was never stopped."""
-    import skills.train as train_module
+    import when2ask_manip.skills.train as train_module
 
     kw = dict(dagger_rounds=2, warm_start_steps=128, polish_updates=4, ppo_steps=0)
     whole = train_skill(_config(tmp_path, out_dir=str(tmp_path / "whole"), **kw))

@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass
 from when2ask_manip.options import TASK_ORDER, Option
 from when2ask_manip.paths import assets_dir
 from when2ask_manip.planner.cache import ResponseCache, cache_key
+from when2ask_manip.planner.local_model import DTYPES
 from when2ask_manip.planner.option_tree import SCORINGS
 from when2ask_manip.planner.parsing import parse_option
 from when2ask_manip.planner.prompts import (
@@ -73,8 +74,18 @@ class PlannerConfig:
             raise ValueError(f"scoring={self.scoring!r}; allowed: {SCORINGS}")
         if self.http_scoring not in HTTP_SCORING:
             raise ValueError(f"http_scoring={self.http_scoring!r}; allowed: {HTTP_SCORING}")
-        if not isinstance(self.max_retries, int) or self.max_retries < 0:
-            raise ValueError(f"max_retries={self.max_retries!r}; it must be an int >= 0")
+        for name in ("max_retries", "http_retries"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f"{name}={value!r}; it must be an int >= 0")
+        if self.threads is not None and (isinstance(self.threads, bool) or
+                                         not isinstance(self.threads, int) or self.threads < 1):
+            raise ValueError(f"threads={self.threads!r}; it must be an int >= 1 or None")
+        if isinstance(self.timeout_s, bool) or not isinstance(self.timeout_s, (int, float)) or \
+                not 0 < self.timeout_s < float("inf"):
+            raise ValueError(f"timeout_s={self.timeout_s!r}; it must be a finite number > 0")
+        if self.dtype not in DTYPES:
+            raise ValueError(f"dtype={self.dtype!r}; allowed: {DTYPES}")
 
 
 @dataclass(frozen=True)

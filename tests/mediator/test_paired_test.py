@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from when2ask_manip.paired_test import mcnemar_exact, paired_test
+from when2ask_manip.mediator.paired_test import mcnemar_exact, paired_test
 
 
 @pytest.mark.parametrize("only_a,only_b,p", [
@@ -39,7 +39,7 @@ def test_unpaired_records_are_refused():
 
 
 def test_table_reports_each_methods_p_value_against_hardcoded():
-    from when2ask_manip.results_table import results_table
+    from when2ask_manip.mediator.results_table import results_table
 
     def report(method, flags):
         eps = [{**r, "stage1": r["stage3"], "stage2": r["stage3"], "interactions": 4,

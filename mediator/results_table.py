@@ -7,7 +7,7 @@ import io
 import json
 from pathlib import Path
 
-from when2ask_manip.paired_test import paired_test
+from when2ask_manip.mediator.paired_test import paired_test
 
 REFERENCE = "hardcoded"  # the paired test compares each method with this one, on Stage3
 

@@ -1,0 +1,83 @@
+"""The methods the benchmark compares, in one registry: their asking policies, the shipped
+checkpoints and the files a training run writes, plus a user's own policy (`module:factory` or
+an SB3 `.zip`)."""
+
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from when2ask_manip.paths import assets_dir
+
+if TYPE_CHECKING:  # the policies import torch and the env: only when one is made
+    from when2ask_manip.mediator.baselines import AskingPolicy
+
+METHODS = ("hardcoded", "always", "random", "never", "when2ask")  # Table 2's rows
+LEARNED = ("when2ask", "never")  # the methods with a trained checkpoint
+SHIPPED_FILES = {"when2ask": "when2ask_asking_policy.pt", "never": "never_policy.pt"}
+RUN_FILES = {"when2ask": "asking_policy.pt", "never": "never_policy.pt"}  # in a run's out dir
+RANDOM_ASK_PROB = 0.5  # the Random baseline's chance to ask at each step
+
+
+def check_method(method: str) -> None:
+    if method not in METHODS:
+        raise ValueError(f"method={method!r} is not allowed; use one of {METHODS}")
+
+
+def shipped_policy(method: str) -> Path:
+    """Where a learned method's checkpoint ships: assets/checkpoints/<SHIPPED_FILES[method]>."""
+    if method not in LEARNED:
+        raise ValueError(f"method={method!r} has no checkpoint; the learned ones are {LEARNED}")
+    return assets_dir() / "checkpoints" / SHIPPED_FILES[method]
+
+
+def make_policy(method: str, seed: int = 0, checkpoint: str | Path | None = None,
+                deterministic: bool = False) -> AskingPolicy:
+    """The asking policy of a built-in method; the learned ones load `checkpoint` (default:
+    the shipped file) and sample their actions unless `deterministic`."""
+    from when2ask_manip.mediator.baselines import AlwaysMediator, HardCodedMediator, RandomMediator
+    from when2ask_manip.mediator.checkpoint import NeverMediator, WhenToAskMediator
+
+    check_method(method)
+    if method not in LEARNED:
+        return {"hardcoded": HardCodedMediator, "always": AlwaysMediator,
+                "random": lambda: RandomMediator(RANDOM_ASK_PROB, seed)}[method]()
+    path = Path(checkpoint) if checkpoint is not None else shipped_policy(method)
+    if not path.is_file():
+        raise ValueError(f"checkpoint {str(path)!r} does not exist; train one with "
+                         f"when2ask-manip train-mediator --method {method}")
+    cls = NeverMediator if method == "never" else WhenToAskMediator
+    return cls(path, deterministic)
+
+
+def user_policy(spec: str, deterministic: bool = False) -> AskingPolicy:
+    """A user's asking policy: `package.module:factory` (factory() returns an AskingPolicy) or
+    the path of a stable-baselines3 `.zip` trained on the mediator env (ask/keep actions)."""
+    from when2ask_manip.mediator.baselines import AskingPolicy
+    from when2ask_manip.mediator.checkpoint import SB3Mediator
+
+    if spec.endswith(".zip"):
+        if not Path(spec).is_file():
+            raise ValueError(f"--policy {spec!r}: no such file")
+        return SB3Mediator(Path(spec), deterministic)
+    module_name, sep, attr = spec.partition(":")
+    if not sep or not module_name or not attr:
+        raise ValueError(f"--policy {spec!r} is not allowed; give package.module:factory or a "
+                         "stable-baselines3 .zip")
+    if os.getcwd() not in sys.path:  # a module in the current folder, as uvicorn finds apps
+        sys.path.insert(0, os.getcwd())
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as err:
+        raise ValueError(f"--policy {spec!r}: cannot import {module_name!r} ({err})") from err
+    factory = getattr(module, attr, None)
+    if not callable(factory):
+        raise ValueError(f"--policy {spec!r}: {module_name} has no callable {attr!r}")
+    policy = factory()
+    if not isinstance(policy, AskingPolicy):
+        raise ValueError(f"--policy {spec!r}: {attr}() returned {type(policy).__name__}, not an "
+                         "AskingPolicy (when2ask_manip.mediator.baselines)")
+    return policy

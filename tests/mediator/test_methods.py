@@ -1,0 +1,115 @@
+"""The method registry and users' own policies: module:factory (the docs' example, run
+end to end through evaluate) and SB3 .zip files."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from when2ask_manip.cli import main
+from when2ask_manip.mediator.baselines import HardCodedMediator
+from when2ask_manip.mediator.checkpoint import SB3Mediator
+from when2ask_manip.mediator.env import MediatorConfig, observation_space
+from when2ask_manip.mediator.methods import (
+    LEARNED,
+    METHODS,
+    make_policy,
+    shipped_policy,
+    user_policy,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def docs_example() -> str:
+    text = (ROOT / "docs" / "policies.md").read_text()
+    return re.search(r"```python\n(.*?)```", text, re.S).group(1)
+
+
+def test_every_method_builds_and_the_learned_ones_ship():
+    for method in METHODS:
+        policy = make_policy(method, seed=3)
+        assert policy.name == method
+    for method in LEARNED:
+        assert shipped_policy(method).is_file()
+    with pytest.raises(ValueError, match="'oracle' is not allowed"):
+        make_policy("oracle")
+    with pytest.raises(ValueError, match="has no checkpoint"):
+        shipped_policy("always")
+    with pytest.raises(ValueError, match="does not exist"):
+        make_policy("when2ask", checkpoint="/nonexistent/policy.pt")
+
+
+def test_the_docs_example_runs_through_evaluate(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "my_policy_for_test.py").write_text(docs_example())
+    out = tmp_path / "mine.json"
+    assert main(["evaluate", "--policy", "my_policy_for_test:make", "--episodes", "2",
+                 "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert report["method"] == "ask-every-25" and report["policy"] == "my_policy_for_test:make"
+    assert len(report["episodes"]) == 2
+    for ep in report["episodes"]:
+        # Each option it ran began with an ask, and an option still running after its 25th,
+        # 50th, ... step was asked about again there.
+        options = ep["options"]
+        again = sum((t["steps"] - 1) // 25 for t in options if t["steps"] > 0)
+        assert ep["interactions"] >= len(options) + again
+        assert again > 0  # the policy did more than Hard-coded would (options run > 25 steps)
+
+
+def test_bad_policy_specs_are_one_clear_line(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "not_a_policy.py").write_text("def make():\n    return 42\n")
+    cases = [("no_colon", "give package.module:factory"),
+             ("no_such_module_xyz:make", "cannot import 'no_such_module_xyz'"),
+             ("not_a_policy:missing", "has no callable 'missing'"),
+             ("not_a_policy:make", "returned int, not an AskingPolicy"),
+             (str(tmp_path / "absent.zip"), "no such file")]
+    for spec, message in cases:
+        with pytest.raises(ValueError, match=re.escape(message)):
+            user_policy(spec)
+    junk = tmp_path / "junk.zip"
+    junk.write_bytes(b"not a zip at all")
+    with pytest.raises(ValueError, match="not a stable-baselines3 PPO file"):
+        user_policy(str(junk))
+
+
+class _SpacesOnly(gym.Env):
+    """The mediator's spaces, to build and save an untrained SB3 model (never stepped)."""
+
+    def __init__(self, action_n: int = 2) -> None:
+        self.observation_space = observation_space(MediatorConfig(depth_size=32))
+        self.action_space = gym.spaces.Discrete(action_n)
+
+    def reset(self, *, seed=None, options=None):
+        return self.observation_space.sample(), {}
+
+    def step(self, action):
+        return self.observation_space.sample(), 0.0, True, False, {}
+
+
+def test_an_sb3_zip_is_an_asking_policy(tmp_path):
+    from stable_baselines3 import PPO
+
+    from when2ask_manip.mediator.policy import AskingFeatures
+
+    model = PPO("MultiInputPolicy", _SpacesOnly(), n_steps=8, batch_size=8, device="cpu",
+                policy_kwargs={"features_extractor_class": AskingFeatures})
+    path = tmp_path / "mine.zip"
+    model.save(path)
+    policy = user_policy(str(path), deterministic=True)
+    assert isinstance(policy, SB3Mediator) and policy.name == "sb3:mine"
+    assert policy.meta["observation_shapes"]["depth"] == [5, 32, 32]
+    obs = {k: np.stack([v, v]) for k, v in model.observation_space.sample().items()}
+    want = [int(a) for a in model.predict(obs, deterministic=True)[0]]
+    assert policy.act_batch(obs, [{}, {}], [0, 1]) == want
+    PPO("MultiInputPolicy", _SpacesOnly(action_n=4), device="cpu").save(tmp_path / "opt.zip")
+    with pytest.raises(ValueError, match="takes Discrete\\(2\\)"):
+        user_policy(str(tmp_path / "opt.zip"))
+    assert HardCodedMediator().name == "hardcoded"

@@ -1,0 +1,65 @@
+"""Config dataclasses -> flags: types, docs as help, aliases, and the generated planner flags."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+
+import pytest
+
+from when2ask_manip.cli import build_parser
+from when2ask_manip.config_args import _field_docs, add_config_args, config_from_args
+from when2ask_manip.planner import PlannerConfig
+
+
+@dataclass(frozen=True)
+class Example:
+    """A config."""
+
+    rate: float = 0.5  # a share, 50 % by default
+    # the leading comment of a field without one on its line
+    name: str | None = None
+    count: int = 3  # how many, with a doc that
+    # goes on below its line
+    loud: bool = True  # say so
+
+
+def parse(argv, **kwargs):
+    p = argparse.ArgumentParser()
+    add_config_args(p, Example, **kwargs)
+    return config_from_args(Example, p.parse_args(argv)), p
+
+
+def test_fields_become_typed_flags_with_their_docs():
+    cfg, p = parse(["--rate", "0.25", "--name", "x", "--count", "7", "--no-loud"])
+    assert cfg == Example(rate=0.25, name="x", count=7, loud=False)
+    assert parse(["--name", "none"])[0].name is None
+    docs = _field_docs(Example)
+    assert docs["name"] == "the leading comment of a field without one on its line"
+    assert docs["count"] == "how many, with a doc that goes on below its line"
+    assert "50 % by default" in p.format_help()  # a % in a doc is not a format directive
+    with pytest.raises(SystemExit):
+        parse(["--count", "many"])
+
+
+def test_aliases_choices_and_a_subset():
+    cfg, _ = parse(["--quiet", "--n", "2"], aliases={"--quiet": ("loud", False), "--n": "count"})
+    assert cfg.loud is False and cfg.count == 2
+    with pytest.raises(SystemExit):
+        parse(["--count", "4"], choices={"count": (1, 2, 3)})
+    cfg, p = parse([], only=("rate",))
+    assert cfg == Example() and "--count" not in p.format_help()
+
+
+def test_every_planner_field_is_a_flag_of_plan_and_the_old_spellings_still_work():
+    sub = next(a for a in build_parser("plan")._actions
+               if isinstance(a, argparse._SubParsersAction))
+    plan = sub.choices["plan"]
+    text = plan.format_help()
+    from dataclasses import fields
+    for f in fields(PlannerConfig):
+        assert "--" + f.name.replace("_", "-") in text, f.name
+    args = plan.parse_args(["--facts", "[]", "--untuned", "--lenient", "--cache", "c.json",
+                            "--timeout", "3"])
+    cfg = config_from_args(PlannerConfig, args)
+    assert (cfg.tuned, cfg.strict, cfg.cache_path, cfg.timeout_s) == (False, False, "c.json", 3.0)

@@ -1,0 +1,237 @@
+"""The commands that run episodes or read their results: demo, render-scene, evaluate,
+eval-skill, table."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from when2ask_manip.cli.args import (
+    add_engine_args,
+    engine_config,
+    nonneg_int,
+    out_file,
+    positive_int,
+)
+from when2ask_manip.cli.planner import add_planner_args, planner_config
+from when2ask_manip.mediator.methods import METHODS
+from when2ask_manip.skills.names import ACTORS, SKILLS
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from when2ask_manip.mediator.demo import DemoConfig, run_demo
+
+    methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
+    summary = run_demo(DemoConfig(episodes=args.episodes, seed=args.seed, out_dir=args.out_dir,
+                                  methods=methods, actor=args.actor, video=not args.no_video,
+                                  num_envs=args.num_envs, workers=args.workers,
+                                  torch_threads=args.torch_threads))
+    print(summary["table"])
+    print(f"results: {args.out_dir / 'results.json'} (and one JSON per method)")
+    if summary["curves"]:
+        print(f"curves:  {summary['curves']}")
+    if summary["video"]:
+        kind = "a hand-off failure" if summary["video"]["handoff_failure"] else \
+            "no hand-off failure found; episode 0"
+        print(f"video:   {summary['video']['path']} ({kind})")
+    return 0
+
+
+def _render_scene(args: argparse.Namespace) -> int:
+    import imageio.v2 as imageio
+
+    from when2ask_manip.env import PickPlaceEnv
+
+    env = PickPlaceEnv(split=args.split, spec_index=args.spec_index, use_depth=False,
+                       render_mode="rgb_array", render_width=args.width,
+                       render_height=args.height)
+    env.reset(seed=args.seed)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    imageio.imwrite(args.out, env.render_camera(args.camera))
+    env.close()
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from when2ask_manip.atomic import JsonLines, episodes_log_path, write_json_atomic
+    from when2ask_manip.mediator.checkpoint import mediator_sizes
+    from when2ask_manip.mediator.env import MediatorConfig
+    from when2ask_manip.mediator.evaluate import episode_schedule, evaluate
+    from when2ask_manip.mediator.methods import make_policy, user_policy
+    from when2ask_manip.mediator.vec_env import VecMediatorEnv
+    from when2ask_manip.planner import Planner
+
+    if (args.method is None) == (args.policy is None):
+        raise ValueError("give one of --method (a built-in method) and --policy (your own)")
+    engine = engine_config(args)  # a bad --num-envs fails here, before anything loads
+    episode_schedule(args.episodes, args.seed, args.split)
+    engine.num_envs = min(engine.num_envs, args.episodes)  # no env without an episode
+    planner_cfg = planner_config(args)
+    if args.policy is not None:
+        policy = user_policy(args.policy, args.deterministic)
+    else:
+        policy = make_policy(args.method, args.seed, args.checkpoint, args.deterministic)
+    never = args.method == "never"
+    planner = None if never else Planner(planner_cfg)
+    meta = getattr(policy, "meta", None)
+    sizes = mediator_sizes(meta) if meta else {}  # what a trained policy was trained on
+    env = VecMediatorEnv(None if never else planner.plan,
+                         MediatorConfig(split=args.split, penalty=args.penalty,
+                                        mode="options" if never else "ask", **sizes),
+                         actor=args.actor, engine=engine,
+                         plan_many=None if never else planner.plan_many)
+    log = JsonLines(episodes_log_path(args.json)) if args.json else None
+    try:
+        report = evaluate(env, policy, args.episodes, args.seed, on_episode=log)
+    finally:
+        env.close()
+        if log is not None:
+            log.close()
+    if meta and args.deterministic:
+        report["method"] += " (argmax)"
+    if args.policy is not None:
+        report["policy"] = args.policy
+    report["actor"] = args.actor
+    report["depth_size"] = env.config.depth_size
+    report["planner"] = None if never else {
+        "model": planner.model_name, "interactions": planner.interactions,
+        "cache_hits": planner.cache_hits}
+    s = report["summary"]
+    print(f"{report['method']}: Stage1 {s['stage1_success']['mean']:.1%}  Stage2 "
+          f"{s['stage2_success']['mean']:.1%}  Stage3 {s['stage3_success']['mean']:.1%}  "
+          f"interactions {s['interactions']['mean']:.2f}  steps {s['steps']['mean']:.0f}")
+    if args.json:
+        write_json_atomic(args.json, report)
+        print(f"wrote {args.json} (episodes as they finished: {log.path})")
+    return 0
+
+
+def _eval_skill(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from when2ask_manip.atomic import JsonLines, episodes_log_path, write_json_atomic
+    from when2ask_manip.skills.actor import shipped_skill_checkpoint
+    from when2ask_manip.skills.evaluate import evaluate_skill
+
+    if args.scripted and args.random:
+        raise ValueError("--scripted and --random are exclusive: pick one actor")
+    actor = ("scripted" if args.scripted else "random" if args.random
+             else args.checkpoint or shipped_skill_checkpoint(args.skill))
+    log = JsonLines(episodes_log_path(args.out)) if args.out else None
+    # delay: a bad input fails before the bar would show, and its error stays one line.
+    with tqdm(total=args.episodes, desc=f"eval-skill {args.skill}", unit="ep", delay=2) as bar:
+        try:
+            report = evaluate_skill(args.skill, actor, args.episodes, args.seed, args.split,
+                                    depth_size=args.depth_size, threads=args.torch_threads,
+                                    nav_handoff_prob=args.nav_handoff_prob,
+                                    num_envs=args.num_envs, workers=args.workers,
+                                    progress=lambda record: (
+                                        bar.update(), log is not None and log(record)))
+        finally:
+            if log is not None:
+                log.close()
+    lo, hi = report["ci95"]
+    print(f"{args.skill} ({report['actor']}): success {report['success_rate']:.1%} "
+          f"[{lo:.1%}, {hi:.1%}] over {report['n']} {args.split} episodes, "
+          f"{report['mean_steps']:.0f} steps mean, {report['ms_per_step']:.1f} ms/step")
+    if args.out:
+        write_json_atomic(args.out, report)
+        print(f"wrote {args.out} (episodes as they finished: {log.path})")
+    if args.json:
+        print(json.dumps({k: v for k, v in report.items() if k != "episodes"}))
+    return 0
+
+
+def _table(args: argparse.Namespace) -> int:
+    from when2ask_manip.atomic import write_text_atomic
+    from when2ask_manip.mediator.results_table import load_report, results_table
+
+    markdown, csv_text = results_table([load_report(Path(p)) for p in args.results])
+    print(markdown)
+    if args.csv:
+        args.csv.parent.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(args.csv, csv_text)
+        print(f"wrote {args.csv}")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    demo = sub.add_parser("demo", help="the paper's comparison on held-out episodes: table, "
+                          "curves, hand-off video")
+    demo.add_argument("--episodes", type=positive_int, default=10,
+                      help="test episodes per method (10; the paper's protocol: 250)")
+    demo.add_argument("--seed", type=nonneg_int, default=0,
+                      help="reset seed of the first episode")
+    demo.add_argument("--out-dir", type=Path, default=Path("results/demo"))
+    demo.add_argument("--methods", default=",".join(METHODS),
+                      help="comma-separated subset of the five methods")
+    demo.add_argument("--actor", default="scripted", choices=ACTORS,
+                      help="skills: the scripted experts (default: they complete every "
+                      "stage they are given; the shipped learned skills still fail often, see "
+                      "the README) or the shipped learned checkpoints")
+    demo.add_argument("--no-video", action="store_true", help="skip the hand-off video")
+    add_engine_args(demo)
+    demo.set_defaults(func=_demo)
+
+    scene = sub.add_parser("render-scene", help="save an RGB picture of an episode's scene")
+    scene.add_argument("--split", default="test", choices=["train", "test"])
+    scene.add_argument("--spec-index", type=nonneg_int, default=0)
+    scene.add_argument("--seed", type=nonneg_int, default=0)
+    scene.add_argument("--camera", default="third_person",
+                       choices=["third_person", "overhead", "head_depth"])
+    scene.add_argument("--width", type=positive_int, default=960)
+    scene.add_argument("--height", type=positive_int, default=720)
+    scene.add_argument("--out", type=out_file(".png", ".jpg", ".jpeg"),
+                       default=Path("results/scene.png"))
+    scene.set_defaults(func=_render_scene)
+
+    ev = sub.add_parser("evaluate", help="run an asking policy on seeded held-out episodes")
+    who = ev.add_mutually_exclusive_group(required=True)
+    who.add_argument("--method", choices=METHODS, help="a built-in method")
+    who.add_argument("--policy", default=None,
+                     help="your own asking policy: package.module:factory (factory() returns "
+                          "an AskingPolicy) or a stable-baselines3 PPO .zip (docs/policies.md)")
+    ev.add_argument("--episodes", type=positive_int, default=20)
+    ev.add_argument("--split", default="test", choices=["train", "test"])
+    ev.add_argument("--seed", type=nonneg_int, default=0)
+    ev.add_argument("--penalty", type=float, default=0.1, help="lambda of eq. 1")
+    ev.add_argument("--json", type=out_file(".json"), default=None,
+                    help="write episodes and summary here")
+    ev.add_argument("--checkpoint", type=Path, default=None,
+                    help="when2ask / never: policy checkpoint (default: the shipped one)")
+    ev.add_argument("--deterministic", action="store_true",
+                    help="when2ask, never, --policy .zip: most likely action instead of a "
+                         "seeded sample")
+    ev.add_argument("--actor", default="scripted", choices=ACTORS,
+                    help="skills: scripted experts or the shipped learned checkpoints")
+    add_engine_args(ev)
+    add_planner_args(ev)
+    ev.set_defaults(func=_evaluate)
+
+    es = sub.add_parser("eval-skill", help="success rate of one skill on seeded test episodes")
+    es.add_argument("--skill", required=True, choices=SKILLS)
+    es.add_argument("--checkpoint", type=Path, default=None,
+                    help="skill checkpoint (default: the shipped one)")
+    es.add_argument("--scripted", action="store_true", help="evaluate the scripted expert")
+    es.add_argument("--random", action="store_true", help="evaluate uniform random actions")
+    es.add_argument("--episodes", type=positive_int, default=50)
+    es.add_argument("--seed", type=nonneg_int, default=0,
+                    help="reset seed of the first episode")
+    es.add_argument("--split", default="test", choices=["train", "test"])
+    es.add_argument("--json", action="store_true", help="one JSON object as the last line")
+    es.add_argument("--out", type=out_file(".json"), default=None,
+                    help="write the report with episodes")
+    es.add_argument("--depth-size", type=int, default=None,
+                    help="rendered depth side (default: the checkpoint's training size, 128)")
+    add_engine_args(es)
+    es.add_argument("--nav-handoff-prob", type=float, default=0.0,
+                    help="navigate: share of episodes that start where the chain hands over "
+                         "(after the scripted Pick or Place)")
+    es.set_defaults(func=_eval_skill)
+
+    table = sub.add_parser("table", help="combine evaluate JSON files into the paper's Table 2")
+    table.add_argument("results", nargs="+", help="JSON files written by evaluate --json")
+    table.add_argument("--csv", type=out_file(".csv"), default=None)
+    table.set_defaults(func=_table)

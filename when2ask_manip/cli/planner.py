@@ -1,0 +1,146 @@
+"""The planner's commands (plan, planner-eval, serve-llm) and its flags, generated from
+PlannerConfig."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+
+from when2ask_manip.cli.args import nonneg_int, out_file, positive_int
+from when2ask_manip.config_args import add_config_args, config_from_args
+from when2ask_manip.planner.local_model import DTYPES
+from when2ask_manip.planner.option_tree import SCORINGS
+from when2ask_manip.planner.planner import BACKENDS, CHOICES, HTTP_SCORING, PlannerConfig
+from when2ask_manip.planner.vocabulary import EVAL_PHRASINGS
+
+PLANNER_CHOICES = {"backend": BACKENDS, "choice": CHOICES, "scoring": SCORINGS,
+                   "http_scoring": HTTP_SCORING, "dtype": DTYPES}
+# The spellings these flags had before they were generated from PlannerConfig (docs use them).
+PLANNER_ALIASES = {"--untuned": ("tuned", False), "--lenient": ("strict", False),
+                   "--cache": "cache_path", "--timeout": "timeout_s"}
+PLANNER_TYPES = {"threads": positive_int, "max_retries": nonneg_int, "http_retries": nonneg_int}
+SERVED_FIELDS = ("model", "tuned", "adapter", "scoring", "dtype", "threads")  # serve-llm's
+
+
+def add_planner_args(p: argparse.ArgumentParser, only: tuple[str, ...] | None = None) -> None:
+    """PlannerConfig's fields as flags (`only`: a subset), in a group of their own."""
+    g = p.add_argument_group("planner (PlannerConfig)")
+    aliases = {flag: target for flag, target in PLANNER_ALIASES.items()
+               if only is None or (target if isinstance(target, str) else target[0]) in only}
+    add_config_args(g, PlannerConfig, only=only, choices=PLANNER_CHOICES, aliases=aliases,
+                    types=PLANNER_TYPES)
+
+
+def planner_config(args: argparse.Namespace) -> PlannerConfig:
+    return config_from_args(PlannerConfig, args)
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from when2ask_manip.options import Option
+    from when2ask_manip.planner import Planner
+    from when2ask_manip.planner.vocabulary import validate_facts
+
+    try:
+        facts = json.loads(args.facts)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"--facts {args.facts!r} is not a JSON list of strings ({err})") from err
+    current = Option.from_name(args.current) if args.current else None
+    config = planner_config(args)
+    validate_facts(facts, strict=config.strict)  # before the model loads: fail fast
+    planner = Planner(config)
+    result = planner.plan(facts, current)
+    if config.log_prompts:
+        print(result.prompt)
+    record = result.to_dict()
+    record["prompt"] = result.prompt if config.log_prompts else None
+    if args.json:
+        print(json.dumps(record))
+    else:
+        print(result.option.value)
+        print(f"raw={result.raw!r} latency={result.latency_s * 1000:.1f} ms "
+              f"prompt_tokens={result.prompt_tokens} completion_tokens="
+              f"{result.completion_tokens} cache_hit={result.cache_hit} "
+              f"fallback={result.fallback}")
+    return 0
+
+
+def _planner_eval(args: argparse.Namespace) -> int:
+    from when2ask_manip.atomic import write_json_atomic
+    from when2ask_manip.planner import Planner
+    from when2ask_manip.planner.evaluate import (
+        eval_queries,
+        evaluate_planner,
+        format_report,
+        load_training_facts,
+    )
+
+    phrasings = tuple(args.phrasings.split(","))
+    eval_queries(phrasings)  # a bad wording name fails here, before the model loads
+    config = planner_config(args)
+    with tempfile.TemporaryDirectory() as tmp:
+        # A fresh cache file: the first pass must be uncached, the second all hits.
+        planner = Planner(replace(config, cache_path=str(Path(tmp) / "cache.json")))
+        trained = load_training_facts(Path(planner.adapter)) if planner.adapter else None
+        report = evaluate_planner(planner, trained, phrasings)
+    print(format_report(report))
+    if args.out:
+        write_json_atomic(args.out, report)
+        print(f"wrote {args.out}")
+    if args.json:
+        print(json.dumps(report))
+    return 0
+
+
+def _serve_llm(args: argparse.Namespace) -> int:
+    import logging
+
+    from when2ask_manip.planner.local_model import LocalModel
+    from when2ask_manip.planner.planner import shipped_adapter
+    from when2ask_manip.planner.server import LLMServer
+
+    config = planner_config(args)  # the served fields' checks, before the port is bound
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    adapter = config.adapter
+    if adapter is None and config.model is None and config.tuned:
+        adapter = shipped_adapter()
+    # Bound before the model loads: a busy port is one line, at once.
+    server = LLMServer(None, args.host, args.port, scoring=config.scoring)
+    model = LocalModel(config.model, dtype=config.dtype, adapter=adapter,
+                       threads=config.threads)
+    server.model = model
+    print(f"serving {model.name} at http://{args.host}:{server.server_port}/v1", flush=True)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.server_close()
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    plan = sub.add_parser("plan", help="ask the planner for the next option once")
+    plan.add_argument("--facts", required=True, help='JSON list, e.g. \'["apple is visible"]\'')
+    plan.add_argument("--current", default=None, help="the running option (fallback)")
+    plan.add_argument("--json", action="store_true", help="one JSON object as the last line")
+    add_planner_args(plan)
+    plan.set_defaults(func=_plan)
+
+    peval = sub.add_parser("planner-eval", help="accuracy and latency over every situation")
+    peval.add_argument("--json", action="store_true", help="one JSON object as the last line")
+    peval.add_argument("--out", type=out_file(".json"), default=None,
+                       help="also write the report here")
+    peval.add_argument("--phrasings", default=",".join(EVAL_PHRASINGS),
+                       help="comma-separated fact wordings to ask in: train, heldout, fresh "
+                            "(fresh: written after the shipped adapter, never looked at to tune)")
+    add_planner_args(peval)
+    peval.set_defaults(func=_planner_eval)
+
+    serve = sub.add_parser("serve-llm", help="OpenAI-compatible server around the local model")
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8000, help="0 picks a free port")
+    add_planner_args(serve, only=SERVED_FIELDS)
+    serve.set_defaults(func=_serve_llm)
