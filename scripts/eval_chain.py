@@ -25,21 +25,30 @@ def main() -> None:
     parser.add_argument("--num-envs", type=int, default=8)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--torch-threads", type=int, default=2)
+    parser.add_argument("--checkpoint", action="append", default=[], metavar="SKILL=PATH",
+                        help="learned: this file for that skill instead of the shipped one "
+                             "(repeatable), e.g. navigate=runs/cand/skill_navigate.pt")
     parser.add_argument("--out", type=Path, default=None,
                         help="default: results/<actor>_chain.json")
     args = parser.parse_args()
+    checkpoints = {}
+    for item in args.checkpoint:
+        skill, sep, path = item.partition("=")
+        if not sep or not Path(path).is_file():
+            parser.error(f"--checkpoint {item!r}: give SKILL=PATH with an existing file")
+        checkpoints[skill] = Path(path)
     n = args.episodes or SPLIT_SIZES[args.split]
     out = args.out or Path(f"results/{args.actor}_chain.json")
     env = VecMediatorEnv(fixed_order_plan,
                          MediatorConfig(split=args.split, depth_size=args.depth_size),
-                         actor=args.actor,
+                         actor=args.actor, checkpoints=checkpoints or None,
                          engine=EngineConfig(args.num_envs, args.workers, args.torch_threads))
     try:
         summary = evaluate_chain(env, n, args.seed)
     finally:
         env.close()
     summary = {"split": args.split, "actor": args.actor, "depth_size": args.depth_size,
-               **summary}
+               "checkpoints": {k: str(v) for k, v in checkpoints.items()}, **summary}
     write_json_atomic(out, summary)
     print(json.dumps({k: v for k, v in summary.items() if k != "per_episode"}, indent=1))
     print(f"wrote {out}")

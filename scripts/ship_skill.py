@@ -34,6 +34,9 @@ def main() -> None:
     parser.add_argument("--checkpoint", default="last.pt", help="file in the run folder")
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=None,
+                        help="write the int8 file (and its JSON) here instead of the shipped "
+                             "assets/checkpoints/skill_<name>.pt: a candidate to compare first")
     parser.add_argument("--report", type=Path, default=None,
                         help="also write the shipped file's whole eval-skill report (episodes "
                              "included) here, e.g. for scripts/handoff_matrix.py to reuse")
@@ -41,7 +44,8 @@ def main() -> None:
     source = args.run / args.checkpoint
     policy, payload = load_skill_policy(source)
     skill = payload["skill"]
-    target = shipped_skill_checkpoint(skill)
+    target = args.out or shipped_skill_checkpoint(skill)
+    target.parent.mkdir(parents=True, exist_ok=True)
     slim = skill_payload(policy, skill, payload["config"], payload["step"], payload["git_sha"],
                          weights="int8", extra={"wall_s": payload.get("wall_s")})
     save_skill(target, slim)

@@ -133,6 +133,7 @@ def test_depth_matches_distance_to_a_wall(small_env):
     ({"control_hz": float("inf")}, "control_hz=inf"),
     ({"grasp_assist": "no"}, "grasp_assist='no'"),
     ({"use_depth": 1}, "use_depth=1"),
+    ({"depth_dtype": "int16"}, "depth_dtype='int16'"),
 ])
 def test_bad_config_raises_naming_the_value(kwargs, fragment):
     with pytest.raises(ValueError, match="allowed|must|divide") as err:
@@ -217,3 +218,32 @@ def test_make_max_episode_steps_is_gymnasiums_time_limit_within_the_env_horizon(
     own.reset(seed=0)
     assert [own.step(np.zeros(12))[3] for _ in range(3)] == [False, False, True]
     own.close()
+
+
+def test_uint8_depth_is_an_image_to_stock_sb3_policies():
+    """depth_dtype="uint8": the float depth times 255, rounded; SB3's check_env sees an image
+    (no warning) and a stock MultiInputPolicy puts a CNN on it instead of flattening it."""
+    import warnings
+
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+    from stable_baselines3.common.torch_layers import NatureCNN
+
+    floats = PickPlaceEnv(split="test", depth_size=64)
+    ints = PickPlaceEnv(split="test", depth_size=64, depth_dtype="uint8")
+    a, _ = floats.reset(seed=3)
+    b, _ = ints.reset(seed=3)
+    assert b["depth"].dtype == np.uint8 and ints.observation_space["depth"].contains(b["depth"])
+    np.testing.assert_array_equal(b["depth"], np.rint(a["depth"] * 255).astype(np.uint8))
+    assert b["depth"].max() > b["depth"].min()  # a real picture, not a constant
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sb3_check_env(ints, warn=True)
+    assert not [w for w in caught if "image" in str(w.message).lower()], \
+        [str(w.message) for w in caught]
+    model = PPO("MultiInputPolicy", ints, n_steps=8, batch_size=8, device="cpu")
+    assert isinstance(model.policy.features_extractor.extractors["depth"], NatureCNN)
+    with pytest.raises(ValueError, match="depth_dtype='int16' is not allowed"):
+        PickPlaceEnv(depth_dtype="int16")
+    floats.close()
+    ints.close()

@@ -8,6 +8,7 @@ from dataclasses import dataclass, fields
 from when2ask_manip.specs import SPLIT_SIZES, SPLITS
 
 RENDER_MODES = (None, "rgb_array")
+DEPTH_DTYPES = ("float32", "uint8")
 # Open-closed ranges of the numeric fields: outside them the robot freezes (no substeps), the
 # depth image goes constant, or the controller overflows, without any error.
 _RANGES = {
@@ -28,7 +29,10 @@ class PickPlaceConfig:
 
     depth_size: int = 256  # head depth image side in pixels (the paper's 256)
     use_depth: bool = True  # render the head depth camera; False drops "depth" from observations
-    split: str = "train"  # episode spec split: "train" (32 specs) or "test" (100 held out)
+    # "float32": depth in [0, 1]; "uint8": the same times 255, rounded, so that stock SB3
+    # image policies (MultiInputPolicy / CnnPolicy) see an image and use a CNN on it
+    depth_dtype: str = "float32"
+    split: str = "train"  # episode spec split: "train" (1,000 specs) or "test" (100 held out)
     spec_index: int | None = None  # fixed spec; None draws one per reset from the reset seed
     grasp_assist: bool = True  # attach the apple when the closed fingers hold it (magic grasp)
     render_mode: str | None = None  # None or "rgb_array" (third-person RGB with visual meshes)
@@ -57,6 +61,9 @@ class PickPlaceConfig:
                 or not 0 <= self.spec_index < n):
             raise ValueError(f"spec_index={self.spec_index!r} is not allowed for split "
                              f"{self.split!r}; use None or an int in [0, {n - 1}]")
+        if self.depth_dtype not in DEPTH_DTYPES:
+            raise ValueError(f"depth_dtype={self.depth_dtype!r} is not allowed; use one of "
+                             f"{DEPTH_DTYPES}")
         if self.render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode={self.render_mode!r} is not allowed; "
                              f"use one of {RENDER_MODES}")

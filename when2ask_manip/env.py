@@ -33,7 +33,7 @@ class PickPlaceEnv(gym.Env):
     Observation (dict):
       depth: (S, S, 1) float32 in [0, 1], head camera depth (m) clipped to [0, depth_max] and
         divided by it; rendered from collision geometry; S = depth_size (absent if use_depth
-        is False).
+        is False); with depth_dtype="uint8", uint8 in [0, 255] (the same times 255, rounded).
       sensors: (24,) float32, base frame = base pivot on the floor, x forward, z up:
         [0:7] arm joint positions (rad); [7:10] end-effector position in the base frame (m);
         [10] is-holding (0/1); [11:14] apple minus end-effector, base frame (m);
@@ -65,8 +65,10 @@ class PickPlaceEnv(gym.Env):
         obs_spaces: dict[str, spaces.Space] = {
             "sensors": spaces.Box(-SENSOR_BOUND, SENSOR_BOUND, (SENSOR_DIM,), np.float32)}
         if c.use_depth:
-            obs_spaces = {"depth": spaces.Box(0.0, 1.0, (c.depth_size, c.depth_size, 1),
-                                              np.float32), **obs_spaces}
+            shape = (c.depth_size, c.depth_size, 1)
+            depth_space = (spaces.Box(0, 255, shape, np.uint8) if c.depth_dtype == "uint8"
+                           else spaces.Box(0.0, 1.0, shape, np.float32))
+            obs_spaces = {"depth": depth_space, **obs_spaces}
         self.observation_space = spaces.Dict(obs_spaces)
         self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
         self._depth = (DepthCamera(self.sim.model, HEAD_CAMERA, c.depth_size, c.depth_max)
@@ -192,7 +194,10 @@ class PickPlaceEnv(gym.Env):
     def _observe(self) -> dict[str, np.ndarray]:
         obs = {"sensors": sensor_vector(self.sim)}
         if self._depth is not None:
-            obs = {"depth": self._depth.render(self.sim.data), **obs}
+            depth = self._depth.render(self.sim.data)  # (S, S, 1) float32 in [0, 1]
+            if self.config.depth_dtype == "uint8":
+                depth = np.rint(depth * 255.0).astype(np.uint8)
+            obs = {"depth": depth, **obs}
         self._last_obs = obs
         return obs
 

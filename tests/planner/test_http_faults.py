@@ -38,7 +38,8 @@ class _Faulty(BaseHTTPRequestHandler):
             self.end_headers()
             return
         content = {"empty": "", "nonsense": "I like turtles", "ok": "Pick(apple)",
-                   "slow": "Pick(apple)"}.get(self.mode)
+                   "slow": "Pick(apple)", "chatty": "The next skill is Pick(apple)."
+                   }.get(self.mode)
         body = b"<html>oops</html>" if self.mode == "notjson" else json.dumps(
             {"choices": [{"message": {"role": "assistant", "content": content}}],
              "usage": {"prompt_tokens": 10, "completion_tokens": 2}}).encode()
@@ -65,8 +66,8 @@ def faulty():
 
 def _planner(server, **kw) -> Planner:
     url = f"http://127.0.0.1:{server.server_port}/v1"
-    return Planner(PlannerConfig(backend="http", base_url=url, choice="generate",
-                                 timeout_s=0.5, http_retries=1, **kw))
+    kw = {"choice": "generate", "timeout_s": 0.5, "http_retries": 1, **kw}
+    return Planner(PlannerConfig(backend="http", base_url=url, **kw))
 
 
 @pytest.mark.parametrize("mode", ["empty", "nonsense"])
@@ -77,6 +78,28 @@ def test_reply_naming_no_option_is_reasked_then_keeps_current(faulty, mode):
     assert result.fallback and result.option is Option.NAVIGATE_SINK
     assert result.attempts == 3 and _Faulty.requests == 3
     assert planner.interactions == 1
+
+
+def test_a_server_that_ignores_guided_choice_is_reported_once(faulty, caplog):
+    """llama.cpp's server drops guided_choice and generates: the reply is still parsed, the
+    planner says once that it is not constrained, and its mode says what was used."""
+    _Faulty.mode = "chatty"
+    planner = _planner(faulty, choice="score")
+    assert planner.mode == "score/guided_choice"
+    with caplog.at_level("WARNING", logger="when2ask_manip.planner.planner"):
+        for facts in (["robot is not holding the apple"], ["robot is holding the apple"]):
+            assert planner.plan(facts).option is Option.PICK
+    assert planner.unconstrained_replies == 2 and planner.fallbacks == 0
+    assert planner.mode == "generate (the server ignored guided_choice)"
+    warnings = [r for r in caplog.records if "does not constrain" in r.getMessage()]
+    assert len(warnings) == 1 and f":{faulty.server_port}" in warnings[0].getMessage()
+
+
+def test_fallbacks_are_counted(faulty):
+    _Faulty.mode = "nonsense"
+    planner = _planner(faulty, max_retries=0)
+    planner.plan(["robot is not holding the apple"])
+    assert planner.fallbacks == 1
 
 
 def test_valid_reply(faulty):

@@ -69,6 +69,25 @@ def test_completion_fields_and_routes(served):
     assert code == 200 and reply["usage"]["completion_tokens"] <= 4
 
 
+def test_echo_log_probabilities_with_zero_or_one_new_token(served):
+    """max_tokens 0 (vLLM, OpenAI) and 1 (what the client sends, as llama.cpp's server takes 0
+    as unlimited) give the same prompt log-probabilities; 1 adds the next token after them."""
+    prompt = "Next skill: Pick(apple)"
+    replies = []
+    for n in (0, 1):
+        code, reply = _post(served, "completions", {"prompt": prompt, "max_tokens": n,
+                                                    "echo": True, "logprobs": 1})
+        assert code == 200, reply
+        replies.append(reply["choices"][0]["logprobs"])
+    zero, one = replies
+    assert one["token_logprobs"][:-1] == zero["token_logprobs"]
+    assert one["text_offset"][:-1] == zero["text_offset"]
+    assert one["text_offset"][-1] == len(prompt) and one["token_logprobs"][-1] <= 0.0
+    code, reply = _post(served, "completions", {"prompt": prompt, "max_tokens": 2,
+                                                "echo": True, "logprobs": 1})
+    assert code == 400 and "max_tokens=2 with echo" in reply["error"]["message"]
+
+
 @pytest.mark.parametrize("length, status, names", [
     ("-1", 400, "Content-Length '-1' is not allowed"),
     ("abc", 400, "Content-Length 'abc'"),

@@ -69,7 +69,8 @@ def evaluate_planner(planner: Planner, training_facts: set[tuple[str, ...]] | No
         "confusion": confusion, "latency_uncached": _latency(uncached),
         "latency_cached": _latency(cached), "model": planner.model_name,
         "template": planner.template.name, "choice": planner.config.choice,
-        "scoring": planner.scoring,
+        "scoring": planner.scoring, "mode": planner.mode,
+        "fallbacks": planner.fallbacks, "unconstrained_replies": planner.unconstrained_replies,
         "interactions": planner.interactions, "cache_hits": planner.cache_hits,
     }
     if training_facts is not None:
@@ -94,6 +95,8 @@ def format_report(report: dict) -> str:
     if report.get("accuracy_unseen") is not None:
         lines.append(f"accuracy on {report['n_unseen']} queries unseen in fine-tuning: "
                      f"{report['accuracy_unseen']:.1%}")
+    lines.append(f"mode: {report['mode']}; fallbacks (no option named, the default kept and "
+                 f"counted as its answer): {report['fallbacks']} of {report['n']} uncached asks")
     corner = "truth / chosen"
     lines.append(f"{corner:<{width}} " + " ".join(f"{n[:12]:>12}" for n in names))
     for t in names:

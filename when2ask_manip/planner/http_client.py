@@ -48,22 +48,26 @@ class OpenAIClient:
 
     def score(self, prompt: str, candidates: list[str]) -> tuple[list[float], int]:
         """Log-likelihood of each candidate after a plain-text prompt, from /v1/completions
-        with echo=true, max_tokens=0, logprobs=1 (llama.cpp's server, vLLM, serve-llm)."""
+        with echo=true, logprobs=1 (llama.cpp's server, vLLM, serve-llm). max_tokens is 1, not
+        0: llama.cpp's server takes 0 as "no limit" and generates to its context length; the
+        one token generated after the candidate lies past its end and is not counted."""
         scores, n_prompt = [], 0
         for cand in candidates:
+            end = len(prompt) + len(cand)
             reply = self._post("/completions", {"model": self.model, "prompt": prompt + cand,
-                                                "max_tokens": 0, "echo": True, "logprobs": 1,
+                                                "max_tokens": 1, "echo": True, "logprobs": 1,
                                                 "temperature": 0.0})
             try:
                 lp = reply["choices"][0]["logprobs"]
                 pairs = zip(lp["text_offset"], lp["token_logprobs"], strict=True)
-                total = sum(v for off, v in pairs if off >= len(prompt) and v is not None)
+                total = sum(v for off, v in pairs
+                            if len(prompt) <= off < end and v is not None)
             except (KeyError, IndexError, TypeError, ValueError) as err:
                 raise PlannerUnavailable(
                     f"LLM server at {self.base_url} gave no prompt log-probabilities ({err}): "
                     f"{json.dumps(reply)[:200]}") from err
             scores.append(float(total))
-            n_prompt = max(n_prompt, len(lp["token_logprobs"]))
+            n_prompt = max(n_prompt, sum(1 for off in lp["text_offset"] if off < end))
         return scores, n_prompt
 
     def _post(self, path: str, body: dict) -> dict:

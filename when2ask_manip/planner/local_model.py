@@ -38,6 +38,7 @@ def _dequantized_copy(dtype_name: str) -> Path:
     """A save_pretrained copy of the bundled GGUF (reloads in ~0.5 s instead of ~20 s)."""
     target = CACHE_DIR / "models" / f"{BUNDLED_NAME}-{dtype_name}"
     if (target / "config.json").is_file():
+        _drop_gguf_config(target / "config.json")  # a copy written before the fix below
         return target
     import torch
     from transformers import AutoModelForCausalLM, AutoTokenizer
@@ -50,6 +51,10 @@ def _dequantized_copy(dtype_name: str) -> Path:
     plain = AutoModelForCausalLM.from_config(gguf_model.config)
     plain.load_state_dict(gguf_model.state_dict())
     plain.to(getattr(torch, dtype_name))
+    # The weights are dense now; a GGUF quantization_config left in the config would make
+    # every later load go through transformers' GGUF quantizer (and print its dtype hint).
+    if hasattr(plain.config, "quantization_config"):
+        del plain.config.quantization_config
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}."))
     plain.save_pretrained(tmp)
@@ -59,6 +64,19 @@ def _dequantized_copy(dtype_name: str) -> Path:
     except OSError:
         shutil.rmtree(tmp, ignore_errors=True)
     return target
+
+
+def _drop_gguf_config(config_path: Path) -> None:
+    """Removes a GGUF quantization_config from a dense copy's config.json (atomically)."""
+    import json
+
+    config = json.loads(config_path.read_text())
+    if config.get("quantization_config", {}).get("quant_method") != "gguf":
+        return
+    del config["quantization_config"]
+    tmp = config_path.with_name(f".{config_path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(config, indent=2) + "\n")
+    os.replace(tmp, config_path)
 
 
 class LocalModel:
@@ -87,7 +105,16 @@ class LocalModel:
                                     " SmolLM2)")
         self.name = BUNDLED_NAME if model is None else path.name
         self.tokenizer = AutoTokenizer.from_pretrained(path)
-        self.model = AutoModelForCausalLM.from_pretrained(path, dtype=getattr(torch, dtype))
+        # transformers' "Loading weights" bar is noise for a 0.5 s load of a local folder.
+        from transformers.utils import logging as hf_logging
+
+        bars = hf_logging.is_progress_bar_enabled()
+        hf_logging.disable_progress_bar()
+        try:
+            self.model = AutoModelForCausalLM.from_pretrained(path, dtype=getattr(torch, dtype))
+        finally:
+            if bars:
+                hf_logging.enable_progress_bar()
         if adapter:
             from peft import PeftModel
 
@@ -223,9 +250,11 @@ class LocalModel:
         logits = out.logits[0] if self._keep_kw else out.logits[0, rows]
         return logits if columns is None else logits[:, columns]
 
-    def prompt_logprobs(self, text: str) -> tuple[list[str], list[float | None], list[int]]:
+    def prompt_logprobs(self, text: str, next_token: bool = False
+                        ) -> tuple[list[str], list[float | None], list[int]]:
         """Tokens of `text`, each one's log-probability given the text before it (None for the
-        first), and each token's character offset (for /v1/completions echo)."""
+        first), and each token's character offset (for /v1/completions echo); `next_token`
+        appends the greedy token after the text (echo with max_tokens=1), at offset len(text)."""
         torch = self._torch
         enc = self.tokenizer(text, add_special_tokens=False, return_offsets_mapping=True)
         ids = torch.tensor([enc.input_ids], device=self.device)
@@ -234,7 +263,13 @@ class LocalModel:
         values: list[float | None] = [None] + [
             float(logp[i - 1, t]) for i, t in enumerate(enc.input_ids) if i > 0]
         tokens = [self.tokenizer.decode([t]) for t in enc.input_ids]
-        return tokens, values, [int(a) for a, _ in enc.offset_mapping]
+        offsets = [int(a) for a, _ in enc.offset_mapping]
+        if next_token:
+            best = int(logp[-1].argmax())
+            tokens.append(self.tokenizer.decode([best]))
+            values.append(float(logp[-1, best]))
+            offsets.append(len(text))
+        return tokens, values, offsets
 
     def generate(self, messages: list[Message], max_new_tokens: int = 16,
                  should_stop: Callable[[], bool] | None = None) -> tuple[str, int, int]:

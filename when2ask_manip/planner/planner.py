@@ -116,6 +116,8 @@ class Planner:
         c = self.config
         self.interactions = 0
         self.cache_hits = 0
+        self.fallbacks = 0  # answers that named no option after the retries (current kept)
+        self.unconstrained_replies = 0  # guided_choice replies that were not one of the options
         self.cache = ResponseCache(c.cache_path)
         self._lock = threading.Lock()  # counters and cache, for plan_many's threads
         self._local = self._http = None
@@ -145,6 +147,18 @@ class Planner:
                                              else c.tuned)
         self.template = PromptTemplate.load(
             c.template or (TUNED_TEMPLATE if tuned_default else FEW_SHOT_TEMPLATE))
+
+    @property
+    def mode(self) -> str:
+        """How the answers were really chosen so far: the configured rule, or "generate" once
+        a server answered guided_choice with text outside the options (it ignored the
+        constraint, as llama.cpp's server does, and the reply was parsed as free text)."""
+        if self.config.choice == "generate":
+            return "generate"
+        if self._http is not None and self.config.http_scoring == "guided_choice" and \
+                self.unconstrained_replies:
+            return "generate (the server ignored guided_choice)"
+        return f"score/{self.scoring}"
 
     @property
     def scoring(self) -> str:
@@ -191,6 +205,7 @@ class Planner:
         if fallback:
             option = current or TASK_ORDER[0]
         with self._lock:
+            self.fallbacks += fallback
             self.cache.put(key, {"option": option.value, "raw": raw, "fallback": fallback})
         return PlanResult(option, raw, time.perf_counter() - start, n_prompt, n_completion,
                           False, fallback, attempts, prompt if self.config.log_prompts else None)
@@ -231,4 +246,14 @@ class Planner:
             return OPTION_NAMES[best], n_prompt, len(OPTION_NAMES)
         guided = OPTION_NAMES if self.config.choice == "score" else None
         text, usage = self._http.chat(messages, guided_choice=guided)  # type: ignore[union-attr]
+        if guided is not None and text.strip() not in OPTION_NAMES:
+            with self._lock:
+                self.unconstrained_replies += 1
+                first = self.unconstrained_replies == 1
+            if first:
+                log.warning("the LLM server at %s answered guided_choice with %r, not one of "
+                            "the options: it does not constrain its output (llama.cpp's "
+                            "server ignores guided_choice), so replies are parsed as free "
+                            "text; --http-scoring logprobs scores the options instead",
+                            self._http.base_url, text[:80])
         return text, int(usage.get("prompt_tokens", 0)), int(usage.get("completion_tokens", 0))

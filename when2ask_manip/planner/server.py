@@ -174,19 +174,24 @@ class LLMServer(ThreadingHTTPServer):
                                 n_prompt, n_completion)
 
     def complete(self, body: dict, client_gone=lambda: False) -> dict:
-        """Greedy text, or with echo=true and max_tokens=0 the prompt's own token
-        log-probabilities (the OpenAI legacy `logprobs` object), which clients use to score
-        candidate answers on servers without guided choice."""
+        """Greedy text, or with echo=true the prompt's own token log-probabilities (the OpenAI
+        legacy `logprobs` object; max_tokens=1 adds the greedy next token after them), which
+        clients use to score candidate answers on servers without guided choice."""
         prompt = body.get("prompt")
         if not isinstance(prompt, str):
             raise ValueError(f"prompt must be a string, not {type(prompt).__name__}")
         max_tokens = _max_tokens(body, allow_zero=bool(body.get("echo")))
-        if body.get("echo") and max_tokens == 0:
-            tokens, logprobs, offsets = self.model.prompt_logprobs(prompt)
-            choice = {"index": 0, "text": prompt, "finish_reason": "length",
+        if body.get("echo"):
+            if max_tokens > 1:
+                raise ValueError(f"max_tokens={max_tokens} with echo is not supported here; "
+                                 "use 0 (the prompt only) or 1 (and the next token)")
+            tokens, logprobs, offsets = self.model.prompt_logprobs(prompt, max_tokens == 1)
+            choice = {"index": 0, "text": prompt + "".join(tokens[len(tokens) - max_tokens:])
+                      if max_tokens else prompt, "finish_reason": "length",
                       "logprobs": {"tokens": tokens, "token_logprobs": logprobs,
                                    "text_offset": offsets}}
-            return self._completion("text_completion", choice, len(tokens), 0)
+            return self._completion("text_completion", choice, len(tokens) - max_tokens,
+                                    max_tokens)
         messages: list[Message] = [{"role": "user", "content": prompt}]
         text, n_prompt, n_completion, finish = self._generate(messages, max_tokens, client_gone)
         return self._completion("text_completion", {"index": 0, "text": text,
