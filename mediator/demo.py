@@ -27,7 +27,8 @@ class DemoConfig:
 
     episodes: int = 10  # held-out test episodes per method (the paper: 250)
     seed: int = 0  # episode k uses reset seed seed + k on test spec k (mod 100)
-    out_dir: Path = Path("results/demo")  # <method>.json, table.md/csv, curves.png, handoff.mp4
+    # <method>.json, table.md/csv, results.png, training_curves.png, handoff.mp4
+    out_dir: Path = Path("results/demo")
     methods: tuple[str, ...] = METHODS  # which methods to compare
     actor: str = "scripted"  # skills: the scripted experts or the shipped learned checkpoints
     video: bool = True  # render one Hard-coded vs When2Ask hand-off video
@@ -61,6 +62,9 @@ def run_demo(config: DemoConfig) -> dict:
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     planner = Planner(PlannerConfig())
+    # The first query pays the model's one-off warm-up (allocations, the prompt prefix's KV
+    # cache): measured here and reported apart, so that "LLM s/episode" is the per-ask cost.
+    warmup = planner.plan(["robot is not holding the apple"]).latency_s
     reports: dict[str, dict] = {}
     start = time.perf_counter()
     for method in config.methods:
@@ -82,19 +86,57 @@ def run_demo(config: DemoConfig) -> dict:
     markdown, csv_text = results_table(list(reports.values()))
     (out / "table.md").write_text(markdown + "\n")
     (out / "table.csv").write_text(csv_text)
+    results_png = out / "results.png"
+    plot_results(reports, results_png)
     meta = json.loads(shipped_policy("when2ask").with_suffix(".json").read_text())
     curves = None
-    if meta.get("curves"):
-        curves = out / "curves.png"
-        plot_curves(meta["curves"], curves)
+    if meta.get("curves"):  # the shipped policy's own training, not this run's episodes
+        curves = out / "training_curves.png"
+        plot_curves(meta["curves"], curves, title=(
+            f"training of the shipped asking policy ({meta.get('actor', '?')}, "
+            f"{meta.get('steps', 0):,} steps): its curves, not this demo's episodes"))
     video = None
     if config.video and {"hardcoded", "when2ask"} <= set(reports):
         video = _handoff_video(out, reports, make_actor(config.actor), planner)
     summary = {"actor": config.actor, "episodes": config.episodes, "table": markdown,
                "wall_time_s": time.perf_counter() - start, "machine": platform.platform(),
+               "planner_warmup_s": warmup, "results_plot": str(results_png),
                "curves": str(curves) if curves else None, "video": video}
     write_json_atomic(out / "results.json", summary)
     return summary
+
+
+def plot_results(reports: dict[str, dict], path: Path) -> None:
+    """This run's figures: each method's stage success with its 95 % interval, and its
+    interactions per episode (log scale: Always asks at every step)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    methods = list(reports)
+    x = np.arange(len(methods))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 3.8))
+    for j, k in enumerate(("stage1", "stage2", "stage3")):
+        stats = [reports[m]["summary"][f"{k}_success"] for m in methods]
+        means = np.array([st["mean"] for st in stats])
+        lo = means - np.array([st["ci95"][0] for st in stats])
+        hi = np.array([st["ci95"][1] for st in stats]) - means
+        ax1.bar(x + (j - 1) * 0.27, means, 0.27, yerr=[lo, hi], capsize=3, label=k.capitalize())
+    n = len(reports[methods[0]]["episodes"])
+    ax1.set(xticks=x, xticklabels=methods, ylim=(0, 1.05),
+            ylabel=f"success ({n} test episodes, 95 % CI)")
+    ax1.legend(fontsize=8)
+    ax2.bar(x, [max(reports[m]["summary"]["interactions"]["mean"], 1e-2) for m in methods],
+            color="tab:red")
+    ax2.set(xticks=x, xticklabels=methods, yscale="log", ylabel="interactions / episode")
+    fig.suptitle("this demo's evaluation episodes", fontsize=9)
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    tmp.replace(path)
 
 
 def _handoff_video(out: Path, reports: dict, skills, planner) -> dict:

@@ -15,10 +15,12 @@ ASK_FLASH_FRAMES = 4  # recorded frames that show "ASK" after each query
 
 
 def record_episode(env: MediatorEnv, policy: AskingPolicy, seed: int, spec_index: int,
-                   stride: int = 2, camera: str = "third_person", title: str = ""
-                   ) -> tuple[list[np.ndarray], dict]:
+                   stride: int = 2, camera: str = "third_person", title: str = "",
+                   hold: int = 10) -> tuple[list[np.ndarray], dict]:
     """Runs one episode and returns its frames (every `stride`-th env step, Reset Arm steps
-    included) with the method, option, interactions and stages drawn on, plus its record."""
+    included) with the method, option, interactions and stages drawn on, plus its record.
+    The episode's end state (its final stages and how it ended) closes it for `hold` frames:
+    the last step is not always a recorded one, and its stages are counted after it."""
     frames: list[np.ndarray] = []
     count = {"steps": 0, "asks_seen": 0, "flash": 0}
 
@@ -43,6 +45,11 @@ def record_episode(env: MediatorEnv, policy: AskingPolicy, seed: int, spec_index
         record = run_episode(env, policy, seed, spec_index)
     finally:
         env.on_env_step = None
+    stages = [record["stage1"], record["stage2"], record["stage3"]]
+    end = overlay(env.env.render_camera(camera), [
+        title, f"end: {record['end']}", f"interactions: {record['interactions']}",
+        "stages: " + " ".join(f"S{k + 1}{'+' if d else '-'}" for k, d in enumerate(stages))])
+    frames += [end] * max(1, hold)
     return frames, record
 
 
@@ -74,9 +81,9 @@ def pick_handoff_failure(baseline: list[dict], candidate: list[dict]) -> dict | 
 def write_handoff_video(path: Path, env: MediatorEnv, left: AskingPolicy, right: AskingPolicy,
                         seed: int, spec_index: int, stride: int = 2) -> dict:
     """Records both policies on the same episode and writes the side-by-side mp4."""
-    a, rec_a = record_episode(env, left, seed, spec_index, stride, title=left.name)
-    b, rec_b = record_episode(env, right, seed, spec_index, stride, title=right.name)
     fps = max(1, round(env.env.config.control_hz / stride))
+    a, rec_a = record_episode(env, left, seed, spec_index, stride, title=left.name, hold=fps)
+    b, rec_b = record_episode(env, right, seed, spec_index, stride, title=right.name, hold=fps)
     write_mp4(path, side_by_side(a, b), fps)
     return {"video": str(path), "seed": seed, "spec_index": spec_index,
             left.name: rec_a, right.name: rec_b}

@@ -210,9 +210,10 @@ def smoothed_curves(curves: list[dict], window: int = 50) -> dict[str, list[floa
     return out
 
 
-def plot_curves(curves: list[dict], path: Path, window: int = 50) -> None:
+def plot_curves(curves: list[dict], path: Path, window: int = 50, title: str = "") -> None:
     """Stage1/2/3 success and interactions per episode against training episodes (the
-    paper's Fig. 4), each a running mean over the last `window` episodes."""
+    paper's Fig. 4), each a running mean over the last `window` episodes. The stage lines
+    differ in style as well as colour: where two stages coincide both stay visible."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -220,13 +221,16 @@ def plot_curves(curves: list[dict], path: Path, window: int = 50) -> None:
 
     sm = smoothed_curves(curves, window)
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.5))
-    for k in ("stage1", "stage2", "stage3"):
-        ax1.plot(sm["episodes"], sm[k], label=k.capitalize())
+    styles = {"stage1": ("-", 3.5), "stage2": ("--", 2.2), "stage3": (":", 1.6)}
+    for k, (style, width) in styles.items():
+        ax1.plot(sm["episodes"], sm[k], style, linewidth=width, label=k.capitalize())
     ax1.set(xlabel="training episodes", ylabel=f"success rate (last {window} episodes)",
             ylim=(0, 1.05))
     ax1.legend()
     ax2.plot(sm["episodes"], sm["interactions"], color="tab:red")
     ax2.set(xlabel="training episodes", ylabel="interactions / episode")
+    if title:
+        fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     tmp = path.with_name(f".{path.stem}.tmp.png")
     fig.savefig(tmp, dpi=100)

@@ -24,6 +24,7 @@ from when2ask_manip.skills.termination import (
 from when2ask_manip.task import SENSOR_DIM, PrivilegedState
 
 PICK_TEACHERS = ("phased", "funnel")  # see PickExpert
+NAV_HANDOFF_TARGETS = ("both", "sink")
 OPTIONS = list(Option)
 # Which slices of the 12-d env action each skill drives (the rest is held: no base motion for
 # Pick/Place, arm still and grip kept for Navigate).
@@ -83,6 +84,10 @@ class SkillEnvConfig:
     # Navigate(table) after Place, where the apple is already in the basin, so that its sensed
     # success test, which looks for the apple, cannot pass: a start for learning not to stop)
     nav_handoff_prob: float = 0.0
+    # Which Navigate targets those starts serve: "both", or "sink" (only Navigate(sink) after
+    # Pick, the hand-off the chain makes; the after-Place start taught Navigate(table) not to
+    # stop at the table, 82.5 -> 67.0 % from its own starts, docs/skills_paper_level.md)
+    nav_handoff_targets: str = "both"
     slack_penalty: float = 0.002  # per step
     success_bonus: float = 2.5
     event_bonus: float = 1.0  # grasp (Pick) or release into the basin (Place)
@@ -99,6 +104,9 @@ class SkillEnvConfig:
         if not 0.0 <= self.nav_handoff_prob <= 1.0:
             raise ValueError(f"nav_handoff_prob={self.nav_handoff_prob!r} is not allowed; "
                              "it must be in [0, 1]")
+        if self.nav_handoff_targets not in NAV_HANDOFF_TARGETS:
+            raise ValueError(f"nav_handoff_targets={self.nav_handoff_targets!r} is not allowed; "
+                             f"use one of {NAV_HANDOFF_TARGETS}")
         if self.pick_teacher not in PICK_TEACHERS:
             raise ValueError(f"pick_teacher={self.pick_teacher!r} is not allowed; use one of "
                              f"{PICK_TEACHERS}")
@@ -142,7 +150,9 @@ class SkillEnv(gym.Env):
             to_sink = self.option is Option.NAVIGATE_SINK
             holding = to_sink != (rng.random() < c.nav_holding_prob)
             # Drawn only when enabled, so that the default's seeded episodes stay as they were.
-            if c.nav_handoff_prob > 0 and rng.random() < c.nav_handoff_prob:
+            # The draw happens whatever the targets, so that "sink" keeps the episodes' seeds.
+            if c.nav_handoff_prob > 0 and rng.random() < c.nav_handoff_prob and (
+                    to_sink or c.nav_handoff_targets == "both"):
                 obs = self._hand_over(Option.PICK if to_sink else Option.PLACE)
                 holding = False  # no start_holding: the played option left the apple as it is
         else:

@@ -58,6 +58,7 @@ class TrainSkillConfig:
     stop_label_fraction: float = 0.0  # Navigate: label "stop" within this share of the success box
     pick_teacher: str = "phased"  # Pick's DAgger labels: phased (the scripted expert) or funnel
     nav_handoff_prob: float = 0.0  # Navigate: share of starts where the chain hands over
+    nav_handoff_targets: str = "both"  # those starts: "both" targets, or "sink" (after Pick)
     rollout_steps: int = 64  # sequence length (per env) of collection and BPTT
     ppo_steps: int = 20_000  # env steps of PPO after the warm start
     ppo_lr: float = 1e-4  # Adam learning rate of PPO
@@ -92,7 +93,8 @@ class TrainSkillConfig:
         return SkillEnvConfig(skill=self.skill, depth_size=self.depth_size,
                               stop_label_fraction=self.stop_label_fraction,
                               pick_teacher=self.pick_teacher,
-                              nav_handoff_prob=self.nav_handoff_prob)
+                              nav_handoff_prob=self.nav_handoff_prob,
+                              nav_handoff_targets=self.nav_handoff_targets)
 
 
 _ARCH_FLAGS = ("input_size", "base_planes", "hidden_size", "fine_scale")  # policy kwargs = flags

@@ -61,6 +61,11 @@ def test_http_backend_against_serve_llm_matches_local(served, local_planner):
                     if o >= len(prompt) and v is not None)
         assert any(o == len(prompt) for o in offsets)  # a token starts where the option does
         assert value == pytest.approx(local, abs=1e-4)
+    # llama.cpp's grammar field: serve-llm reads a choice grammar as the same constrained choice.
+    by_grammar = Planner(PlannerConfig(backend="http", base_url=served, http_scoring="grammar"))
+    for facts, _ in CLEAR:
+        assert by_grammar.plan(facts).option is local_planner.plan(facts).option
+    assert by_grammar.unconstrained_replies == 0 and by_grammar.mode == "score/grammar"
     free = Planner(PlannerConfig(backend="http", base_url=served, choice="generate"))
     result = free.plan(CLEAR[0][0])
     assert result.completion_tokens > 0 and result.raw

@@ -52,6 +52,8 @@ def _chat(messages) -> dict:
     ({**GOOD, "max_tokens": 0}, 400, "max_tokens=0"),
     ({**GOOD, "model": "gpt-9"}, 404, "model 'gpt-9' not found"),
     ({**GOOD, "guided_choice": []}, 400, "guided_choice must be a non-empty list"),
+    ({**GOOD, "grammar": "root ::= [a-z]+"}, 400, "grammar: only a choice among string"),
+    ({**GOOD, "grammar": 'root ::= "a"', "guided_choice": ["a"]}, 400, "not both"),
 ])
 def test_malformed_requests_get_a_4xx_naming_the_field(served, body, status, names):
     code, reply = _post(served, "chat/completions", body)
@@ -98,8 +100,27 @@ def test_bad_content_lengths(served, length, status, names):
     with socket.create_connection((u.hostname, u.port), timeout=30) as s:
         s.sendall(f"POST /v1/chat/completions HTTP/1.1\r\nHost: x\r\nContent-Length: {length}"
                   "\r\n\r\n{}".encode())
-        reply = s.recv(65536).decode()
+        reply = _read_response(s)
     assert reply.startswith(f"HTTP/1.1 {status}") and names in reply
+
+
+def _read_response(s: socket.socket) -> str:
+    """The whole HTTP response: headers and body can come in separate segments."""
+    data = b""
+    while b"\r\n\r\n" not in data:
+        chunk = s.recv(65536)
+        if not chunk:
+            return data.decode()
+        data += chunk
+    head, body = data.split(b"\r\n\r\n", 1)
+    length = next((int(line.split(b":", 1)[1]) for line in head.split(b"\r\n")
+                   if line.lower().startswith(b"content-length:")), 0)
+    while len(body) < length:
+        chunk = s.recv(65536)
+        if not chunk:
+            break
+        body += chunk
+    return (head + b"\r\n\r\n" + body).decode()
 
 
 def test_a_busy_port_is_one_line_before_the_model_loads(served):

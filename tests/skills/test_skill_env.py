@@ -110,7 +110,8 @@ def test_navigate_stop_labels_follow_the_label_box(fraction, offset, stops):
 
 
 @pytest.mark.parametrize("field, value", [
-    ("stop_label_fraction", 1.5), ("pick_teacher", "oracle"), ("nav_handoff_prob", -0.1)])
+    ("stop_label_fraction", 1.5), ("pick_teacher", "oracle"), ("nav_handoff_prob", -0.1),
+    ("nav_handoff_targets", "table")])
 def test_bad_label_and_start_settings_are_named(field, value):
     with pytest.raises(ValueError, match=f"{field}={value!r}"):
         SkillEnvConfig(skill="navigate", **{field: value})
@@ -169,3 +170,29 @@ def test_navigate_handoff_starts_where_the_chain_hands_over():
         assert info["success"] and not trunc
     finally:
         env.close()
+
+
+def test_sink_only_handoff_starts_leave_navigate_table_at_its_own_start():
+    """nav_handoff_targets="sink": Navigate(sink) starts after Pick, Navigate(table) as without
+    hand-off starts (apple on the table), and the episodes' seeds are those of "both"."""
+    both = SkillEnv(SkillEnvConfig(skill="navigate", depth_size=64, nav_handoff_prob=1.0))
+    sink = SkillEnv(SkillEnvConfig(skill="navigate", depth_size=64, nav_handoff_prob=1.0,
+                                   nav_handoff_targets="sink"))
+    try:
+        seen = set()
+        for seed in range(6):
+            _, info = sink.reset(seed=seed)
+            _, info_both = both.reset(seed=seed)
+            option = Option(info["option"])
+            seen.add(option)
+            assert option.value == info_both["option"]
+            assert sink.env.episode_spec.index == both.env.episode_spec.index
+            s = sink.env.privileged_state()
+            assert not s.in_sink  # no start after Place
+            if option is Option.NAVIGATE_SINK:  # Pick was played: the apple in the fingers
+                assert s.holding
+                np.testing.assert_allclose(s.base_pose, both.env.privileged_state().base_pose)
+        assert seen == {Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK}
+    finally:
+        both.close()
+        sink.close()

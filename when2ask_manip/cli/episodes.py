@@ -28,9 +28,12 @@ def _demo(args: argparse.Namespace) -> int:
                                   num_envs=args.num_envs, workers=args.workers,
                                   torch_threads=args.torch_threads))
     print(summary["table"])
-    print(f"results: {args.out_dir / 'results.json'} (and one JSON per method)")
+    print(f"planner warm-up (its first query, not in LLM s/episode): "
+          f"{summary['planner_warmup_s']:.1f} s")
+    print(f"results: {args.out_dir / 'results.json'} (and one JSON per method); plot: "
+          f"{summary['results_plot']}")
     if summary["curves"]:
-        print(f"curves:  {summary['curves']}")
+        print(f"training curves of the shipped asking policy: {summary['curves']}")
     if summary["video"]:
         kind = "a hand-off failure" if summary["video"]["handoff_failure"] else \
             "no hand-off failure found; episode 0"

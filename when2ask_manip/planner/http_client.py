@@ -28,13 +28,17 @@ class OpenAIClient:
         self.timeout_s, self.retries, self.backoff_s = timeout_s, retries, backoff_s
 
     def chat(self, messages: list[Message], max_tokens: int = 16,
-             guided_choice: list[str] | None = None) -> tuple[str, dict]:
-        """(reply text, usage). guided_choice is vLLM's constrained-choice extension; servers
-        that do not know it ignore it and the reply is parsed as free text."""
+             guided_choice: list[str] | None = None, grammar: str | None = None
+             ) -> tuple[str, dict]:
+        """(reply text, usage). guided_choice is vLLM's constrained-choice extension, grammar
+        llama.cpp's (GBNF); servers that do not know them ignore them and the reply is parsed
+        as free text."""
         body = {"model": self.model, "messages": messages, "max_tokens": max_tokens,
                 "temperature": 0.0, "seed": 0}
         if guided_choice:
             body["guided_choice"] = guided_choice
+        if grammar:
+            body["grammar"] = grammar
         reply = self._post("/chat/completions", body)
         try:
             text = reply["choices"][0]["message"]["content"]

@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass
 from when2ask_manip.options import TASK_ORDER, Option
 from when2ask_manip.paths import assets_dir
 from when2ask_manip.planner.cache import ResponseCache, cache_key
+from when2ask_manip.planner.grammar import choice_grammar
 from when2ask_manip.planner.local_model import DTYPES
 from when2ask_manip.planner.option_tree import SCORINGS
 from when2ask_manip.planner.parsing import parse_option
@@ -25,7 +26,7 @@ from when2ask_manip.planner.vocabulary import validate_facts
 
 BACKENDS = ("transformers", "http")
 CHOICES = ("score", "generate")
-HTTP_SCORING = ("guided_choice", "logprobs")
+HTTP_SCORING = ("guided_choice", "grammar", "logprobs")
 ADAPTER_DIR = "planner/smollm2_lora_v3"  # under assets/: the shipped fine-tuned adapter
 OPTION_NAMES = [o.value for o in Option]
 log = logging.getLogger(__name__)
@@ -60,8 +61,8 @@ class PlannerConfig:
     api_key: str | None = None  # http: bearer token; default $WHEN2ASK_LLM_API_KEY
     timeout_s: float = 30.0  # http: per-request timeout
     http_retries: int = 2  # http: retries after a transport error or HTTP 5xx
-    http_scoring: str = "guided_choice"  # http + score: vLLM's guided_choice, or "logprobs"
-    # (/v1/completions echo log-probabilities of a plain-text prompt, for llama.cpp and others)
+    http_scoring: str = "guided_choice"  # http + score: vLLM's guided_choice, "grammar"
+    # (llama.cpp's GBNF grammar field) or "logprobs" (/v1/completions echo log-probabilities)
     dtype: str = "bfloat16"  # transformers: weight dtype
     threads: int | None = None  # transformers: torch threads (None = torch's default)
 
@@ -155,9 +156,8 @@ class Planner:
         constraint, as llama.cpp's server does, and the reply was parsed as free text)."""
         if self.config.choice == "generate":
             return "generate"
-        if self._http is not None and self.config.http_scoring == "guided_choice" and \
-                self.unconstrained_replies:
-            return "generate (the server ignored guided_choice)"
+        if self._http is not None and self.unconstrained_replies:
+            return f"generate (the server ignored {self.config.http_scoring})"
         return f"score/{self.scoring}"
 
     @property
@@ -244,16 +244,19 @@ class Planner:
                 render_plain(messages), [" " + name for name in OPTION_NAMES])
             best = max(range(len(scores)), key=scores.__getitem__)
             return OPTION_NAMES[best], n_prompt, len(OPTION_NAMES)
-        guided = OPTION_NAMES if self.config.choice == "score" else None
-        text, usage = self._http.chat(messages, guided_choice=guided)  # type: ignore[union-attr]
-        if guided is not None and text.strip() not in OPTION_NAMES:
+        constrained = self.config.choice == "score"
+        by_grammar = constrained and self.config.http_scoring == "grammar"
+        text, usage = self._http.chat(  # type: ignore[union-attr]
+            messages, guided_choice=OPTION_NAMES if constrained and not by_grammar else None,
+            grammar=choice_grammar(OPTION_NAMES) if by_grammar else None)
+        if constrained and text.strip() not in OPTION_NAMES:
             with self._lock:
                 self.unconstrained_replies += 1
                 first = self.unconstrained_replies == 1
             if first:
-                log.warning("the LLM server at %s answered guided_choice with %r, not one of "
-                            "the options: it does not constrain its output (llama.cpp's "
-                            "server ignores guided_choice), so replies are parsed as free "
-                            "text; --http-scoring logprobs scores the options instead",
-                            self._http.base_url, text[:80])
+                log.warning("the LLM server at %s answered %s with %r, not one of the "
+                            "options: it does not constrain its output (llama.cpp's server "
+                            "ignores guided_choice; use --http-scoring grammar there), so "
+                            "replies are parsed as free text", self._http.base_url,
+                            self.config.http_scoring, text[:80])
         return text, int(usage.get("prompt_tokens", 0)), int(usage.get("completion_tokens", 0))

@@ -9,6 +9,7 @@ import socket
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
+from when2ask_manip.planner.grammar import parse_choice_grammar
 from when2ask_manip.planner.local_model import LocalModel
 from when2ask_manip.planner.option_tree import SCORINGS
 from when2ask_manip.planner.prompts import Message
@@ -133,8 +134,9 @@ def _max_tokens(body: dict, default: int = 16, allow_zero: bool = False) -> int:
 
 
 class LLMServer(ThreadingHTTPServer):
-    """Serves /v1/models, /v1/chat/completions (with vLLM's `guided_choice`: the choice is
-    made by `LocalModel.score` with `scoring`) and /v1/completions (greedy) from one
+    """Serves /v1/models, /v1/chat/completions (with vLLM's `guided_choice`, or llama.cpp's
+    `grammar` when it is a choice among strings: the choice is made by `LocalModel.score`
+    with `scoring`) and /v1/completions (greedy) from one
     LocalModel, within the limits above.
 
     The socket is bound when it is made, so that a busy port fails before a model loads:
@@ -159,6 +161,10 @@ class LLMServer(ThreadingHTTPServer):
     def chat(self, body: dict, client_gone=lambda: False) -> dict:
         messages = _messages(body.get("messages"))
         choices = body.get("guided_choice")
+        if body.get("grammar") is not None:  # llama.cpp's field: a choice grammar only
+            if choices is not None:
+                raise ValueError("give guided_choice or grammar, not both")
+            choices = parse_choice_grammar(body["grammar"])
         if choices is not None:
             if not isinstance(choices, list) or not choices or not all(
                     isinstance(c, str) for c in choices):
