@@ -15,8 +15,8 @@ from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
 from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
 from when2ask_manip.mediator.evaluate import evaluate
 from when2ask_manip.mediator.handoff_video import pick_handoff_failure, write_handoff_video
+from when2ask_manip.mediator.methods import shipped_policy
 from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
-from when2ask_manip.paths import assets_dir
 from when2ask_manip.planner import Planner, PlannerConfig
 from when2ask_manip.skills.actor import ACTORS, make_actor
 
@@ -27,8 +27,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=None, help="reset seed (default: --spec)")
     parser.add_argument("--search", type=int, default=40, help="episodes to search (no --spec)")
     parser.add_argument("--actor", default="learned", choices=ACTORS)
-    parser.add_argument("--checkpoint", type=Path,
-                        default=assets_dir() / "checkpoints" / "when2ask_asking_policy.pt")
+    parser.add_argument("--checkpoint", type=Path, default=shipped_policy("when2ask"))
     parser.add_argument("--stride", type=int, default=2, help="record every n-th step")
     parser.add_argument("--num-envs", type=int, default=8, help="envs of the search")
     parser.add_argument("--workers", type=int, default=2)

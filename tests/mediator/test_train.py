@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
+from when2ask_manip.mediator.methods import shipped_policy
 from when2ask_manip.mediator.train import TrainMediatorConfig, train_mediator
 
 
@@ -42,10 +43,9 @@ def test_never_baseline_trains_and_loads(tmp_path):
     obs = {"depth": np.zeros((5, 32, 32), np.float32), "sensors": np.zeros(120, np.float32),
            "option": np.eye(5, dtype=np.float32)[0]}
     assert never.act(obs, {}) in (0, 1, 2, 3)
-    from when2ask_manip.paths import assets_dir
 
     with pytest.raises(ValueError, match="not a Never option policy"):
-        NeverMediator(assets_dir() / "checkpoints" / "when2ask_asking_policy.pt")
+        NeverMediator(shipped_policy("when2ask"))
 
 
 def test_smoothed_curves_average_the_last_episodes():
