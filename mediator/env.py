@@ -11,6 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from when2ask_manip.env import PickPlaceEnv
+from when2ask_manip.mediator.asks import AskHistogram, goal_distance
 from when2ask_manip.mediator.translator import translate
 from when2ask_manip.options import Option
 from when2ask_manip.skills.base import Skill
@@ -106,6 +107,7 @@ class MediatorCore:
         # "success": whether its sub-goal held when its test last passed (skills/termination).
         self.trace: list[dict] = []
         self._done = False
+        self.ask_hist = AskHistogram()  # where this episode asked (mediator/asks.py)
         return self.observation(), self._info(info, asked=False, plan=None, done_test=False)
 
     def facts(self) -> list[str]:
@@ -125,6 +127,9 @@ class MediatorCore:
         seg = Segment()
         self._plan = plan
         self._asked = asked
+        if self.option is not None:  # the decision was taken while this option ran
+            self.ask_hist.add(self.option, self.executor.option_steps,
+                              goal_distance(self.option, self.env.privileged_state()), asked)
         if asked:
             self.interactions += 1
             if planned is self.option:
@@ -167,7 +172,8 @@ class MediatorCore:
                 "stage1": bool(info.get("stage1")), "stage2": bool(info.get("stage2")),
                 "stage3": bool(info.get("stage3")), "interactions": self.interactions,
                 "steps": self.steps, "env_steps": self.executor.env_steps,
-                "end": end, "options": [dict(t) for t in self.trace]}
+                "end": end, "options": [dict(t) for t in self.trace],
+                "ask_hist": self.ask_hist.counts}
 
     def observation(self) -> dict[str, np.ndarray]:
         frames = self.executor.frames

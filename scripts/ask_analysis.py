@@ -1,0 +1,52 @@
+"""Where and why each method asks, from evaluate's JSON files: per option, the ask rate
+against the option's step and the distance to its goal (a PNG), and how the episodes each
+method loses end (a Markdown table)."""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+from pathlib import Path
+
+from when2ask_manip.atomic import write_text_atomic
+from when2ask_manip.mediator.asks import plot_ask_rates
+from when2ask_manip.mediator.results_table import load_report
+
+
+def ends_table(reports: dict[str, dict]) -> str:
+    """Episode ends (success, each option's time-out, a drop, ...) per method."""
+    counts = {m: Counter(e["end"] for e in r["episodes"]) for m, r in reports.items()}
+    ends = sorted({e for c in counts.values() for e in c}, key=lambda e: (e != "success", e))
+    lines = ["| end | " + " | ".join(counts) + " |", "|---" * (len(counts) + 1) + "|"]
+    lines += [f"| {end} | " + " | ".join(str(c[end]) for c in counts.values()) + " |"
+              for end in ends]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("results", nargs="+", type=Path, help="evaluate --json files")
+    parser.add_argument("--png", type=Path, default=Path("results/ask_rates.png"))
+    parser.add_argument("--ends", type=Path, default=None, help="also write the ends table")
+    args = parser.parse_args()
+    reports = {}
+    for path in args.results:
+        try:
+            report = load_report(path)
+        except (ValueError, FileNotFoundError) as err:
+            parser.error(str(err))
+        if not any("ask_hist" in e for e in report["episodes"]):
+            parser.error(f"{path} has no ask counts (written before they were recorded); "
+                         "evaluate it again")
+        reports[report["method"]] = report
+    args.png.parent.mkdir(parents=True, exist_ok=True)
+    plot_ask_rates({m: r["episodes"] for m, r in reports.items()}, args.png)
+    table = ends_table(reports)
+    print(table)
+    print(f"wrote {args.png}")
+    if args.ends:
+        write_text_atomic(args.ends, table + "\n")
+
+
+if __name__ == "__main__":
+    main()
