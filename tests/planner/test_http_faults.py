@@ -144,3 +144,19 @@ def test_the_cli_reports_an_unreachable_server_in_one_line(capsys):
                  "--timeout", "0.5", "--facts", '["robot is not holding the apple"]'])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "127.0.0.1:9" in err[0], err
+
+
+def test_echo_alignment_check_on_hand_made_replies():
+    from when2ask_manip.planner.http_client import EchoMisaligned, check_echo_alignment
+
+    tokens = ["A", " b", " c", " d", " e", " f"]
+    # Aligned: each position's alternatives include its own token as the best.
+    aligned = {"tokens": tokens, "top_logprobs": [None] + [{t: -0.1, " z": -3.0}
+                                                         for t in tokens[1:]]}
+    check_echo_alignment(aligned, "here")
+    # One position off: the best alternative at i is token i+1 (llama-cpp-python's echo).
+    off = {"tokens": tokens, "top_logprobs": [None] + [
+        {tokens[i + 1]: -0.1, tokens[i]: -9.0} for i in range(1, len(tokens) - 1)] + [{}]}
+    with pytest.raises(EchoMisaligned, match="one position off"):
+        check_echo_alignment(off, "http://127.0.0.1:1/v1")
+    check_echo_alignment({"tokens": tokens, "token_logprobs": [None] * 6}, "here")  # no tops

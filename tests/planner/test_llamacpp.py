@@ -1,6 +1,7 @@
 """The HTTP backend against llama.cpp's own OpenAI-compatible server (llama-cpp-python[server])
-serving the bundled GGUF: the grammar path constrains, the log-probability path is aligned
-with the local model's own scores. Skipped without llama_cpp; run with `pytest -m llamacpp`."""
+serving the bundled GGUF: the grammar path constrains; the log-probability path is refused,
+since that server's echo log-probabilities are one position off. Skipped without llama_cpp;
+run with `pytest -m llamacpp`."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ import pytest
 from when2ask_manip.options import Option
 from when2ask_manip.planner import Planner, PlannerConfig
 from when2ask_manip.planner import vocabulary as V
+from when2ask_manip.planner.http_client import EchoMisaligned
 from when2ask_manip.planner.local_model import BUNDLED_GGUF, LocalModel, bundled_gguf_dir
 
 pytest.importorskip("llama_cpp.server", reason="llama-cpp-python[server] is not installed")
@@ -61,20 +63,40 @@ def test_the_grammar_path_constrains_llama_cpp(llama_server):
     assert planner.unconstrained_replies == 0 and planner.mode == "score/grammar"
 
 
-def test_log_probabilities_are_aligned_with_the_local_model(llama_server):
-    """The server's echo log-probabilities of each option after a prompt, against the local
-    model's own (the same GGUF weights, dequantized to float32): a shift by one position would
-    put them nats apart."""
+def test_its_echo_log_probabilities_are_one_position_off_and_the_client_says_so(llama_server):
+    """llama-cpp-python's echo gives, at each position, the distribution of the *next* token:
+    checked against the local model (the same GGUF weights, dequantized to float32), whose
+    log-probability of token i+1 is the server's top alternative for it at i. The client sees
+    this from the reply alone and refuses to score with it, naming the grammar path."""
+    import urllib.request as request
+
+    prompt = "Observation: ['robot is holding the apple', 'robot is near the sink']\nNext skill:"
+    text = prompt + " Navigate(table)"
+    body = json.dumps({"prompt": text, "max_tokens": 1, "echo": True, "logprobs": 3,
+                       "temperature": 0.0}).encode()
+    req = request.Request(llama_server + "/completions", data=body,
+                          headers={"Content-Type": "application/json"})
+    with request.urlopen(req, timeout=120) as reply:
+        lp = json.loads(reply.read())["choices"][0]["logprobs"]
+    tokens, local, offsets = LocalModel(dtype="float32").prompt_logprobs(text)
+    assert lp["tokens"][:len(tokens)] == tokens and lp["text_offset"][:len(offsets)] == offsets
+    shifted = [(lp["top_logprobs"][i][tokens[i + 1]], local[i + 1])
+               for i in range(len(tokens) - 1) if tokens[i + 1] in (lp["top_logprobs"][i] or {})]
+    assert len(shifted) >= 5
+    assert all(abs(remote - want) < 0.2 for remote, want in shifted), shifted
     planner = Planner(PlannerConfig(backend="http", base_url=llama_server, tuned=False,
                                     http_scoring="logprobs", timeout_s=120))
-    local = LocalModel(dtype="float32")
-    prompt = "Observation: ['robot is holding the apple', 'robot is near the sink']\nNext skill:"
-    names = [" " + o.value for o in Option]
-    remote, _ = planner._http.score(prompt, names)  # noqa: SLF001 (the client under test)
-    for name, value in zip(names, remote, strict=True):
-        tokens, logps, offsets = local.prompt_logprobs(prompt + name)
-        want = sum(v for o, v in zip(offsets, logps, strict=True)
-                   if o >= len(prompt) and v is not None)
-        assert value == pytest.approx(want, abs=0.3), (name, value, want)
-    result = planner.plan(CLEAR[3])
-    assert result.option in Option and not result.fallback
+    with pytest.raises(EchoMisaligned, match="one position off.*--http-scoring grammar"):
+        planner.plan(CLEAR[3])
+
+
+def test_the_default_guided_choice_is_ignored_there_and_the_planner_says_so(llama_server, caplog):
+    """llama.cpp's server drops guided_choice: with the tuned prompt the base model echoes its
+    instruction, which the planner counts as unconstrained and reports (mode, one warning)."""
+    planner = Planner(PlannerConfig(backend="http", base_url=llama_server, timeout_s=120))
+    with caplog.at_level("WARNING", logger="when2ask_manip.planner.planner"):
+        for facts in CLEAR[:2]:
+            planner.plan(facts)
+    assert planner.unconstrained_replies >= 1
+    assert planner.mode == "generate (the server ignored guided_choice)"
+    assert sum("--http-scoring grammar" in r.getMessage() for r in caplog.records) == 1

@@ -52,20 +52,23 @@ class OpenAIClient:
 
     def score(self, prompt: str, candidates: list[str]) -> tuple[list[float], int]:
         """Log-likelihood of each candidate after a plain-text prompt, from /v1/completions
-        with echo=true, logprobs=1 (llama.cpp's server, vLLM, serve-llm). max_tokens is 1, not
+        with echo=true, logprobs=3 (llama.cpp's server, vLLM, serve-llm). max_tokens is 1, not
         0: llama.cpp's server takes 0 as "no limit" and generates to its context length; the
         one token generated after the candidate lies past its end and is not counted."""
         scores, n_prompt = [], 0
         for cand in candidates:
             end = len(prompt) + len(cand)
             reply = self._post("/completions", {"model": self.model, "prompt": prompt + cand,
-                                                "max_tokens": 1, "echo": True, "logprobs": 1,
+                                                "max_tokens": 1, "echo": True, "logprobs": 3,
                                                 "temperature": 0.0})
             try:
                 lp = reply["choices"][0]["logprobs"]
+                check_echo_alignment(lp, self.base_url)
                 pairs = zip(lp["text_offset"], lp["token_logprobs"], strict=True)
                 total = sum(v for off, v in pairs
                             if len(prompt) <= off < end and v is not None)
+            except EchoMisaligned:
+                raise
             except (KeyError, IndexError, TypeError, ValueError) as err:
                 raise PlannerUnavailable(
                     f"LLM server at {self.base_url} gave no prompt log-probabilities ({err}): "
@@ -105,3 +108,32 @@ class OpenAIClient:
                                          f"{raw[:200]!r}") from err
         raise PlannerUnavailable(f"LLM server at {url} failed {self.retries + 1} time(s); "
                                  f"last error: {last}") from last
+
+
+class EchoMisaligned(PlannerUnavailable):
+    """The server's echo log-probabilities are not those of the echoed tokens."""
+
+
+def check_echo_alignment(logprobs: dict, where: str) -> None:
+    """Raises EchoMisaligned when a server's echo log-probabilities sit one position off: each
+    position's top alternatives then predict the *next* token, not the one they stand beside
+    (llama-cpp-python 0.3.38's server does this; its token_logprobs are then the echoed
+    token's probability at the following position). Without top alternatives it cannot tell
+    and accepts the reply."""
+    tokens, tops = logprobs.get("tokens"), logprobs.get("top_logprobs")
+    if not tokens or not tops or len(tops) != len(tokens):
+        return
+    same = ahead = 0
+    for i in range(1, len(tokens) - 1):
+        top = tops[i]
+        if not isinstance(top, dict) or not top:
+            continue
+        best = max(top, key=top.get)
+        same += best == tokens[i]
+        ahead += best == tokens[i + 1]
+    if ahead >= 3 and ahead > 2 * same:
+        raise EchoMisaligned(
+            f"LLM server at {where} returns echo log-probabilities one position off (the top "
+            f"alternatives at {ahead} positions predict the next token, at {same} their own): "
+            "its scores would be wrong; use --http-scoring grammar (llama.cpp) or guided_choice "
+            "(vLLM) there")
