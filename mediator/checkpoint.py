@@ -61,11 +61,13 @@ def load_asking_policy(path: Path):
     return policy, payload
 
 
-def mediator_sizes(payload: dict) -> dict[str, int]:
-    """The MediatorConfig depth sizes a policy was trained with: its frames' side and the
-    render the skills read (0: the same)."""
-    return {"depth_size": int(payload["observation_shapes"]["depth"][1]),
-            "render_size": int(payload.get("config", {}).get("render_size", 0))}
+def mediator_sizes(payload: dict) -> dict[str, int | bool]:
+    """The MediatorConfig observation fields a policy was trained with: its frames' side, the
+    render the skills read (0: the same) and whether it reads the option's status."""
+    shapes = payload["observation_shapes"]
+    return {"depth_size": int(shapes["depth"][1]),
+            "render_size": int(payload.get("config", {}).get("render_size", 0)),
+            "option_status": "status" in shapes}
 
 
 class SB3AskingPolicy(AskingPolicy):
@@ -110,6 +112,7 @@ class WhenToAskMediator(SB3AskingPolicy):
 
     def __init__(self, path: Path, deterministic: bool = False) -> None:
         super().__init__(*load_asking_policy(path), deterministic)
+        self.path = Path(path)
 
 
 class SB3Mediator(SB3AskingPolicy):

@@ -30,7 +30,7 @@ class DemoConfig:
     # <method>.json, table.md/csv, results.png, training_curves.png, handoff.mp4
     out_dir: Path = Path("results/demo")
     methods: tuple[str, ...] = METHODS  # which methods to compare
-    actor: str = "scripted"  # skills: the scripted experts or the shipped learned checkpoints
+    actor: str = "learned"  # skills: the shipped learned checkpoints or the scripted experts
     video: bool = True  # render one Hard-coded vs When2Ask hand-off video
     num_envs: int = 8  # episodes run together by the rollout engine
     workers: int = 2  # its worker processes
@@ -69,7 +69,7 @@ def run_demo(config: DemoConfig) -> dict:
     start = time.perf_counter()
     for method in config.methods:
         never = method == "never"
-        policy = make_policy(method, config.seed)
+        policy = make_policy(method, config.seed, actor=config.actor)
         sizes = mediator_sizes(policy.meta) if method in LEARNED else {}
         env = VecMediatorEnv(None if never else planner.plan,
                              MediatorConfig(split="test", mode="options" if never else "ask",
@@ -81,6 +81,8 @@ def run_demo(config: DemoConfig) -> dict:
         finally:
             env.close()
         report["actor"] = config.actor
+        if getattr(policy, "path", None) is not None:
+            report["checkpoint"] = str(policy.path)
         write_json_atomic(out / f"{method}.json", report)
         reports[method] = report
     markdown, csv_text = results_table(list(reports.values()))
@@ -88,7 +90,7 @@ def run_demo(config: DemoConfig) -> dict:
     (out / "table.csv").write_text(csv_text)
     results_png = out / "results.png"
     plot_results(reports, results_png)
-    meta = json.loads(shipped_policy("when2ask").with_suffix(".json").read_text())
+    meta = json.loads(shipped_policy("when2ask", config.actor).with_suffix(".json").read_text())
     curves = None
     if meta.get("curves"):  # the shipped policy's own training, not this run's episodes
         curves = out / "training_curves.png"
@@ -97,7 +99,7 @@ def run_demo(config: DemoConfig) -> dict:
             f"{meta.get('steps', 0):,} steps): its curves, not this demo's episodes"))
     video = None
     if config.video and {"hardcoded", "when2ask"} <= set(reports):
-        video = _handoff_video(out, reports, make_actor(config.actor), planner)
+        video = _handoff_video(out, reports, config.actor, planner)
     summary = {"actor": config.actor, "episodes": config.episodes, "table": markdown,
                "wall_time_s": time.perf_counter() - start, "machine": platform.platform(),
                "planner_warmup_s": warmup, "results_plot": str(results_png),
@@ -139,13 +141,13 @@ def plot_results(reports: dict[str, dict], path: Path) -> None:
     tmp.replace(path)
 
 
-def _handoff_video(out: Path, reports: dict, skills, planner) -> dict:
+def _handoff_video(out: Path, reports: dict, actor: str, planner) -> dict:
     chosen = pick_handoff_failure(reports["hardcoded"]["episodes"],
                                   reports["when2ask"]["episodes"])
     h = chosen or reports["hardcoded"]["episodes"][0]
-    when2ask = WhenToAskMediator(shipped_policy("when2ask"))
+    when2ask = WhenToAskMediator(shipped_policy("when2ask", actor))
     env = MediatorEnv(planner.plan, MediatorConfig(split="test", **mediator_sizes(when2ask.meta)),
-                      skills=skills)
+                      skills=make_actor(actor))
     info = write_handoff_video(out / "handoff.mp4", env, make_policy("hardcoded"), when2ask,
                                h["seed"], h["spec_index"])
     env.close()

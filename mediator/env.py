@@ -54,8 +54,13 @@ class MediatorConfig:
     split: str = "train"  # episode specs
     max_episode_steps: int = 1500  # PickPlaceEnv horizon
     mode: str = "ask"  # "ask": {keep, ask the planner}; "options": pick the option, no LLM (Never)
+    option_status: bool = False  # add obs["status"]: the running option's termination test
+    # (1 if it passed on the last step) and its steps as a fraction of its time limit
 
     def __post_init__(self) -> None:
+        if not isinstance(self.option_status, bool):
+            raise ValueError(f"option_status={self.option_status!r} is not allowed; use True "
+                             "or False")
         for name in ("frames", "depth_size", "max_episode_steps"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
@@ -102,6 +107,7 @@ class MediatorCore:
         self.steps = 0
         self.seed = seed
         self._pending = None
+        self._done_now = False  # the running option's termination test passed on the last step
         # The options run, in order, with how each ended: "done" (its termination test had
         # passed when the next started), "switched" (left before), or the episode's end; and
         # "success": whether its sub-goal held when its test last passed (skills/termination).
@@ -184,15 +190,21 @@ class MediatorCore:
             k = self.config.render // self.config.depth_size
             s = self.config.depth_size
             depth = depth.reshape(len(frames), s, k, s, k).mean(axis=(2, 4))
-        return {"depth": depth,
-                "sensors": np.concatenate([f["sensors"] for f in frames]),
-                "option": one_hot}
+        obs = {"depth": depth,
+               "sensors": np.concatenate([f["sensors"] for f in frames]),
+               "option": one_hot}
+        if self.config.option_status:
+            limit = self.executor.skills[self.option].time_limit if self.option else 1
+            obs["status"] = np.array([float(self._done_now),
+                                      min(1.0, self.executor.option_steps / limit)], np.float32)
+        return obs
 
     def close(self) -> None:
         self.env.close()
 
     def _finish(self, reward: float, info: dict, ended: str | None, done_test: bool) -> tuple:
         self.steps += 1
+        self._done_now = done_test
         if not info:
             info = {"stage1": False, "stage2": False, "stage3": False, "stage": 0}
         out = self._info(info, self._asked, self._plan, done_test)
@@ -219,11 +231,14 @@ def check_action(mode: str, action) -> None:
 
 def observation_space(config: MediatorConfig) -> spaces.Dict:
     c = config
-    return spaces.Dict({
+    keys = {
         "depth": spaces.Box(0.0, 1.0, (c.frames, c.depth_size, c.depth_size), np.float32),
         "sensors": spaces.Box(-10.0, 10.0, (c.frames * SENSOR_DIM,), np.float32),
         "option": spaces.Box(0.0, 1.0, (len(OPTIONS) + 1,), np.float32),
-    })
+    }
+    if c.option_status:  # (termination test passed, option steps / time limit)
+        keys["status"] = spaces.Box(0.0, 1.0, (2,), np.float32)
+    return spaces.Dict(keys)
 
 
 def action_space(config: MediatorConfig) -> spaces.Discrete:
@@ -232,7 +247,8 @@ def action_space(config: MediatorConfig) -> spaces.Discrete:
 
 class MediatorEnv(gym.Env):
     """Observation: stacked depth (frames, S, S) and sensors (frames * 24), and the current
-    option one-hot (5: none + 4 options). Action: 0 = keep the option, 1 = ask the planner.
+    option one-hot (5: none + 4 options); with option_status, also the option's termination
+    test and elapsed share of its time limit (2). Action: 0 = keep the option, 1 = ask the planner.
 
     On ask, the translator describes the state, the planner answers; a new option starts after
     Reset Arm. Reward = stage rewards (1, 1, 5) - penalty * [ask and the option did not change]

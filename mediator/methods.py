@@ -17,7 +17,15 @@ if TYPE_CHECKING:  # the policies import torch and the env: only when one is mad
 
 METHODS = ("hardcoded", "always", "random", "never", "when2ask")  # Table 2's rows
 LEARNED = ("when2ask", "never")  # the methods with a trained checkpoint
-SHIPPED_FILES = {"when2ask": "when2ask_asking_policy.pt", "never": "never_policy.pt"}
+# The shipped checkpoint of each learned method, per actor it was trained with. The learned
+# actor's Never is the scripted actor's option policy until one is trained with it (its JSON
+# says what it was trained with).
+SHIPPED_FILES = {
+    ("when2ask", "scripted"): "when2ask_asking_policy.pt",
+    ("when2ask", "learned"): "when2ask_asking_policy_learned.pt",
+    ("never", "scripted"): "never_policy.pt",
+    ("never", "learned"): "never_policy.pt",
+}
 RUN_FILES = {"when2ask": "asking_policy.pt", "never": "never_policy.pt"}  # in a run's out dir
 RANDOM_ASK_PROB = 0.5  # the Random baseline's chance to ask at each step
 
@@ -27,17 +35,22 @@ def check_method(method: str) -> None:
         raise ValueError(f"method={method!r} is not allowed; use one of {METHODS}")
 
 
-def shipped_policy(method: str) -> Path:
-    """Where a learned method's checkpoint ships: assets/checkpoints/<SHIPPED_FILES[method]>."""
+def shipped_policy(method: str, actor: str = "scripted") -> Path:
+    """Where a learned method's checkpoint for `actor`'s skills ships:
+    assets/checkpoints/<SHIPPED_FILES[method, actor]>."""
+    from when2ask_manip.skills.names import ACTORS
+
     if method not in LEARNED:
         raise ValueError(f"method={method!r} has no checkpoint; the learned ones are {LEARNED}")
-    return assets_dir() / "checkpoints" / SHIPPED_FILES[method]
+    if actor not in ACTORS:
+        raise ValueError(f"actor={actor!r} is not allowed; use one of {ACTORS}")
+    return assets_dir() / "checkpoints" / SHIPPED_FILES[method, actor]
 
 
 def make_policy(method: str, seed: int = 0, checkpoint: str | Path | None = None,
-                deterministic: bool = False) -> AskingPolicy:
+                deterministic: bool = False, actor: str = "scripted") -> AskingPolicy:
     """The asking policy of a built-in method; the learned ones load `checkpoint` (default:
-    the shipped file) and sample their actions unless `deterministic`."""
+    the file shipped for `actor`'s skills) and sample their actions unless `deterministic`."""
     from when2ask_manip.mediator.baselines import AlwaysMediator, HardCodedMediator, RandomMediator
     from when2ask_manip.mediator.checkpoint import NeverMediator, WhenToAskMediator
 
@@ -45,7 +58,7 @@ def make_policy(method: str, seed: int = 0, checkpoint: str | Path | None = None
     if method not in LEARNED:
         return {"hardcoded": HardCodedMediator, "always": AlwaysMediator,
                 "random": lambda: RandomMediator(RANDOM_ASK_PROB, seed)}[method]()
-    path = Path(checkpoint) if checkpoint is not None else shipped_policy(method)
+    path = Path(checkpoint) if checkpoint is not None else shipped_policy(method, actor)
     if not path.is_file():
         raise ValueError(f"checkpoint {str(path)!r} does not exist; train one with "
                          f"when2ask-manip train-mediator --method {method}")

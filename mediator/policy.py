@@ -9,9 +9,9 @@ from torch import nn
 
 
 class AskingFeatures(BaseFeaturesExtractor):
-    """Three conv layers on the stacked depth frames, one MLP layer on the stacked sensors and
-    the current option; their concatenation is the features (SB3's policy then adds the two
-    MLP layers to the ask / not-ask logits and the value head)."""
+    """Three conv layers on the stacked depth frames, one MLP layer on the stacked sensors, the
+    current option and (optional) its status; their concatenation is the features (SB3's
+    policy then adds the two MLP layers to the ask / not-ask logits and the value head)."""
 
     def __init__(self, observation_space: gym.spaces.Dict, features_dim: int = 256,
                  sensor_dim: int = 128) -> None:
@@ -25,13 +25,17 @@ class AskingFeatures(BaseFeaturesExtractor):
         )
         with torch.no_grad():
             flat = self.cnn(torch.zeros(1, frames, size, size)).shape[1]
-        n_vector = observation_space["sensors"].shape[0] + observation_space["option"].shape[0]
+        # The vector inputs, in this order: sensors, option one-hot, and (if the env gives it)
+        # the option's status; a status column appended last keeps older weights' layout.
+        self.vector_keys = [k for k in ("sensors", "option", "status")
+                            if k in observation_space.spaces]
+        n_vector = sum(observation_space[k].shape[0] for k in self.vector_keys)
         self.vector = nn.Sequential(nn.Linear(n_vector, sensor_dim), nn.ReLU())
         self.head = nn.Sequential(nn.Linear(flat + sensor_dim, features_dim), nn.ReLU())
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         image = self.cnn(obs["depth"])  # (B, flat)
-        vector = self.vector(torch.cat([obs["sensors"], obs["option"]], dim=1))  # (B, sensor_dim)
+        vector = self.vector(torch.cat([obs[k] for k in self.vector_keys], dim=1))  # (B, 128)
         return self.head(torch.cat([image, vector], dim=1))  # (B, features_dim)
 
 

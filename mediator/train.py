@@ -38,6 +38,10 @@ class TrainMediatorConfig:
     resume: bool = False  # continue from out_dir/last.zip
     method: str = "when2ask"  # when2ask: learn when to ask the LLM; never: pick options, no LLM
     actor: str = "scripted"  # skills: scripted experts or the shipped learned checkpoints
+    option_status: bool = False  # the policy also reads the option's termination test and
+    # elapsed share of its time limit (MediatorConfig.option_status)
+    init_from: str = ""  # start from this policy's weights (asking_policy.pt or a PPO .zip);
+    # inputs it lacks (e.g. the option status) start with zero weight
 
     def __post_init__(self) -> None:
         if self.method not in LEARNED:
@@ -63,7 +67,8 @@ def make_training_env(config: TrainMediatorConfig):
     planner = None if never else Planner(PlannerConfig(threads=config.torch_threads))
     mediator = MediatorConfig(penalty=config.penalty, split="train",
                               depth_size=config.depth_size, render_size=config.render_size,
-                              mode="options" if never else "ask")
+                              mode="options" if never else "ask",
+                              option_status=config.option_status)
     # SB3 reseeds it with PPO's seed (episode k of env training: reset seed seed + k).
     return VecMediatorEnv(None if never else planner.plan, mediator, actor=config.actor,
                           engine=config.engine(), seed=config.seed,
@@ -97,6 +102,8 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
                     learning_rate=config.lr,
                     ent_coef=config.ent_coef, seed=config.seed, policy_kwargs=POLICY_KWARGS,
                     tensorboard_log=str(out / "tb"), device="cpu", verbose=0)
+        if config.init_from:
+            init_weights(model.policy, config.init_from)
 
     class Curves(BaseCallback):
         """Per finished episode: stage flags and interactions; checkpoints on a schedule."""
@@ -159,6 +166,44 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
     _write_json(out / "training.json", meta)
     plot_curves(curves, out / "curves.png")
     return meta
+
+
+def init_weights(policy, source: str | Path) -> None:
+    """Copies a trained policy's weights into `policy` (a fresh SB3 actor-critic): tensors of
+    the same shape as they are; a 2-D weight with more input columns here (inputs appended
+    after the source's, as AskingFeatures appends the option status) gets the source's columns
+    and zeros for the new ones, so the start behaves as the source policy does."""
+    import torch
+
+    source = Path(source)
+    if not source.is_file():
+        raise ValueError(f"init_from={str(source)!r}: no such file; give an asking_policy.pt "
+                         "or a stable-baselines3 PPO .zip")
+    if source.suffix == ".zip":
+        from stable_baselines3 import PPO
+
+        src = PPO.load(str(source), device="cpu").policy.state_dict()
+    else:
+        from when2ask_manip.mediator.checkpoint import load_asking_policy
+
+        src = load_asking_policy(source)[0].state_dict()
+    dst = policy.state_dict()
+    for key, value in dst.items():
+        old = src.get(key)
+        if old is None:
+            raise ValueError(f"init_from={str(source)!r} has no {key!r}; it is not a policy "
+                             "of this architecture")
+        if old.shape == value.shape:
+            dst[key] = old.to(value.dtype)
+        elif old.dim() == 2 and value.dim() == 2 and old.shape[0] == value.shape[0] and \
+                old.shape[1] < value.shape[1]:
+            widened = torch.zeros_like(value)
+            widened[:, :old.shape[1]] = old
+            dst[key] = widened
+        else:
+            raise ValueError(f"init_from={str(source)!r}: {key} has shape {tuple(old.shape)}, "
+                             f"this policy {tuple(value.shape)}")
+    policy.load_state_dict(dst)
 
 
 def export_policy(model, config: TrainMediatorConfig, out: Path) -> str:

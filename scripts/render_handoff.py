@@ -27,14 +27,16 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=None, help="reset seed (default: --spec)")
     parser.add_argument("--search", type=int, default=40, help="episodes to search (no --spec)")
     parser.add_argument("--actor", default="learned", choices=ACTORS)
-    parser.add_argument("--checkpoint", type=Path, default=shipped_policy("when2ask"))
+    parser.add_argument("--checkpoint", type=Path, default=None,
+                        help="asking policy (default: the one shipped for --actor)")
     parser.add_argument("--stride", type=int, default=2, help="record every n-th step")
     parser.add_argument("--num-envs", type=int, default=8, help="envs of the search")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("results/handoff.mp4"))
     args = parser.parse_args()
     planner = Planner(PlannerConfig())
-    left, right = HardCodedMediator(), WhenToAskMediator(args.checkpoint)
+    left = HardCodedMediator()
+    right = WhenToAskMediator(args.checkpoint or shipped_policy("when2ask", args.actor))
     mediator = MediatorConfig(split="test", **mediator_sizes(right.meta))
     if args.spec is not None:
         seed, spec = (args.spec if args.seed is None else args.seed), args.spec

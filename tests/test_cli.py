@@ -35,6 +35,21 @@ def test_demo_compares_methods_and_writes_table_and_video(tmp_path, capsys):
         assert (out / name).read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
+def test_demo_defaults_to_the_learned_skills_and_their_asking_policy(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--episodes", "1", "--methods", "hardcoded,when2ask", "--out-dir",
+                 str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "| hardcoded |" in printed and "| when2ask |" in printed
+    report = json.loads((out / "when2ask.json").read_text())
+    assert report["actor"] == "learned" and len(report["episodes"]) == 1
+    assert report["checkpoint"].endswith("when2ask_asking_policy_learned.pt")
+    summary = json.loads((out / "results.json").read_text())
+    assert summary["actor"] == "learned"
+    assert iio.imread(summary["video"]["path"], index=None).shape[2] == 2 * 640
+
+
 def test_render_scene(tmp_path):
     out = tmp_path / "scene.png"
     assert main(["render-scene", "--width", "320", "--height", "240", "--out", str(out)]) == 0

@@ -138,3 +138,33 @@ def test_ask_mode_needs_a_planner():
         MediatorEnv(None, MediatorConfig(depth_size=32))
     with pytest.raises(ValueError, match="mode='sometimes'"):
         MediatorConfig(mode="sometimes")
+
+
+def test_option_status_reports_the_termination_test_and_elapsed_share():
+    env = MediatorEnv(ScriptedPlanner(), MediatorConfig(depth_size=32, split="test",
+                                                        option_status=True))
+    try:
+        obs, info = env.reset(seed=3, options={"spec_index": 3})
+        assert env.observation_space.contains(obs)
+        assert obs["status"].tolist() == [0.0, 0.0]  # no option yet
+        policy = HardCodedMediator()
+        limit = None
+        terminated = truncated = False
+        seen_done = False
+        while not (terminated or truncated):
+            obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
+            limit = env.skills[env.option].time_limit
+            # The flag is the step's termination test; the share counts the option's steps.
+            assert obs["status"][0] == float(info["option_done"])
+            assert obs["status"][1] == pytest.approx(min(1.0, info["option_steps"] / limit))
+            seen_done = seen_done or bool(info["option_done"])
+        assert seen_done and info["stage3"]
+    finally:
+        env.close()
+
+
+def test_option_status_off_keeps_the_observation_keys():
+    space = MediatorEnv(ScriptedPlanner(), MediatorConfig(depth_size=32)).observation_space
+    assert sorted(space.spaces) == ["depth", "option", "sensors"]
+    with pytest.raises(ValueError, match="option_status='yes'"):
+        MediatorConfig(option_status="yes")

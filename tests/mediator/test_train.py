@@ -23,7 +23,7 @@ def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
     assert 192 <= resumed["steps"] < 128 + 192  # continued, not restarted
     payload = torch.load(tmp_path / "asking_policy.pt", weights_only=True)
     assert payload["kind"] == "when2ask_asking_policy" and payload["step"] == resumed["steps"]
-    assert mediator_sizes(payload) == {"depth_size": 32, "render_size": 0}
+    assert mediator_sizes(payload) == {"depth_size": 32, "render_size": 0, "option_status": False}
     assert json.loads((tmp_path / "run_config.json").read_text())["total_steps"] == 192
     mediator = WhenToAskMediator(tmp_path / "asking_policy.pt")
     obs = {"depth": np.zeros((5, 32, 32), np.float32), "sensors": np.zeros(120, np.float32),
@@ -89,3 +89,68 @@ def test_a_run_killed_in_a_rollout_resumes_without_losing_or_repeating_updates(t
     resumed = train_mediator(TrainMediatorConfig(**base, out_dir=str(cut), resume=True))
     assert (resumed["steps"], resumed["updates"]) == (whole["steps"], whole["updates"])
     assert resumed["wall_time_s"] > saved["wall_s"] > 0
+
+
+def test_init_weights_widens_the_vector_layer_and_keeps_the_source_behaviour(tmp_path):
+    """A policy without the option status starts a policy with it: same logits and values for
+    any status, because the status columns start at zero."""
+    import gymnasium as gym
+    from stable_baselines3.common.policies import MultiInputActorCriticPolicy
+
+    from when2ask_manip.mediator.checkpoint import load_asking_policy, save_asking_policy
+    from when2ask_manip.mediator.env import MediatorConfig, observation_space
+    from when2ask_manip.mediator.policy import POLICY_KWARGS
+    from when2ask_manip.mediator.train import init_weights
+
+    def fresh(status: bool):
+        space = observation_space(MediatorConfig(depth_size=32, option_status=status))
+        return MultiInputActorCriticPolicy(space, gym.spaces.Discrete(2), lambda _: 0.0,
+                                           **POLICY_KWARGS), space
+
+    source, _ = fresh(False)
+    save_asking_policy(source, tmp_path / "src.pt", {}, 0, "test")
+    source = load_asking_policy(tmp_path / "src.pt")[0]  # fp16-rounded, as shipped
+    target, space = fresh(True)
+    init_weights(target, tmp_path / "src.pt")
+    obs = {k: torch.as_tensor(np.stack([s.sample() for _ in range(4)])) for k, s in
+           space.spaces.items()}
+    with torch.no_grad():
+        old = source.get_distribution({k: v for k, v in obs.items() if k != "status"})
+        new = target.get_distribution(obs)
+        assert torch.allclose(old.distribution.logits, new.distribution.logits, atol=1e-5)
+    # The new columns are trainable: they are zeros, not absent.
+    weight = target.features_extractor.vector[0].weight
+    assert weight.shape[1] == source.features_extractor.vector[0].weight.shape[1] + 2
+    assert torch.count_nonzero(weight[:, -2:]) == 0
+    with pytest.raises(ValueError, match="no such file"):
+        init_weights(target, tmp_path / "missing.pt")
+    # Narrowing is not a warm start: a wider source is refused, naming the tensor.
+    save_asking_policy(target, tmp_path / "wide.pt", {}, 0, "test")
+    with pytest.raises(ValueError, match="vector.0.weight has shape"):
+        init_weights(fresh(False)[0], tmp_path / "wide.pt")
+
+
+def test_the_shipped_training_command_parses_back_to_the_run_config():
+    """scripts/ship_mediator.py writes the run's command line into the shipped JSON: parsed by
+    train-mediator's own flags it gives the run's config again."""
+    import argparse
+    import importlib.util
+    import shlex
+    from dataclasses import asdict
+    from pathlib import Path
+
+    from when2ask_manip.config_args import add_config_args, config_from_args
+
+    path = Path(__file__).resolve().parents[2] / "scripts" / "ship_mediator.py"
+    spec = importlib.util.spec_from_file_location("ship_mediator", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    config = TrainMediatorConfig(actor="learned", penalty=0.03, option_status=True,
+                                 init_from="runs/a/asking_policy.pt", depth_size=32,
+                                 render_size=64, total_steps=262144)
+    command = module.train_command(asdict(config))
+    assert command.startswith("when2ask-manip train-mediator ") and "--option-status" in command
+    parser = argparse.ArgumentParser()
+    add_config_args(parser, TrainMediatorConfig)
+    parsed = config_from_args(TrainMediatorConfig, parser.parse_args(shlex.split(command)[2:]))
+    assert parsed == config

@@ -29,3 +29,25 @@ def test_facts_follow_the_episode(physics_env):
     assert V.correct_option(nav_table[-1]) is Option.PICK
     assert V.correct_option(pick[-1]) is Option.NAVIGATE_SINK
     assert V.correct_option(seen[Option.NAVIGATE_SINK.value][-1]) is Option.PLACE
+
+
+def test_apple_in_reach_on_hand_made_poses(physics_env):
+    """In reach: 0.3-0.85 m from the apple (Navigate(table)'s distance) and within 0.6 rad of
+    straight ahead (wider than Navigate's 0.25 rad: docs/when2ask_learned.md, section 2)."""
+    import dataclasses
+
+    import numpy as np
+
+    physics_env.reset(seed=0, options={"spec_index": 0})
+    state = physics_env.privileged_state()
+
+    def at(distance: float, bearing: float) -> list[str]:
+        away = 1.3  # heading from the apple to the base, any direction off the table works
+        apple = state.apple_pos[:2]
+        base = apple + distance * np.array([np.cos(away), np.sin(away)])
+        yaw = away + np.pi - bearing  # the apple seen at `bearing` from straight ahead
+        return translate(dataclasses.replace(state, base_pose=np.array([*base, yaw])))
+
+    assert V.APPLE_IN_REACH in at(0.6, 0.0) and V.APPLE_IN_REACH in at(0.6, -0.55)
+    assert V.APPLE_IN_REACH not in at(0.6, 0.7) and V.APPLE_IN_REACH not in at(0.6, -0.7)
+    assert V.APPLE_IN_REACH not in at(0.9, 0.0) and V.APPLE_IN_REACH not in at(0.2, 0.0)

@@ -75,7 +75,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.policy is not None:
         policy = user_policy(args.policy, args.deterministic)
     else:
-        policy = make_policy(args.method, args.seed, args.checkpoint, args.deterministic)
+        policy = make_policy(args.method, args.seed, args.checkpoint, args.deterministic,
+                             actor=args.actor)
     never = args.method == "never"
     planner = None if never else Planner(planner_cfg)
     meta = getattr(policy, "meta", None)
@@ -97,6 +98,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.policy is not None:
         report["policy"] = args.policy
     report["actor"] = args.actor
+    if getattr(policy, "path", None) is not None:
+        report["checkpoint"] = str(policy.path)
     report["depth_size"] = env.config.depth_size
     report["planner"] = None if never else {
         "model": planner.model_name, "interactions": planner.interactions,
@@ -170,10 +173,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     demo.add_argument("--out-dir", type=Path, default=Path("results/demo"))
     demo.add_argument("--methods", default=",".join(METHODS),
                       help="comma-separated subset of the five methods")
-    demo.add_argument("--actor", default="scripted", choices=ACTORS,
-                      help="skills: the scripted experts (default: they complete every "
-                      "stage they are given; the shipped learned skills still fail often, see "
-                      "the README) or the shipped learned checkpoints")
+    demo.add_argument("--actor", default="learned", choices=ACTORS,
+                      help="skills: the shipped learned checkpoints (default: they fail at "
+                      "hand-offs, which is what asking can rescue) or the scripted experts "
+                      "(they hand over perfectly: a check of the machinery)")
     demo.add_argument("--no-video", action="store_true", help="skip the hand-off video")
     add_engine_args(demo)
     demo.set_defaults(func=_demo)

@@ -1,0 +1,67 @@
+"""Ships a trained asking-policy run: its asking_policy.pt (or never_policy.pt) copied to the
+method's shipped file for the run's actor, and a JSON beside it (training command, steps, wall
+time, curves, and the summary of an `evaluate` report of that file on the test specs)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import shutil
+from dataclasses import fields
+from pathlib import Path
+
+from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.mediator.methods import RUN_FILES, shipped_policy
+from when2ask_manip.mediator.train import TrainMediatorConfig
+
+
+def train_command(config: dict) -> str:
+    """The train-mediator command line of a run_config.json (its non-default flags)."""
+    defaults = TrainMediatorConfig()
+    flags = []
+    for f in fields(TrainMediatorConfig):
+        value = config.get(f.name, getattr(defaults, f.name))
+        if value == getattr(defaults, f.name) or f.name == "resume":
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        if isinstance(value, bool):
+            flags.append(flag if value else "--no-" + f.name.replace("_", "-"))
+        else:
+            flags.append(f"{flag} {shlex.quote(str(value))}")
+    return "when2ask-manip train-mediator " + " ".join(flags)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("run", type=Path, help="a train-mediator --out-dir folder")
+    parser.add_argument("--report", type=Path, required=True,
+                        help="an evaluate --json file of this run's policy on the test specs")
+    parser.add_argument("--test-command", required=True, help="the command that wrote it")
+    parser.add_argument("--note", default="", help="one line on what the run was")
+    args = parser.parse_args()
+    config = json.loads((args.run / "run_config.json").read_text())
+    training = json.loads((args.run / "training.json").read_text())
+    report = json.loads(args.report.read_text())
+    source = args.run / RUN_FILES[config["method"]]
+    dest = shipped_policy(config["method"], config["actor"])
+    if report.get("checkpoint") and Path(report["checkpoint"]).resolve() != source.resolve():
+        raise SystemExit(f"{args.report} evaluated {report['checkpoint']}, not {source}")
+    tmp = dest.with_name(f".{dest.name}.tmp")
+    shutil.copyfile(source, tmp)
+    tmp.replace(dest)
+    n = len(report["episodes"])
+    write_json_atomic(dest.with_suffix(".json"), {
+        "checkpoint": dest.name, "kind": "when2ask_asking_policy", "actor": config["actor"],
+        "note": args.note, "training_command": train_command(config),
+        "planner": "SmolLM2-135M-Instruct + the shipped LoRA adapter (score)",
+        "steps": training["steps"], "wall_time_s": training["wall_time_s"],
+        "seeds_trained": [config["seed"]], "git_sha": training["git_sha"],
+        f"test_{n}_episodes_sampled": report["summary"], "test_command": args.test_command,
+        "curves": json.loads((args.run / "curves.json").read_text()),
+    })
+    print(f"wrote {dest} and {dest.with_suffix('.json')}")
+
+
+if __name__ == "__main__":
+    main()
