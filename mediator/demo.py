@@ -81,8 +81,6 @@ def run_demo(config: DemoConfig) -> dict:
         finally:
             env.close()
         report["actor"] = config.actor
-        if getattr(policy, "path", None) is not None:
-            report["checkpoint"] = str(policy.path)
         write_json_atomic(out / f"{method}.json", report)
         reports[method] = report
     markdown, csv_text = results_table(list(reports.values()))

@@ -78,8 +78,11 @@ def evaluate(env: MediatorEnv | VecMediatorEnv, policy: AskingPolicy, episodes: 
     bar.close()
     for r in records:
         r.pop("index", None)
-    return {"method": policy.name, "split": env.config.split, "seed": seed, "engine": engine,
-            "episodes": records, "summary": summarize_episodes(records)}
+    report = {"method": policy.name, "split": env.config.split, "seed": seed, "engine": engine,
+              "episodes": records, "summary": summarize_episodes(records)}
+    if getattr(policy, "path", None) is not None:  # a learned policy: which file it was
+        report["checkpoint"] = str(policy.path)
+    return report
 
 
 @dataclass

@@ -11,7 +11,7 @@ import shutil
 from dataclasses import fields
 from pathlib import Path
 
-from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.atomic import write_atomic, write_json_atomic
 from when2ask_manip.mediator.methods import RUN_FILES, shipped_policy
 from when2ask_manip.mediator.train import TrainMediatorConfig
 
@@ -47,9 +47,7 @@ def main() -> None:
     dest = shipped_policy(config["method"], config["actor"])
     if report.get("checkpoint") and Path(report["checkpoint"]).resolve() != source.resolve():
         raise SystemExit(f"{args.report} evaluated {report['checkpoint']}, not {source}")
-    tmp = dest.with_name(f".{dest.name}.tmp")
-    shutil.copyfile(source, tmp)
-    tmp.replace(dest)
+    write_atomic(dest, lambda tmp: shutil.copyfile(source, tmp), suffix=".pt")
     n = len(report["episodes"])
     write_json_atomic(dest.with_suffix(".json"), {
         "checkpoint": dest.name, "kind": "when2ask_asking_policy", "actor": config["actor"],

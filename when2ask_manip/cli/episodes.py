@@ -98,8 +98,6 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.policy is not None:
         report["policy"] = args.policy
     report["actor"] = args.actor
-    if getattr(policy, "path", None) is not None:
-        report["checkpoint"] = str(policy.path)
     report["depth_size"] = env.config.depth_size
     report["planner"] = None if never else {
         "model": planner.model_name, "interactions": planner.interactions,
@@ -174,9 +172,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     demo.add_argument("--methods", default=",".join(METHODS),
                       help="comma-separated subset of the five methods")
     demo.add_argument("--actor", default="learned", choices=ACTORS,
-                      help="skills: the shipped learned checkpoints (default: they fail at "
-                      "hand-offs, which is what asking can rescue) or the scripted experts "
-                      "(they hand over perfectly: a check of the machinery)")
+                      help="skills: the shipped learned checkpoints (default; they fail inside "
+                      "options and at some hand-offs) or the scripted experts (they hand over "
+                      "perfectly: a check of the machinery)")
     demo.add_argument("--no-video", action="store_true", help="skip the hand-off video")
     add_engine_args(demo)
     demo.set_defaults(func=_demo)
