@@ -6,7 +6,7 @@ import abc
 
 import numpy as np
 
-from when2ask_manip.mediator.env import ASK, NOT_ASK
+from when2ask_manip.mediator.task_env import ASK, NOT_ASK
 
 
 class AskingPolicy(abc.ABC):

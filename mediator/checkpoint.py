@@ -33,7 +33,9 @@ def save_asking_policy(policy, path: Path, config: dict, step: int, git_sha: str
         "state_dict": state,
         "observation_shapes": {k: list(s.shape) for k, s in space.spaces.items()},
         "features_dim": policy.features_extractor.features_dim,
-        "net_arch": {"pi": [64, 64], "vf": [64, 64]},
+        # which network reads the observation: AskingFeatures (depth) or GridAskingFeatures
+        "extractor": type(policy.features_extractor).__name__,
+        "net_arch": {k: list(v) for k, v in policy.net_arch.items()},
         "n_actions": int(policy.action_space.n),  # 2: {keep, ask}; 4: the options (Never)
         "config": config, "step": step, "git_sha": git_sha,
     }
@@ -44,16 +46,21 @@ def load_asking_policy(path: Path):
     """Rebuilds the SB3 actor-critic from a checkpoint, without the training script."""
     from stable_baselines3.common.policies import MultiInputActorCriticPolicy
 
+    from when2ask_manip.mediator.grid_policy import GridAskingFeatures
     from when2ask_manip.mediator.policy import AskingFeatures
 
     payload = read_checkpoint(Path(path), KIND, FORMAT_VERSION, "when2ask asking-policy")
+    extractors = {c.__name__: c for c in (AskingFeatures, GridAskingFeatures)}
+    name = payload.get("extractor", "AskingFeatures")  # files before it was recorded: depth
+    if name not in extractors:
+        raise ValueError(f"{path}: extractor {name!r} is not one of {sorted(extractors)}")
     shapes = payload["observation_shapes"]
     space = gym.spaces.Dict({
         k: gym.spaces.Box(-10.0 if k == "sensors" else 0.0, 10.0 if k == "sensors" else 1.0,
                           tuple(v), np.float32) for k, v in shapes.items()})
     policy = MultiInputActorCriticPolicy(
         space, gym.spaces.Discrete(payload.get("n_actions", 2)), lr_schedule=lambda _: 0.0,
-        net_arch=payload["net_arch"], features_extractor_class=AskingFeatures,
+        net_arch=payload["net_arch"], features_extractor_class=extractors[name],
         features_extractor_kwargs={"features_dim": payload["features_dim"]})
     policy.load_state_dict({k: v.float() if v.is_floating_point() else v
                             for k, v in payload["state_dict"].items()})

@@ -12,6 +12,7 @@ from gymnasium import spaces
 
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.mediator.asks import AskHistogram, goal_distance
+from when2ask_manip.mediator.task_env import ASK, NOT_ASK
 from when2ask_manip.mediator.translator import translate
 from when2ask_manip.options import Option
 from when2ask_manip.skills.base import Skill
@@ -22,7 +23,6 @@ from when2ask_manip.skills.termination import option_succeeded
 from when2ask_manip.task import SENSOR_DIM
 
 OPTIONS = list(Option)
-NOT_ASK, ASK = 0, 1
 MODES = ("ask", "options")
 # A planner is anything that maps (facts, current option) to a result with an .option (and,
 # for the cost record, .to_dict()): when2ask_manip.planner.Planner, or a stand-in in tests.

@@ -14,6 +14,7 @@ REFERENCE = "hardcoded"  # the paired test compares each method with this one, o
 
 SUMMARY_KEYS = ("stage1_success", "stage2_success", "stage3_success", "interactions", "steps",
                 "llm_wall_s")
+TASK_SUMMARY_KEYS = ("success", "interactions", "steps", "llm_wall_s")  # MiniGrid reports
 
 
 def load_report(path: Path) -> dict:
@@ -32,7 +33,9 @@ def load_report(path: Path) -> dict:
     missing = [k for k in ("method", "episodes", "summary") if k not in report]
     summary = report.get("summary")
     if not missing and isinstance(summary, dict):
-        missing = [f"summary.{k}" for k in SUMMARY_KEYS if k not in summary]
+        keys = TASK_SUMMARY_KEYS if str(report.get("task", "")).startswith("minigrid-") \
+            else SUMMARY_KEYS
+        missing = [f"summary.{k}" for k in keys if k not in summary]
     if missing or not isinstance(report["episodes"], list):
         raise ValueError(f"{path} is not an evaluate --json report: missing "
                          f"{missing or ['a list of episodes']}")

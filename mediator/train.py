@@ -78,7 +78,6 @@ def make_training_env(config: TrainMediatorConfig):
 def train_mediator(config: TrainMediatorConfig) -> dict:
     """Trains (or resumes) PPO; writes last.zip atomically, curves.json and curves.png."""
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
 
     from when2ask_manip.mediator.policy import POLICY_KWARGS
 
@@ -86,39 +85,58 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     _write_json(out / "run_config.json", asdict(config))
     venv = make_training_env(config)
+
+    def new_model():
+        model = PPO("MultiInputPolicy", venv, n_steps=config.n_steps,
+                    batch_size=config.batch_size, n_epochs=config.n_epochs,
+                    learning_rate=config.lr, ent_coef=config.ent_coef, seed=config.seed,
+                    policy_kwargs=POLICY_KWARGS, tensorboard_log=str(out / "tb"),
+                    device="cpu", verbose=0)
+        if config.init_from:
+            init_weights(model.policy, config.init_from)
+        return model
+
+    model, meta = ppo_loop(venv, new_model, out, config.total_steps, config.checkpoint_every,
+                           config.resume, ("stage1", "stage2", "stage3", "interactions"),
+                           lambda m: export_policy(m, config, out), f"train {config.method}")
+    meta = {"config": asdict(config), **meta}
+    _write_json(out / "training.json", meta)
+    return meta
+
+
+def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int,
+             resume: bool, measures: tuple[str, ...], export, desc: str) -> tuple:
+    """PPO on `venv` to `total_steps`: from out/last.zip if `resume` and it exists, else
+    new_model(); atomic checkpoints (last.zip, curves.json, progress.json and export(model),
+    the self-describing policy) every `checkpoint_every` steps, between rollouts; curves.png.
+    `measures`: the info keys averaged per rollout over its finished episodes. Returns
+    (model, {steps, updates, wall_time_s, git_sha})."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+
     last = out / "last.zip"
     curves_path = out / "curves.json"
     curves: list[dict] = json.loads(curves_path.read_text()) if (
-        config.resume and curves_path.is_file()) else []
+        resume and curves_path.is_file()) else []
     # Training wall time of the segments before this one (written with every checkpoint).
     progress_path = out / "progress.json"
     wall_before = float(json.loads(progress_path.read_text())["wall_s"]) if (
-        config.resume and last.is_file() and progress_path.is_file()) else 0.0
-    if config.resume and last.is_file():
-        model = PPO.load(last, env=venv, device="cpu")
-    else:
-        model = PPO("MultiInputPolicy", venv, n_steps=config.n_steps,
-                    batch_size=config.batch_size, n_epochs=config.n_epochs,
-                    learning_rate=config.lr,
-                    ent_coef=config.ent_coef, seed=config.seed, policy_kwargs=POLICY_KWARGS,
-                    tensorboard_log=str(out / "tb"), device="cpu", verbose=0)
-        if config.init_from:
-            init_weights(model.policy, config.init_from)
+        resume and last.is_file() and progress_path.is_file()) else 0.0
+    model = PPO.load(last, env=venv, device="cpu") if resume and last.is_file() else new_model()
 
     class Curves(BaseCallback):
-        """Per finished episode: stage flags and interactions; checkpoints on a schedule."""
+        """Per finished episode: its measures; checkpoints on a schedule."""
 
         def __init__(self) -> None:
             super().__init__()
             self.episodes: list[dict] = []
-            self.next_save = model.num_timesteps + config.checkpoint_every
-            self.bar = tqdm(desc=f"train {config.method}", unit="ep")
+            self.next_save = model.num_timesteps + checkpoint_every
+            self.bar = tqdm(desc=desc, unit="ep")
 
         def _on_step(self) -> bool:
             for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
                 if done:
-                    self.episodes.append({k: float(info.get(k, 0)) for k in
-                                          ("stage1", "stage2", "stage3", "interactions")})
+                    self.episodes.append({k: float(info.get(k, 0)) for k in measures})
                     self.bar.update()
             if self.num_timesteps % 256 < len(self.locals["dones"]):
                 self.bar.set_postfix(steps=self.num_timesteps, refresh=False)
@@ -130,11 +148,11 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
             if self.num_timesteps >= self.next_save:
                 self._save()
                 while self.next_save <= self.num_timesteps:
-                    self.next_save += config.checkpoint_every
+                    self.next_save += checkpoint_every
 
         def _on_rollout_end(self) -> None:
             if self.episodes:
-                mean = {k: float(np.mean([e[k] for e in self.episodes])) for k in self.episodes[0]}
+                mean = {k: float(np.mean([e[k] for e in self.episodes])) for k in measures}
                 curves.append({"step": int(self.num_timesteps), "episodes": len(self.episodes),
                                **mean})
                 for k, v in mean.items():
@@ -148,24 +166,21 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
                                         "updates": int(model._n_updates),
                                         "wall_s": wall_before + time.perf_counter() - start})
             # The self-describing policy too, so that an interrupted run leaves a usable one.
-            export_policy(model, config, out)
+            export(model)
 
     start = time.perf_counter()
     callback = Curves()
-    remaining = max(0, config.total_steps - model.num_timesteps)
+    remaining = max(0, total_steps - model.num_timesteps)
     try:
         model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=False)
         callback._save()
     finally:
         callback.bar.close()
         venv.close()
-    sha = export_policy(model, config, out)
-    meta = {"config": asdict(config), "steps": int(model.num_timesteps),
-            "updates": int(model._n_updates),
-            "wall_time_s": wall_before + time.perf_counter() - start, "git_sha": sha}
-    _write_json(out / "training.json", meta)
-    plot_curves(curves, out / "curves.png")
-    return meta
+    sha = export(model)
+    plot_curves(curves, out / "curves.png", measures=measures)
+    return model, {"steps": int(model.num_timesteps), "updates": int(model._n_updates),
+                   "wall_time_s": wall_before + time.perf_counter() - start, "git_sha": sha}
 
 
 def init_weights(policy, source: str | Path) -> None:
@@ -236,11 +251,14 @@ def _write_json(path: Path, payload: object) -> None:
     write_json_atomic(path, payload)
 
 
-def smoothed_curves(curves: list[dict], window: int = 50) -> dict[str, list[float]]:
+STAGE_MEASURES = ("stage1", "stage2", "stage3", "interactions")
+
+
+def smoothed_curves(curves: list[dict], window: int = 50,
+                    measures: tuple[str, ...] = STAGE_MEASURES) -> dict[str, list[float]]:
     """Per rollout: episodes so far, and each measure averaged over the last `window`
     finished episodes (rollouts hold a few episodes each, too few for a readable curve)."""
-    out: dict[str, list[float]] = {"episodes": [], "stage1": [], "stage2": [], "stage3": [],
-                                   "interactions": []}
+    out: dict[str, list[float]] = {"episodes": [], **{k: [] for k in measures}}
     recent: list[tuple[int, dict]] = []  # (episodes, rollout) from newest back
     total = 0
     for c in curves:
@@ -250,12 +268,13 @@ def smoothed_curves(curves: list[dict], window: int = 50) -> dict[str, list[floa
             recent.pop(0)
         n = sum(k for k, _ in recent)
         out["episodes"].append(total)
-        for key in ("stage1", "stage2", "stage3", "interactions"):
+        for key in measures:
             out[key].append(sum(k * r[key] for k, r in recent) / n)
     return out
 
 
-def plot_curves(curves: list[dict], path: Path, window: int = 50, title: str = "") -> None:
+def plot_curves(curves: list[dict], path: Path, window: int = 50, title: str = "",
+                measures: tuple[str, ...] = STAGE_MEASURES) -> None:
     """Stage1/2/3 success and interactions per episode against training episodes (the
     paper's Fig. 4), each a running mean over the last `window` episodes. The stage lines
     differ in style as well as colour: where two stages coincide both stay visible."""
@@ -264,10 +283,11 @@ def plot_curves(curves: list[dict], path: Path, window: int = 50, title: str = "
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    sm = smoothed_curves(curves, window)
+    sm = smoothed_curves(curves, window, measures)
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.5))
-    styles = {"stage1": ("-", 3.5), "stage2": ("--", 2.2), "stage3": (":", 1.6)}
-    for k, (style, width) in styles.items():
+    styles = [("-", 3.5), ("--", 2.2), (":", 1.6)]
+    rates = [k for k in measures if k != "interactions"]
+    for k, (style, width) in zip(rates, styles, strict=False):
         ax1.plot(sm["episodes"], sm[k], style, linewidth=width, label=k.capitalize())
     ax1.set(xlabel="training episodes", ylabel=f"success rate (last {window} episodes)",
             ylim=(0, 1.05))

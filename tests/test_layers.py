@@ -55,3 +55,23 @@ def test_the_layer_test_sees_an_upward_import(tmp_path):
     bad.write_text("def f():\n    from when2ask_manip.mediator.env import MediatorEnv\n")
     assert [layer_of(n) for n in imported_modules(bad)] == [2, 2]
     assert layer_of("when2ask_manip.options") == 0 and layer_of("numpy") is None
+
+
+# The mediator's task-generic modules: they take the task as an argument and import nothing
+# of Pick&Place (env, skills, translator, options) or MiniGrid.
+TASK_GENERIC = ["task_env.py", "task_train.py", "task_evaluate.py", "grid_policy.py",
+                "baselines.py", "paired_test.py"]
+TASK_SPECIFIC = ("when2ask_manip.env", "when2ask_manip.task", "when2ask_manip.options",
+                 "when2ask_manip.specs", "when2ask_manip.minigrid", "when2ask_manip.skills.",
+                 "when2ask_manip.mediator.env", "when2ask_manip.mediator.grid",
+                 "when2ask_manip.mediator.translator", "when2ask_manip.mediator.vec_env",
+                 "minigrid", "robosuite", "mujoco")
+ALLOWED = ("when2ask_manip.skills.chain",)  # wilson_interval: statistics, not a task
+
+
+@pytest.mark.parametrize("name", TASK_GENERIC)
+def test_task_generic_mediator_modules_import_no_task(name):
+    found = [m for m in imported_modules(ROOT / "mediator" / name)
+             if m.startswith(TASK_SPECIFIC) and not m.startswith(ALLOWED)
+             and not m.startswith("when2ask_manip.mediator.grid_policy")]
+    assert not found, f"mediator/{name} imports {found}"

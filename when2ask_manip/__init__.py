@@ -17,8 +17,11 @@ def register_envs() -> None:
     """Registers the benchmark's environments with Gymnasium (idempotent)."""
     import gymnasium
 
+    from when2ask_manip.minigrid.names import register_minigrid
+
     if ENV_ID not in gymnasium.registry:
         gymnasium.register(id=ENV_ID, entry_point="when2ask_manip.env:PickPlaceEnv")
+    register_minigrid()  # the paper's five MiniGrid rooms (When2Ask/MiniGrid-*-v0)
 
 
 register_envs()

@@ -16,6 +16,7 @@ from when2ask_manip.cli.args import (
 )
 from when2ask_manip.cli.planner import add_planner_args, planner_config
 from when2ask_manip.mediator.methods import METHODS
+from when2ask_manip.minigrid.names import TASK_NAMES
 from when2ask_manip.skills.names import ACTORS, SKILLS
 
 
@@ -68,6 +69,8 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     if (args.method is None) == (args.policy is None):
         raise ValueError("give one of --method (a built-in method) and --policy (your own)")
+    if args.task != "pickplace":
+        return _evaluate_task(args)
     engine = engine_config(args)  # a bad --num-envs fails here, before anything loads
     episode_schedule(args.episodes, args.seed, args.split)
     engine.num_envs = min(engine.num_envs, args.episodes)  # no env without an episode
@@ -148,11 +151,63 @@ def _eval_skill(args: argparse.Namespace) -> int:
     return 0
 
 
+def _evaluate_task(args: argparse.Namespace) -> int:
+    """evaluate --task minigrid-...: the same methods and JSON schema on a MiniGrid room."""
+    from when2ask_manip.atomic import write_json_atomic
+    from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner
+    from when2ask_manip.mediator.methods import make_policy, user_policy
+    from when2ask_manip.mediator.task_env import TaskMediatorConfig, TaskMediatorEnv
+    from when2ask_manip.mediator.task_evaluate import evaluate_task
+
+    task = MiniGridTask.from_name(args.task)
+    if args.method == "never":
+        raise ValueError("--method never is Pick&Place only; MiniGrid's methods are "
+                         "hardcoded, always, random and when2ask (the paper's Table 1)")
+    if args.split != "test":
+        raise ValueError(f"--split {args.split!r}: MiniGrid tasks evaluate on their 100 test "
+                         "seeds only")
+    if args.method == "when2ask" and args.checkpoint is None:
+        args.checkpoint = grid_shipped_policy(task.room)
+    if args.policy is not None:
+        policy = user_policy(args.policy, args.deterministic)
+    else:
+        policy = make_policy(args.method, args.seed, args.checkpoint, args.deterministic)
+    planner = grid_planner(task, tuned=planner_config(args).tuned, threads=args.torch_threads)
+    env = TaskMediatorEnv(task, planner, TaskMediatorConfig(penalty=args.penalty))
+    report = evaluate_task(env, policy, args.episodes, args.seed)
+    report["planner"] = {"model": planner.model_name, "prompt": planner.prompt.name,
+                         "interactions": planner.interactions,
+                         "cache_hits": planner.cache_hits}
+    s = report["summary"]
+    print(f"{report['task']} {report['method']}: success {s['success']['mean']:.1%}  "
+          f"interactions {s['interactions']['mean']:.2f}  steps {s['steps']['mean']:.1f}")
+    if args.json:
+        write_json_atomic(args.json, report)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def grid_shipped_policy(room: str) -> Path:
+    from when2ask_manip.paths import assets_dir
+
+    return assets_dir() / "checkpoints" / "minigrid" / f"{room}.pt"
+
+
 def _table(args: argparse.Namespace) -> int:
     from when2ask_manip.atomic import write_text_atomic
     from when2ask_manip.mediator.results_table import load_report, results_table
 
-    markdown, csv_text = results_table([load_report(Path(p)) for p in args.results])
+    reports = [load_report(Path(p)) for p in args.results]
+    grid = [r for r in reports if str(r.get("task", "pickplace")).startswith("minigrid-")]
+    if grid:
+        from when2ask_manip.mediator.grid_table import grid_table
+
+        if len(grid) != len(reports):
+            raise ValueError("give MiniGrid reports (Table 1) or Pick&Place reports (Table 2), "
+                             "not both at once")
+        print(grid_table(grid))
+        return 0
+    markdown, csv_text = results_table(reports)
     print(markdown)
     if args.csv:
         args.csv.parent.mkdir(parents=True, exist_ok=True)
@@ -197,6 +252,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     who.add_argument("--policy", default=None,
                      help="your own asking policy: package.module:factory (factory() returns "
                           "an AskingPolicy) or a stable-baselines3 PPO .zip (docs/policies.md)")
+    ev.add_argument("--task", default="pickplace", choices=["pickplace", *TASK_NAMES],
+                    help="pickplace (the MuJoCo benchmark) or one of the paper's five MiniGrid "
+                         "rooms (Table 1)")
     ev.add_argument("--episodes", type=positive_int, default=20)
     ev.add_argument("--split", default="test", choices=["train", "test"])
     ev.add_argument("--seed", type=nonneg_int, default=0)

@@ -33,6 +33,8 @@ class FinetuneConfig:
     seed: int = 0  # data order and initialisation
     lr_schedule: str = "cosine"  # "constant", or "cosine": linear warm-up, cosine decay to 0
     warmup_steps: int = 20  # cosine schedule only: steps of linear warm-up
+    top_layers: int = 0  # LoRA on the last this many decoder layers only (0: all): backward
+    # then stops there, a few times cheaper on a CPU
 
     def __post_init__(self) -> None:
         if self.lr_schedule not in LR_SCHEDULES:
@@ -79,25 +81,51 @@ def build_examples(observations: list[tuple[list[str], Option]], shuffles: int,
 def train_lora(observations: list[tuple[list[str], Option]], out_dir: Path,
                config: FinetuneConfig, log=print) -> dict:
     """Tunes a LoRA adapter on the bundled model; saves it (fp16) with its training facts."""
+    examples = build_examples(observations, config.shuffles, config.paraphrases, config.seed)
+    lm = LocalModel(dtype="float32")
+    template = PromptTemplate.load(config.template)
+    rows = prompt_rows(lm, [(template.messages(facts), answer.value)
+                            for facts, answer in examples])
+    return tune_rows(lm, rows, out_dir, config, [f for f, _ in examples],
+                     {"distinct_observations": len(observations)}, log)
+
+
+def prompt_rows(lm: LocalModel, pairs: list[tuple[list[dict], str]]
+                ) -> list[tuple[list[int], list[int]]]:
+    """(prompt ids, answer ids) of (chat messages, answer) pairs, tokenised exactly as
+    LocalModel.score reads them: prefix, query and answer apart."""
+    rows = []
+    for messages, answer in pairs:
+        prefix, query = lm.split_prompt(messages)
+        p = (lm.tokenizer(prefix, add_special_tokens=False).input_ids
+             + lm.tokenizer(query, add_special_tokens=False).input_ids)
+        rows.append((p, lm.tokenizer(answer + lm.answer_suffix(),
+                                     add_special_tokens=False).input_ids))
+    return rows
+
+
+def _top_layers(model, top: int) -> list[int] | None:
+    if not top:
+        return None
+    n = model.config.num_hidden_layers
+    if not 0 < top <= n:
+        raise ValueError(f"top_layers={top!r} is not allowed; the model has {n} layers")
+    return list(range(n - top, n))
+
+
+def tune_rows(lm: LocalModel, rows: list[tuple[list[int], list[int]]], out_dir: Path,
+              config: FinetuneConfig, training_facts: list, meta: dict, log=print) -> dict:
+    """Tunes a LoRA adapter of `lm` (float32) on (prompt ids, answer ids) rows; saves it
+    (fp16, atomically) with its training facts and a training.json of `meta` and the run."""
     import torch
     from peft import LoraConfig, get_peft_model
 
     torch.manual_seed(config.seed)
-    examples = build_examples(observations, config.shuffles, config.paraphrases, config.seed)
-    lm = LocalModel(dtype="float32")
-    template = PromptTemplate.load(config.template)
-    rows = []
-    for facts, answer in examples:
-        prefix, query = lm.split_prompt(template.messages(facts))
-        # Tokenised exactly as LocalModel.score reads them: prefix, query, answer apart.
-        p = (lm.tokenizer(prefix, add_special_tokens=False).input_ids
-             + lm.tokenizer(query, add_special_tokens=False).input_ids)
-        a = lm.tokenizer(answer.value + lm.answer_suffix(), add_special_tokens=False).input_ids
-        rows.append((p, a))
     peft_config = LoraConfig(r=config.rank, lora_alpha=config.alpha,
                              lora_dropout=config.dropout, task_type="CAUSAL_LM",
                              target_modules=["q_proj", "k_proj", "v_proj", "o_proj",
-                                             "gate_proj", "up_proj", "down_proj"])
+                                             "gate_proj", "up_proj", "down_proj"],
+                             layers_to_transform=_top_layers(lm.model, config.top_layers))
     model = get_peft_model(lm.model, peft_config)
     model.train()
     optimizer = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad],
@@ -141,9 +169,8 @@ def train_lora(observations: list[tuple[list[str], Option]], out_dir: Path,
     model.half()  # the adapter ships in fp16 (a few MB)
     model.save_pretrained(tmp)
     (tmp / "README.md").unlink(missing_ok=True)  # peft's empty model-card template
-    (tmp / "training_facts.json").write_text(json.dumps([f for f, _ in examples], indent=0))
-    meta = {"config": asdict(config), "examples": len(examples),
-            "distinct_observations": len(observations), "final_loss": losses[-1],
+    (tmp / "training_facts.json").write_text(json.dumps(training_facts, indent=0))
+    meta = {"config": asdict(config), "examples": len(rows), **meta, "final_loss": losses[-1],
             "wall_time_s": time.perf_counter() - start, "base_model": lm.name}
     (tmp / "training.json").write_text(json.dumps(meta, indent=1))
     if out_dir.exists():

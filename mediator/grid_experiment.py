@@ -1,0 +1,126 @@
+"""The MiniGrid Table 1 experiment: per room, the asking policy trained with several seeds,
+all four methods on the 100 test episodes per seed, the table and the learning curves."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.mediator.grid_table import METHOD_ORDER, grid_table
+from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner
+from when2ask_manip.mediator.methods import make_policy
+from when2ask_manip.mediator.task_env import TaskMediatorConfig, TaskMediatorEnv
+from when2ask_manip.mediator.task_evaluate import evaluate_task
+from when2ask_manip.mediator.task_train import TrainTaskConfig, train_task_mediator
+from when2ask_manip.minigrid.names import ROOMS
+
+
+@dataclass(frozen=True)
+class Table1Config:
+    """The whole experiment."""
+
+    rooms: tuple[str, ...] = ROOMS  # the rooms to run
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  # training seeds (the paper: 5)
+    episodes: int = 100  # test episodes per seed
+    train: TrainTaskConfig = TrainTaskConfig()  # per run; task, seed and out_dir are set here
+    out_dir: str = "results/minigrid"  # runs/, the evaluate JSONs, table.md, curves PNGs
+
+
+def run_table1(config: Table1Config, log=print) -> str:
+    """Trains what is missing (resuming interrupted runs), evaluates what is missing, writes
+    table.md and <room>_curves.png; returns the table."""
+    out = Path(config.out_dir)
+    reports = []
+    for room in config.rooms:
+        task = MiniGridTask(room)
+        planner = grid_planner(task, threads=config.train.torch_threads)
+        for seed in config.seeds:
+            run = out / "runs" / f"{room}_seed{seed}"
+            train = replace(config.train, task=task.name, seed=seed, out_dir=str(run),
+                            resume=True)
+            if not (run / "training.json").is_file():
+                meta = train_task_mediator(train, task, planner)
+                log(f"{room} seed {seed}: trained {meta['steps']} steps in "
+                    f"{meta['wall_time_s']:.0f} s")
+            for method in METHOD_ORDER:
+                path = out / room / f"{method}_seed{seed}.json"
+                if path.is_file():
+                    reports.append(json.loads(path.read_text()))
+                    continue
+                checkpoint = run / "asking_policy.pt" if method == "when2ask" else None
+                policy = make_policy(method, seed, checkpoint)
+                env = TaskMediatorEnv(task, planner, TaskMediatorConfig(penalty=train.penalty))
+                report = evaluate_task(env, policy, config.episodes, seed, progress=False)
+                report["planner"] = {"model": planner.model_name, "prompt": planner.prompt.name}
+                path.parent.mkdir(parents=True, exist_ok=True)
+                write_json_atomic(path, report)
+                reports.append(report)
+                s = report["summary"]
+                log(f"{room} seed {seed} {method}: success {s['success']['mean']:.0%} "
+                    f"interactions {s['interactions']['mean']:.2f}")
+        plot_room_curves(room, [out / "runs" / f"{room}_seed{s}" for s in config.seeds],
+                         out / f"{room}_curves.png")
+    table = grid_table(reports)
+    (out / "table.md").write_text(table + "\n")
+    return table
+
+
+def ship_policies(config: Table1Config, seed: int = 0) -> list[Path]:
+    """Copies each room's asking policy of training seed `seed` to
+    assets/checkpoints/minigrid/<room>.pt (what `evaluate --task ... --method when2ask` loads
+    by default), with a JSON of its training run and its test summary."""
+    import shutil
+
+    from when2ask_manip.paths import assets_dir
+
+    shipped = []
+    for room in config.rooms:
+        run = Path(config.out_dir) / "runs" / f"{room}_seed{seed}"
+        report = Path(config.out_dir) / room / f"when2ask_seed{seed}.json"
+        if not (run / "asking_policy.pt").is_file() or not report.is_file():
+            raise FileNotFoundError(f"{run} has no trained, evaluated policy; run the experiment "
+                                    "first")
+        dest = assets_dir() / "checkpoints" / "minigrid" / f"{room}.pt"
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        tmp = dest.with_name(f".{dest.name}.tmp")
+        shutil.copyfile(run / "asking_policy.pt", tmp)
+        tmp.replace(dest)
+        write_json_atomic(dest.with_suffix(".json"), {
+            "checkpoint": dest.name, "room": room, "training": json.loads(
+                (run / "training.json").read_text()),
+            "test_100_episodes": json.loads(report.read_text())["summary"]})
+        shipped.append(dest)
+    return shipped
+
+
+def plot_room_curves(room: str, runs: list[Path], path: Path) -> None:
+    """Interactions and success per training episode against PPO iterations (rollouts), one
+    line per seed and their mean (the paper's Figs. 2-3)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    curves = [json.loads((r / "curves.json").read_text()) for r in runs
+              if (r / "curves.json").is_file()]
+    if not curves:
+        return
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+    for ax, key, label in ((axes[0], "interactions", "interactions / episode"),
+                           (axes[1], "success", "success rate")):
+        n = min(len(c) for c in curves)
+        for c in curves:
+            ax.plot([p[key] for p in c], color="0.75", linewidth=0.8)
+        ax.plot(np.mean([[p[key] for p in c[:n]] for c in curves], axis=0), color="tab:red",
+                label=f"mean of {len(curves)} seeds")
+        ax.set(xlabel="PPO iteration (rollout)", ylabel=label)
+        ax.legend()
+    fig.suptitle(f"MiniGrid {room}: When2Ask's asking policy during training", fontsize=9)
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    tmp.replace(path)

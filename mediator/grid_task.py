@@ -1,0 +1,100 @@
+"""The MiniGrid tasks for the mediator: a locked room, its translator and scripted options."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+
+from when2ask_manip.mediator.grid_translator import candidates, translate
+from when2ask_manip.mediator.task_env import MediatorTask, TaskSkill
+from when2ask_manip.minigrid.names import TASK_NAMES, TASK_PREFIX
+from when2ask_manip.minigrid.rooms import (
+    AGENT,
+    MAX_ROOM,
+    TASKS,
+    TEST_SEEDS,
+    TRAIN_SEEDS,
+    UNSEEN,
+    LockedRoomEnv,
+)
+from when2ask_manip.skills.grid_options import GridSkill, option_names
+
+ADAPTER_DIR = "planner/minigrid_lora_v1"  # under assets/: the planner's MiniGrid adapter
+
+
+def prompt_name(room: str, tuned: bool) -> str:
+    """The planner's prompt file for a room (tuned: the adapter's, without examples)."""
+    return f"minigrid_{room.replace('-', '_')}_{'tuned_' if tuned else ''}v1"
+
+
+class _Skill(TaskSkill):
+    def __init__(self, name: str) -> None:
+        self.inner = GridSkill(name)
+        self.time_limit = self.inner.time_limit
+
+    def start(self, env: gym.Env) -> None:
+        self.inner.start(env)
+
+    def act(self, env: gym.Env) -> int:
+        return self.inner.act(env)
+
+    def done(self, env: gym.Env) -> bool:
+        return self.inner.done(env)
+
+
+@dataclass
+class MiniGridTask(MediatorTask):
+    """One of the five rooms (`room`, a key of minigrid.rooms.TASKS) as a mediator task."""
+
+    room: str
+    options: tuple[str, ...] = field(default_factory=option_names)
+    frame_shape: tuple[int, ...] = (4, MAX_ROOM, MAX_ROOM)
+    test_seeds: tuple[int, ...] = tuple(TEST_SEEDS)
+    train_seeds: range = TRAIN_SEEDS
+
+    def __post_init__(self) -> None:
+        if self.room not in TASKS:
+            raise ValueError(f"room={self.room!r} is not allowed; use one of {sorted(TASKS)}")
+        self.name = TASK_PREFIX + self.room
+
+    @classmethod
+    def from_name(cls, name: str) -> MiniGridTask:
+        if not name.startswith(TASK_PREFIX) or name[len(TASK_PREFIX):] not in TASKS:
+            raise ValueError(f"task {name!r} is not a MiniGrid task; use one of "
+                             f"{list(TASK_NAMES)}")
+        return cls(name[len(TASK_PREFIX):])
+
+    def make_env(self) -> LockedRoomEnv:
+        return LockedRoomEnv(self.room)
+
+    def frame(self, env: gym.Env, obs: np.ndarray) -> np.ndarray:
+        # (W, H, 4) IDs in [-1, 10] -> (4, H, W) in [0, 1]; unseen cells are 0
+        return ((obs.astype(np.float32) - UNSEEN) / (AGENT - UNSEEN)).transpose(2, 1, 0)
+
+    def facts(self, env: gym.Env) -> list[str]:
+        return translate(env)
+
+    def candidates(self, facts: list[str]) -> list[str]:
+        return candidates(facts)
+
+    def make_skill(self, option: str) -> TaskSkill:
+        return _Skill(option)
+
+    def prompt(self, tuned: bool = True) -> str:
+        return prompt_name(self.room, tuned)
+
+
+def grid_planner(task: MiniGridTask, tuned: bool = True, model=None, threads: int | None = None):
+    """The planner of a MiniGrid task: the bundled SmolLM2 choosing among the skills the facts
+    allow, with the shipped MiniGrid adapter and its prompt (tuned), or few-shot (not)."""
+    from when2ask_manip.paths import assets_dir
+    from when2ask_manip.planner.choice_planner import ChoicePlanner, ChoicePrompt
+
+    adapter = assets_dir() / ADAPTER_DIR
+    if tuned and model is None and not (adapter / "adapter_config.json").is_file():
+        raise FileNotFoundError(f"no MiniGrid planner adapter at {adapter}; tune one with "
+                                "scripts/tune_minigrid_planner.py or pass tuned=False")
+    return ChoicePlanner(ChoicePrompt.load(task.prompt(tuned)), model,
+                         adapter=str(adapter) if tuned else None, threads=threads)

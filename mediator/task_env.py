@@ -1,0 +1,191 @@
+"""The mediator MDP over any task: at every step, ask the planner for a skill or keep the
+current one; the task (env, translator, skills, options) comes in as an argument."""
+
+from __future__ import annotations
+
+import abc
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+NOT_ASK, ASK = 0, 1
+# A planner maps (facts, current option, the options it may answer) to a result with .option
+# (and .to_dict() for the record): planner.choice_planner.ChoicePlanner, or a rule.
+TaskPlanFn = Callable[[list[str], str | None, list[str]], Any]
+
+
+class TaskSkill(abc.ABC):
+    """One option's policy as the mediator drives it."""
+
+    time_limit: int  # steps after which the option's time-out ends the episode
+
+    @abc.abstractmethod
+    def start(self, env: gym.Env) -> None:
+        """Called when the option begins."""
+
+    @abc.abstractmethod
+    def act(self, env: gym.Env) -> Any:
+        """The env action of this step."""
+
+    @abc.abstractmethod
+    def done(self, env: gym.Env) -> bool:
+        """The option's termination test, after a step (what Hard-coded asks on)."""
+
+
+class MediatorTask(abc.ABC):
+    """Everything task-specific the mediator needs; the mediator imports nothing else."""
+
+    name: str  # e.g. "minigrid-colored-door-key"
+    options: tuple[str, ...]  # every option the planner may name, in a fixed order
+    frame_shape: tuple[int, ...]  # (C, H, W) of one frame the asking policy sees
+    test_seeds: tuple[int, ...]  # reset seeds of the held-out test episodes
+    train_seeds: range  # reset seeds training episodes are drawn from
+
+    @abc.abstractmethod
+    def make_env(self) -> gym.Env:
+        """A fresh env of the task."""
+
+    @abc.abstractmethod
+    def frame(self, env: gym.Env, obs: Any) -> np.ndarray:
+        """(C, H, W) float32 in [0, 1]: the asking policy's view of one env observation."""
+
+    @abc.abstractmethod
+    def facts(self, env: gym.Env) -> list[str]:
+        """The translator: the planner's description of the current state."""
+
+    def candidates(self, facts: list[str]) -> list[str]:
+        """The options the planner may answer for these facts (all, unless the task says)."""
+        return list(self.options)
+
+    @abc.abstractmethod
+    def make_skill(self, option: str) -> TaskSkill:
+        """The actor's policy for an option."""
+
+    def success(self, info: dict) -> bool:
+        return bool(info.get("success"))
+
+
+@dataclass(frozen=True)
+class TaskMediatorConfig:
+    """The task mediator MDP's knobs."""
+
+    penalty: float = 0.1  # lambda of eq. 1: cost of an ask that returns the current option
+    frames: int = 5  # stacked consecutive frames (the paper's five)
+    option_status: bool = True  # obs["status"]: the option's termination test passed on the
+    # last step, and its steps as a share of its time limit
+
+    def __post_init__(self) -> None:
+        if isinstance(self.frames, bool) or not isinstance(self.frames, int) or self.frames < 1:
+            raise ValueError(f"frames={self.frames!r} is not allowed; it must be an int >= 1")
+        if not isinstance(self.penalty, (int, float)) or self.penalty < 0:
+            raise ValueError(f"penalty={self.penalty!r} is not allowed; it must be >= 0")
+
+
+class TaskMediatorEnv(gym.Env):
+    """Observation: "frames" (frames * C, H, W), the last `frames` task frames stacked oldest
+    first; "option", the current option one-hot (none + the task's options); with
+    option_status, "status" (2). Action: 0 = keep the option, 1 = ask the planner (forced
+    while no option runs). Reward: the task env's reward - penalty * [ask and the answer is
+    the current option] (paper eq. 1). Episodes end as the task env's do, or when an option
+    passes its time limit.
+
+    reset(seed=None) draws the episode's reset seed from the task's training seeds (with the
+    env's own generator), so SB3 can auto-reset it; evaluation passes test seeds."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, task: MediatorTask, planner: TaskPlanFn,
+                 config: TaskMediatorConfig | None = None) -> None:
+        self.task, self.planner = task, planner
+        self.config = c = config or TaskMediatorConfig()
+        self.env = task.make_env()
+        channels, height, width = task.frame_shape
+        keys = {"frames": spaces.Box(0.0, 1.0, (c.frames * channels, height, width), np.float32),
+                "option": spaces.Box(0.0, 1.0, (len(task.options) + 1,), np.float32)}
+        if c.option_status:
+            keys["status"] = spaces.Box(0.0, 1.0, (2,), np.float32)
+        self.observation_space = spaces.Dict(keys)
+        self.action_space = spaces.Discrete(2)
+        self.option: str | None = None
+        self.skill: TaskSkill | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is None:
+            seeds = self.task.train_seeds
+            seed = int(seeds[int(self.np_random.integers(len(seeds)))])
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.seed_used = seed
+        self.option, self.skill = None, None
+        self.interactions = self.steps = self.option_steps = 0
+        self._done_test = False
+        self.trace: list[dict] = []
+        first = self.task.frame(self.env, obs)
+        self._frames = deque([first] * self.config.frames, maxlen=self.config.frames)
+        return self._obs(), self._info(info, asked=False, plan=None)
+
+    def step(self, action: int):
+        if action not in (NOT_ASK, ASK):
+            raise ValueError(f"action {action!r}; allowed: 0 (not ask), 1 (ask)")
+        reward, plan = 0.0, None
+        asked = bool(action == ASK) or self.option is None
+        if asked:
+            self.interactions += 1
+            facts = self.task.facts(self.env)
+            result = self.planner(facts, self.option, self.task.candidates(facts))
+            plan = result.to_dict() if hasattr(result, "to_dict") else {"option": result.option}
+            if result.option == self.option:
+                reward -= self.config.penalty
+            else:
+                self._switch(result.option)
+        obs, env_reward, terminated, truncated, info = self.env.step(self.skill.act(self.env))
+        reward += float(env_reward)
+        self.steps += 1
+        self.option_steps += 1
+        self.trace[-1]["steps"] += 1
+        self._done_test = bool(self.skill.done(self.env))
+        if self.option_steps >= self.skill.time_limit and not (terminated or truncated):
+            truncated = True
+            info = {**info, "option_timeout": self.option}
+        self._frames.append(self.task.frame(self.env, obs))
+        return self._obs(), reward, terminated, truncated, self._info(info, asked, plan)
+
+    def record(self, info: dict, terminated: bool) -> dict:
+        """What the episode that just ended achieved (evaluation's per-episode record)."""
+        success = self.task.success(info)
+        end = "success" if success else ("terminated" if terminated else
+                                         f"timeout {info.get('option_timeout', 'episode')}")
+        return {"seed": self.seed_used, "success": success, "interactions": self.interactions,
+                "steps": self.steps, "end": end, "options": [dict(t) for t in self.trace]}
+
+    def _switch(self, option: str) -> None:
+        if option not in self.task.options:
+            raise ValueError(f"the planner answered {option!r}; the task's options are "
+                             f"{list(self.task.options)}")
+        self.option, self.option_steps = option, 0
+        self.skill = self.task.make_skill(option)
+        self.skill.start(self.env)
+        self.trace.append({"option": option, "steps": 0})
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        one_hot = np.zeros(len(self.task.options) + 1, np.float32)
+        one_hot[0 if self.option is None else 1 + self.task.options.index(self.option)] = 1.0
+        obs = {"frames": np.concatenate(list(self._frames)).astype(np.float32),
+               "option": one_hot}
+        if self.config.option_status:
+            limit = self.skill.time_limit if self.skill else 1
+            obs["status"] = np.array([float(self._done_test),
+                                      min(1.0, self.option_steps / limit)], np.float32)
+        return obs
+
+    def _info(self, info: dict, asked: bool, plan: dict | None) -> dict:
+        return {"success": self.task.success(info), "interactions": self.interactions,
+                "asked": asked, "option": self.option, "option_done": self._done_test,
+                "option_steps": self.option_steps, "plan": plan,
+                **({"option_timeout": info["option_timeout"]} if "option_timeout" in info
+                   else {})}

@@ -1,0 +1,87 @@
+"""PPO training of the asking policy on a task given as an argument (MiniGrid): SB3 envs in
+this process, checkpoints, resume, learning curves."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from when2ask_manip.mediator.task_env import MediatorTask, TaskMediatorConfig, TaskMediatorEnv
+from when2ask_manip.mediator.train import _write_json, ppo_loop
+
+TASK_MEASURES = ("success", "interactions")
+
+
+@dataclass(frozen=True)
+class TrainTaskConfig:
+    """One training run of the asking policy on a task."""
+
+    task: str = "minigrid-colored-door-key"  # evaluate --task name
+    seed: int = 0  # PPO and environment seed
+    penalty: float = 0.1  # lambda of eq. 1
+    total_steps: int = 50_000  # mediator steps
+    num_envs: int = 8  # envs stepped together (in this process)
+    n_steps: int = 128  # rollout length per env
+    batch_size: int = 256  # PPO minibatch
+    n_epochs: int = 4  # PPO passes per rollout
+    lr: float = 3e-4  # Adam learning rate
+    ent_coef: float = 0.01  # entropy bonus
+    out_dir: str = "runs/minigrid"  # checkpoints, TensorBoard logs, curves
+    checkpoint_every: int = 8192  # steps between atomic checkpoints
+    resume: bool = False  # continue from out_dir/last.zip
+    torch_threads: int = 1  # torch threads (PPO and the planner)
+
+    def __post_init__(self) -> None:
+        for name in ("total_steps", "num_envs", "n_steps", "batch_size", "n_epochs",
+                     "checkpoint_every", "torch_threads"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+                raise ValueError(f"{name}={value!r} is not allowed; it must be a positive int")
+
+
+def make_task_env(task: MediatorTask, planner, config: TrainTaskConfig):
+    """`num_envs` task mediators sharing one planner, as an SB3 DummyVecEnv (the grid envs
+    are cheap: worker processes would cost more than they save)."""
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    mediator = TaskMediatorConfig(penalty=config.penalty)
+    return DummyVecEnv([lambda: Monitor(TaskMediatorEnv(task, planner, mediator))
+                        for _ in range(config.num_envs)])
+
+
+def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) -> dict:
+    """Trains (or resumes) the asking policy on `task` with `planner`; writes last.zip,
+    asking_policy.pt, curves.json and curves.png under out_dir."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from when2ask_manip.mediator.checkpoint import save_asking_policy
+    from when2ask_manip.mediator.grid_policy import GRID_POLICY_KWARGS
+    from when2ask_manip.paths import git_sha
+
+    torch.set_num_threads(config.torch_threads)
+    out = Path(config.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    _write_json(out / "run_config.json", asdict(config))
+    venv = make_task_env(task, planner, config)
+    venv.seed(config.seed)
+
+    def new_model():
+        return PPO("MultiInputPolicy", venv, n_steps=config.n_steps,
+                   batch_size=config.batch_size, n_epochs=config.n_epochs,
+                   learning_rate=config.lr, ent_coef=config.ent_coef, seed=config.seed,
+                   policy_kwargs=GRID_POLICY_KWARGS, tensorboard_log=str(out / "tb"),
+                   device="cpu", verbose=0)
+
+    def export(model) -> str:
+        sha = git_sha()
+        save_asking_policy(model.policy, out / "asking_policy.pt", asdict(config),
+                           int(model.num_timesteps), sha)
+        return sha
+
+    _, meta = ppo_loop(venv, new_model, out, config.total_steps, config.checkpoint_every,
+                       config.resume, TASK_MEASURES, export, f"train {config.task}")
+    meta = {"config": asdict(config), **meta}
+    _write_json(out / "training.json", meta)
+    return meta

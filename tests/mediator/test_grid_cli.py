@@ -1,0 +1,66 @@
+"""MiniGrid end to end with the bundled LLM: evaluate --task's JSON, Table 1 from it, and a
+few-hundred-step PPO run of the asking policy that loads back as When2Ask."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from when2ask_manip.cli import main
+from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner
+from when2ask_manip.mediator.methods import make_policy
+from when2ask_manip.mediator.task_env import TaskMediatorConfig, TaskMediatorEnv
+from when2ask_manip.mediator.task_evaluate import evaluate_task
+from when2ask_manip.mediator.task_train import TrainTaskConfig, train_task_mediator
+
+
+@pytest.fixture(scope="module")
+def planner():
+    return grid_planner(MiniGridTask("colored-door-key"), threads=1)
+
+
+def test_evaluate_task_json_and_table1(tmp_path, capsys):
+    paths = []
+    for method in ("hardcoded", "always"):
+        path = tmp_path / f"{method}.json"
+        assert main(["evaluate", "--task", "minigrid-simple-door-key", "--method", method,
+                     "--episodes", "4", "--torch-threads", "1", "--json", str(path)]) == 0
+        report = json.loads(path.read_text())
+        s = report["summary"]
+        assert report["task"] == "minigrid-simple-door-key" and len(report["episodes"]) == 4
+        assert 0.0 <= s["success"]["mean"] <= 1.0 and len(s["success"]["ci95"]) == 2
+        assert s["interactions"]["mean"] >= 1 and s["steps"]["mean"] > 0
+        assert report["planner"]["model"].startswith("SmolLM2")
+        paths.append(str(path))
+    always = json.loads((tmp_path / "always.json").read_text())
+    assert all(e["interactions"] == e["steps"] for e in always["episodes"])
+    capsys.readouterr()
+    assert main(["table", *paths]) == 0
+    out = capsys.readouterr().out
+    assert "| simple-door-key | hardcoded | 1 x 4 |" in out and "100% / 25.78 / 25.8" in out
+
+
+def test_evaluate_task_refuses_never_by_name(capsys):
+    assert main(["evaluate", "--task", "minigrid-key-in-box", "--method", "never",
+                 "--episodes", "1"]) == 2
+    assert "hardcoded, always, random and when2ask" in capsys.readouterr().err
+
+
+def test_ppo_trains_a_few_hundred_steps_and_the_policy_loads(tmp_path, planner):
+    task = MiniGridTask("colored-door-key")
+    config = TrainTaskConfig(task=task.name, total_steps=512, num_envs=2, n_steps=128,
+                             batch_size=128, checkpoint_every=256, out_dir=str(tmp_path / "run"))
+    meta = train_task_mediator(config, task, planner)
+    assert meta["steps"] >= 512
+    curves = json.loads((tmp_path / "run" / "curves.json").read_text())
+    assert curves and {"success", "interactions"} <= set(curves[-1])
+    policy = make_policy("when2ask", 0, tmp_path / "run" / "asking_policy.pt")
+    env = TaskMediatorEnv(task, planner, TaskMediatorConfig())
+    report = evaluate_task(env, policy, episodes=2, progress=False)
+    assert report["checkpoint"].endswith("asking_policy.pt")
+    assert all(e["interactions"] >= 1 for e in report["episodes"])
+    resumed = train_task_mediator(
+        TrainTaskConfig(**{**config.__dict__, "total_steps": 768, "resume": True}), task,
+        planner)
+    assert resumed["steps"] >= 768

@@ -1,0 +1,124 @@
+"""The task mediator MDP on MiniGrid: gymnasium conventions, eq. 1's penalty, forced first
+ask, Hard-coded's asks at terminations, option time-outs, the training-seed draw."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from when2ask_manip.mediator.baselines import AlwaysMediator, HardCodedMediator
+from when2ask_manip.mediator.grid_task import MiniGridTask
+from when2ask_manip.mediator.grid_translator import expert_plan
+from when2ask_manip.mediator.task_env import ASK, NOT_ASK, TaskMediatorConfig, TaskMediatorEnv
+
+
+@dataclass
+class RuleAnswer:
+    option: str
+
+    def to_dict(self) -> dict:
+        return {"option": self.option, "latency_s": 0.0}
+
+
+class RulePlanner:
+    """The expert rule as a planner (a stand-in for the LLM in tests of the MDP's logic)."""
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def __call__(self, facts, current, skills):
+        self.calls += 1
+        answer = expert_plan(facts)
+        assert answer in skills
+        return RuleAnswer(answer)
+
+
+def _env(room="simple-door-key", **kw):
+    planner = RulePlanner()
+    return TaskMediatorEnv(MiniGridTask(room), planner, TaskMediatorConfig(**kw)), planner
+
+
+def test_check_env():
+    env, _ = _env()
+    check_env(env, skip_render_check=True)
+    obs, _ = env.reset(seed=10_000)
+    assert obs["frames"].shape == (5 * 4, 10, 10) and obs["option"].shape == (20,)
+    assert obs["status"].shape == (2,)
+
+
+def test_first_step_asks_and_repeats_cost_the_penalty():
+    env, planner = _env(penalty=0.25)
+    obs, info = env.reset(seed=10_000)
+    first = expert_plan(env.task.facts(env.env))
+    _, reward, *_, info = env.step(NOT_ASK)  # no option yet: the mediator must ask
+    assert info["asked"] and info["interactions"] == 1 and planner.calls == 1
+    assert info["option"] == first and reward == 0.0
+    repeats = 0
+    for _ in range(5):
+        before, answer = info["option"], expert_plan(env.task.facts(env.env))
+        _, reward, terminated, _, info = env.step(ASK)
+        if answer == before:  # the same answer: eq. 1's penalty, no switch
+            repeats += 1
+            assert reward == pytest.approx(-0.25) and info["option"] == before
+        if terminated:
+            break
+    assert repeats >= 1
+    _, reward, *_, info = env.step(NOT_ASK)
+    assert not info["asked"] and reward >= 0.0
+
+
+def test_hardcoded_asks_only_at_terminations_and_always_every_step():
+    for policy, room in ((HardCodedMediator(), "key-in-box"), (AlwaysMediator(), "key-in-box")):
+        env, planner = _env(room)
+        obs, info = env.reset(seed=10_003)
+        over, asks_ok = False, True
+        while not over:
+            prev_done, prev_option = info["option_done"], info["option"]
+            action = policy.act(obs, info)
+            obs, _, terminated, truncated, info = env.step(action)
+            if policy.name == "hardcoded":
+                asks_ok &= info["asked"] == (prev_option is None or prev_done)
+            over = terminated or truncated
+        record = env.record(info, terminated)
+        assert asks_ok
+        if policy.name == "always":
+            assert record["interactions"] == record["steps"]
+        assert record["end"] in ("success", "timeout episode")
+
+
+def test_reset_without_seed_draws_training_seeds():
+    env, _ = _env()
+    env.reset(seed=3)
+    drawn = set()
+    for _ in range(5):
+        env.reset()
+        drawn.add(env.seed_used)
+    assert drawn <= set(env.task.train_seeds) and len(drawn) > 1
+
+
+def test_bad_actions_and_answers_are_named():
+    env, _ = _env()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action 2"):
+        env.step(2)
+    bad = TaskMediatorEnv(MiniGridTask("simple-door-key"), lambda f, c, s: RuleAnswer("fly"))
+    bad.reset(seed=0)
+    with pytest.raises(ValueError, match="answered 'fly'"):
+        bad.step(ASK)
+    with pytest.raises(ValueError, match="frames=0"):
+        TaskMediatorConfig(frames=0)
+
+
+def test_frames_stack_oldest_first():
+    env, _ = _env(frames=3)
+    obs, _ = env.reset(seed=10_001)
+    first = obs["frames"][-4:].copy()
+    for _ in range(3):
+        obs, *_ = env.step(NOT_ASK)
+    # the newest frame is the env's current observation; the oldest is two steps back
+    np.testing.assert_array_equal(obs["frames"][-4:], env.task.frame(env.env, env.env.gen_obs()))
+    assert obs["frames"].shape[0] == 12
+    assert first.shape == (4, 10, 10)
