@@ -64,3 +64,13 @@ def test_ppo_trains_a_few_hundred_steps_and_the_policy_loads(tmp_path, planner):
         TrainTaskConfig(**{**config.__dict__, "total_steps": 768, "resume": True}), task,
         planner)
     assert resumed["steps"] >= 768
+
+
+def test_evaluate_task_when2ask_loads_the_shipped_policy(tmp_path):
+    path = tmp_path / "w.json"
+    assert main(["evaluate", "--task", "minigrid-colored-door-key", "--method", "when2ask",
+                 "--episodes", "3", "--torch-threads", "1", "--json", str(path)]) == 0
+    report = json.loads(path.read_text())
+    assert report["checkpoint"].endswith("minigrid/colored-door-key.pt")
+    # a trained asking policy asks a few times, not at every step
+    assert all(1 <= e["interactions"] < e["steps"] for e in report["episodes"])
