@@ -7,9 +7,9 @@ import json
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.atomic import write_json_atomic, write_text_atomic
 from when2ask_manip.mediator.grid_table import METHOD_ORDER, grid_table
-from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner
+from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner, shipped_grid_policy
 from when2ask_manip.mediator.methods import make_policy
 from when2ask_manip.mediator.task_env import TaskMediatorConfig, TaskMediatorEnv
 from when2ask_manip.mediator.task_evaluate import evaluate_task
@@ -53,7 +53,7 @@ def run_table1(config: Table1Config, log=print) -> str:
                 policy = make_policy(method, seed, checkpoint)
                 env = TaskMediatorEnv(task, planner, TaskMediatorConfig(penalty=train.penalty))
                 report = evaluate_task(env, policy, config.episodes, seed, progress=False)
-                report["planner"] = {"model": planner.model_name, "prompt": planner.prompt.name}
+                report["planner"] = planner.describe()
                 path.parent.mkdir(parents=True, exist_ok=True)
                 write_json_atomic(path, report)
                 reports.append(report)
@@ -63,7 +63,7 @@ def run_table1(config: Table1Config, log=print) -> str:
         plot_room_curves(room, [out / "runs" / f"{room}_seed{s}" for s in config.seeds],
                          out / f"{room}_curves.png")
     table = grid_table(reports)
-    (out / "table.md").write_text(table + "\n")
+    write_text_atomic(out / "table.md", table + "\n")
     return table
 
 
@@ -73,8 +73,6 @@ def ship_policies(config: Table1Config, seed: int = 0) -> list[Path]:
     by default), with a JSON of its training run and its test summary."""
     import shutil
 
-    from when2ask_manip.paths import assets_dir
-
     shipped = []
     for room in config.rooms:
         run = Path(config.out_dir) / "runs" / f"{room}_seed{seed}"
@@ -82,7 +80,7 @@ def ship_policies(config: Table1Config, seed: int = 0) -> list[Path]:
         if not (run / "asking_policy.pt").is_file() or not report.is_file():
             raise FileNotFoundError(f"{run} has no trained, evaluated policy; run the experiment "
                                     "first")
-        dest = assets_dir() / "checkpoints" / "minigrid" / f"{room}.pt"
+        dest = shipped_grid_policy(room)
         dest.parent.mkdir(parents=True, exist_ok=True)
         tmp = dest.with_name(f".{dest.name}.tmp")
         shutil.copyfile(run / "asking_policy.pt", tmp)

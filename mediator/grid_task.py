@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -24,24 +25,16 @@ from when2ask_manip.skills.grid_options import GridSkill, option_names
 ADAPTER_DIR = "planner/minigrid_lora_v1"  # under assets/: the planner's MiniGrid adapter
 
 
+def shipped_grid_policy(room: str) -> Path:
+    """Where a room's asking policy ships (what evaluate --task ... --method when2ask loads)."""
+    from when2ask_manip.paths import assets_dir
+
+    return assets_dir() / "checkpoints" / "minigrid" / f"{room}.pt"
+
+
 def prompt_name(room: str, tuned: bool) -> str:
     """The planner's prompt file for a room (tuned: the adapter's, without examples)."""
     return f"minigrid_{room.replace('-', '_')}_{'tuned_' if tuned else ''}v1"
-
-
-class _Skill(TaskSkill):
-    def __init__(self, name: str) -> None:
-        self.inner = GridSkill(name)
-        self.time_limit = self.inner.time_limit
-
-    def start(self, env: gym.Env) -> None:
-        self.inner.start(env)
-
-    def act(self, env: gym.Env) -> int:
-        return self.inner.act(env)
-
-    def done(self, env: gym.Env) -> bool:
-        return self.inner.done(env)
 
 
 @dataclass
@@ -80,7 +73,7 @@ class MiniGridTask(MediatorTask):
         return candidates(facts)
 
     def make_skill(self, option: str) -> TaskSkill:
-        return _Skill(option)
+        return GridSkill(option)
 
     def prompt(self, tuned: bool = True) -> str:
         return prompt_name(self.room, tuned)

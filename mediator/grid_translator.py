@@ -11,18 +11,17 @@ from when2ask_manip.skills.grid_options import EXPLORE, KINDS
 
 NOTHING = "observed nothing"
 OBJECTS = ("key", "box", "door")  # fact order: keys, boxes, doors, then what is carried
+_OBJECT_IDS = [OBJECT_TO_IDX[k] for k in OBJECTS]
 
 
 def translate(env: LockedRoomEnv) -> list[str]:
     """Facts in the paper's words: "observed <colour> <object>" for every key, box and door
     the agent has seen (and not since seen gone), "carrying <colour> key"; "observed nothing"
     when there is neither."""
-    m = env.memory
-    facts = []
-    for kind in OBJECTS:
-        for colour in COLOR_NAMES:
-            if np.any((m[..., 0] == OBJECT_TO_IDX[kind]) & (m[..., 1] == COLOR_TO_IDX[colour])):
-                facts.append(f"observed {colour} {kind}")
+    m = env.memory.reshape(-1, 4)
+    seen = {(int(t), int(c)) for t, c in m[np.isin(m[:, 0], _OBJECT_IDS), :2]}
+    facts = [f"observed {colour} {kind}" for kind in OBJECTS for colour in COLOR_NAMES
+             if (OBJECT_TO_IDX[kind], COLOR_TO_IDX[colour]) in seen]
     held = env.carrying
     if held is not None:
         facts.append(f"carrying {held.color} {held.type}")

@@ -7,7 +7,7 @@ import abc
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -19,20 +19,18 @@ NOT_ASK, ASK = 0, 1
 TaskPlanFn = Callable[[list[str], str | None, list[str]], Any]
 
 
-class TaskSkill(abc.ABC):
-    """One option's policy as the mediator drives it."""
+class TaskSkill(Protocol):
+    """One option's policy as the mediator drives it (any object with these members: a
+    task's skills need not import the mediator)."""
 
     time_limit: int  # steps after which the option's time-out ends the episode
 
-    @abc.abstractmethod
     def start(self, env: gym.Env) -> None:
         """Called when the option begins."""
 
-    @abc.abstractmethod
     def act(self, env: gym.Env) -> Any:
         """The env action of this step."""
 
-    @abc.abstractmethod
     def done(self, env: gym.Env) -> bool:
         """The option's termination test, after a step (what Hard-coded asks on)."""
 

@@ -6,8 +6,9 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.mediator.task_env import MediatorTask, TaskMediatorConfig, TaskMediatorEnv
-from when2ask_manip.mediator.train import _write_json, ppo_loop
+from when2ask_manip.mediator.train import ppo_loop
 
 TASK_MEASURES = ("success", "interactions")
 
@@ -63,7 +64,7 @@ def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) ->
     torch.set_num_threads(config.torch_threads)
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    _write_json(out / "run_config.json", asdict(config))
+    write_json_atomic(out / "run_config.json", asdict(config))
     venv = make_task_env(task, planner, config)
     venv.seed(config.seed)
 
@@ -83,5 +84,5 @@ def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) ->
     _, meta = ppo_loop(venv, new_model, out, config.total_steps, config.checkpoint_every,
                        config.resume, TASK_MEASURES, export, f"train {config.task}")
     meta = {"config": asdict(config), **meta}
-    _write_json(out / "training.json", meta)
+    write_json_atomic(out / "training.json", meta)
     return meta

@@ -98,9 +98,9 @@ def _turn_to(env: LockedRoomEnv, target: tuple[int, int]) -> int:
 def _approach(env: LockedRoomEnv, target: tuple[int, int], use: int) -> int:
     """Walk next to `target`, face it and `use` it (PICKUP or TOGGLE)."""
     x, y = target
+    ok = _passable(env, False)
     beside = {(x + dx, y + dy) for dx, dy in DIRS}
-    beside = {c for c in beside if 0 <= c[0] < MAX_ROOM and 0 <= c[1] < MAX_ROOM
-              and _passable(env, False)[c]}
+    beside = {c for c in beside if 0 <= c[0] < MAX_ROOM and 0 <= c[1] < MAX_ROOM and ok[c]}
     here = tuple(int(v) for v in env.agent_pos)
     if here in beside:
         return use if tuple(env.front_pos) == target else _turn_to(env, target)

@@ -47,6 +47,12 @@ def test_evaluate_task_refuses_never_by_name(capsys):
     assert "hardcoded, always, random and when2ask" in capsys.readouterr().err
 
 
+def test_evaluate_task_refuses_a_remote_planner_by_name(capsys):
+    assert main(["evaluate", "--task", "minigrid-key-in-box", "--method", "always",
+                 "--episodes", "1", "--backend", "http"]) == 2
+    assert "--backend 'http'" in capsys.readouterr().err
+
+
 def test_ppo_trains_a_few_hundred_steps_and_the_policy_loads(tmp_path, planner):
     task = MiniGridTask("colored-door-key")
     config = TrainTaskConfig(task=task.name, total_steps=512, num_envs=2, n_steps=128,

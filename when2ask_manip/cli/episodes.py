@@ -154,7 +154,7 @@ def _eval_skill(args: argparse.Namespace) -> int:
 def _evaluate_task(args: argparse.Namespace) -> int:
     """evaluate --task minigrid-...: the same methods and JSON schema on a MiniGrid room."""
     from when2ask_manip.atomic import write_json_atomic
-    from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner
+    from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner, shipped_grid_policy
     from when2ask_manip.mediator.methods import make_policy, user_policy
     from when2ask_manip.mediator.task_env import TaskMediatorConfig, TaskMediatorEnv
     from when2ask_manip.mediator.task_evaluate import evaluate_task
@@ -167,17 +167,20 @@ def _evaluate_task(args: argparse.Namespace) -> int:
         raise ValueError(f"--split {args.split!r}: MiniGrid tasks evaluate on their 100 test "
                          "seeds only")
     if args.method == "when2ask" and args.checkpoint is None:
-        args.checkpoint = grid_shipped_policy(task.room)
+        args.checkpoint = shipped_grid_policy(task.room)
     if args.policy is not None:
         policy = user_policy(args.policy, args.deterministic)
     else:
         policy = make_policy(args.method, args.seed, args.checkpoint, args.deterministic)
-    planner = grid_planner(task, tuned=planner_config(args).tuned, threads=args.torch_threads)
+    planner_cfg = planner_config(args)
+    if planner_cfg.backend != "transformers" or planner_cfg.model is not None:
+        raise ValueError("MiniGrid tasks run the bundled local model (with --no-tuned: without "
+                         f"its MiniGrid adapter); --backend {planner_cfg.backend!r} / --model "
+                         f"{planner_cfg.model!r} are Pick&Place only")
+    planner = grid_planner(task, tuned=planner_cfg.tuned, threads=args.torch_threads)
     env = TaskMediatorEnv(task, planner, TaskMediatorConfig(penalty=args.penalty))
     report = evaluate_task(env, policy, args.episodes, args.seed)
-    report["planner"] = {"model": planner.model_name, "prompt": planner.prompt.name,
-                         "interactions": planner.interactions,
-                         "cache_hits": planner.cache_hits}
+    report["planner"] = planner.describe()
     s = report["summary"]
     print(f"{report['task']} {report['method']}: success {s['success']['mean']:.1%}  "
           f"interactions {s['interactions']['mean']:.2f}  steps {s['steps']['mean']:.1f}")
@@ -185,12 +188,6 @@ def _evaluate_task(args: argparse.Namespace) -> int:
         write_json_atomic(args.json, report)
         print(f"wrote {args.json}")
     return 0
-
-
-def grid_shipped_policy(room: str) -> Path:
-    from when2ask_manip.paths import assets_dir
-
-    return assets_dir() / "checkpoints" / "minigrid" / f"{room}.pt"
 
 
 def _table(args: argparse.Namespace) -> int:

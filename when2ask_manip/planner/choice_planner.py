@@ -7,7 +7,7 @@ import time
 from dataclasses import dataclass
 
 from when2ask_manip.paths import asset_path
-from when2ask_manip.planner.prompts import Message
+from when2ask_manip.planner.prompts import Message, chat
 
 
 @dataclass(frozen=True)
@@ -38,13 +38,8 @@ class ChoicePrompt:
         return f"Observation: {list(facts)!r}\nSkills: {list(skills)!r}\nNext skill:"
 
     def messages(self, facts: list[str], skills: list[str]) -> list[Message]:
-        out: list[Message] = [{"role": "system", "content": self.instruction}]
-        for example_facts, example_skills, answer in self.examples:
-            out.append({"role": "user", "content": self.question(list(example_facts),
-                                                                 list(example_skills))})
-            out.append({"role": "assistant", "content": answer})
-        out.append({"role": "user", "content": self.question(facts, skills)})
-        return out
+        return chat(self.instruction, [(self.question(list(f), list(s)), a)
+                                       for f, s, a in self.examples], self.question(facts, skills))
 
 
 @dataclass(frozen=True)
@@ -76,6 +71,11 @@ class ChoicePlanner:
         self.cache: dict[tuple, str] = {}
         self.interactions = 0
         self.cache_hits = 0
+
+    def describe(self) -> dict:
+        """What an evaluation report records of the planner."""
+        return {"model": self.model_name, "prompt": self.prompt.name,
+                "interactions": self.interactions, "cache_hits": self.cache_hits}
 
     def __call__(self, facts: list[str], current: str | None, skills: list[str]
                  ) -> ChoiceResult:

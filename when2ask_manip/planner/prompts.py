@@ -35,12 +35,17 @@ class PromptTemplate:
 
     def messages(self, facts: list[str]) -> list[Message]:
         """Chat messages ending with the user turn that asks for the next skill."""
-        out: list[Message] = [{"role": "system", "content": self.instruction}]
-        for example_facts, answer in self.examples:
-            out.append({"role": "user", "content": self.observation(list(example_facts))})
-            out.append({"role": "assistant", "content": answer})
-        out.append({"role": "user", "content": self.observation(facts)})
-        return out
+        return chat(self.instruction, [(self.observation(list(f)), a) for f, a in self.examples],
+                    self.observation(facts))
+
+
+def chat(instruction: str, turns: list[tuple[str, str]], question: str) -> list[Message]:
+    """The system instruction, (user, assistant) example turns, then the user's question."""
+    out: list[Message] = [{"role": "system", "content": instruction}]
+    for user, assistant in turns:
+        out += [{"role": "user", "content": user}, {"role": "assistant", "content": assistant}]
+    out.append({"role": "user", "content": question})
+    return out
 
 
 def render_plain(messages: list[Message]) -> str:
