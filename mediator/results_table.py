@@ -47,6 +47,22 @@ def _rate(summary: dict, key: str) -> str:
     return f"{100 * summary[key]['mean']:.1f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
 
 
+def row_labels(reports: list[dict]) -> list[str]:
+    """Each report's method; a method given more than once (e.g. several training seeds) is
+    told apart by its checkpoint's folder (else its position)."""
+    counts: dict[str, int] = {}
+    for r in reports:
+        counts[r["method"]] = counts.get(r["method"], 0) + 1
+    out = []
+    for k, r in enumerate(reports):
+        if counts[r["method"]] == 1:
+            out.append(r["method"])
+        else:
+            ckpt = r.get("checkpoint")
+            out.append(f"{r['method']} ({Path(ckpt).parent.name if ckpt else f'#{k + 1}'})")
+    return out
+
+
 def results_table(reports: list[dict]) -> tuple[str, str]:
     """(Markdown, CSV) with one row per method: Stage1/2/3 success with 95 % intervals,
     interactions, steps and LLM wall time per episode; with a Hard-coded report among them on
@@ -57,9 +73,9 @@ def results_table(reports: list[dict]) -> tuple[str, str]:
     if reference is not None:
         header.append(f"Stage3 p vs {REFERENCE}")
     rows = []
-    for r in reports:
+    for r, label in zip(reports, row_labels(reports), strict=True):
         s = r["summary"]
-        row = [r["method"], str(len(r["episodes"])), _rate(s, "stage1_success"),
+        row = [label, str(len(r["episodes"])), _rate(s, "stage1_success"),
                _rate(s, "stage2_success"), _rate(s, "stage3_success"),
                f"{s['interactions']['mean']:.2f}", f"{s['steps']['mean']:.0f}",
                f"{s['llm_wall_s']['mean']:.2f}"]
@@ -86,9 +102,9 @@ def _csv(reports: list[dict], reference: dict | None) -> str:
     buf = io.StringIO()
     writer = csv.writer(buf)
     writer.writerow(header)
-    for r in reports:
+    for r, label in zip(reports, row_labels(reports), strict=True):
         s = r["summary"]
-        row: list = [r["method"], len(r["episodes"])]
+        row: list = [label, len(r["episodes"])]
         for k in (1, 2, 3):
             rate = s[f"stage{k}_success"]
             row += [rate["mean"], *rate["ci95"]]

@@ -10,6 +10,7 @@ import torch
 import torchvision
 
 from when2ask_manip.skills.checkpoint import build_policy
+from when2ask_manip.skills.pool_vec_env import PoolSkillVecEnv
 from when2ask_manip.skills.ppo import bc_updates
 from when2ask_manip.skills.rollout import Collector, make_vec_env
 from when2ask_manip.skills.skill_env import SkillEnvConfig
@@ -99,3 +100,34 @@ def bench_skill(threads: int = 1, repeats: int = 5, train_updates: int = 5,
             "train_samples_per_s": train_sps, "resnet18_full_train_samples_per_s": train_sps_ref,
             "train_speedup_vs_resnet18": train_sps / train_sps_ref,
             "collect_env_steps_per_s": collect_sps}
+
+
+def bench_collect(skill: str = "pick", depth_size: int = 128, steps: int = 512,
+                  pool_envs: tuple[int, ...] = (8, 16), workers: int = 2,
+                  threads: int = 1, labels: bool = False) -> dict:
+    """Collection in env steps/s: gymnasium's AsyncVectorEnv with 4 envs (the path
+    train-skill used) against the engine's worker pool with N envs in `workers` processes, in
+    the same run; `steps` env steps per case after a warm-up. Sampled actions (PPO); with
+    `labels` the expert labels every step as well (DAgger)."""
+    torch.set_num_threads(threads)
+    policy = build_policy(skill).eval()
+    size = policy.kwargs["input_size"]
+    cfg = SkillEnvConfig(skill=skill, depth_size=depth_size)
+    cases = [("gym_async_4", lambda: make_vec_env(cfg, 4, seed=0))]
+    cases += [(f"pool_{n}", lambda n=n: PoolSkillVecEnv(cfg, n, size, workers, seed=0))
+              for n in pool_envs]
+    out: dict = {"skill": skill, "depth_size": depth_size, "input_size": size,
+                 "workers": workers, "threads": threads, "labels": labels, "cases": {}}
+    for name, make in cases:
+        vec = make()
+        collector = Collector(vec, policy)
+        collector.collect(8, want_labels=labels)
+        t = time.perf_counter()
+        collector.collect(max(1, steps // vec.num_envs), want_labels=labels)
+        sps = max(1, steps // vec.num_envs) * vec.num_envs / (time.perf_counter() - t)
+        vec.close()
+        out["cases"][name] = {"env_steps_per_s": sps}
+    ref = out["cases"]["gym_async_4"]["env_steps_per_s"]
+    for case in out["cases"].values():
+        case["ratio_vs_gym_async_4"] = case["env_steps_per_s"] / ref
+    return out

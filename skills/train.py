@@ -20,6 +20,7 @@ from when2ask_manip.skills.checkpoint import (
     save_skill,
     skill_payload,
 )
+from when2ask_manip.skills.pool_vec_env import PoolSkillVecEnv
 from when2ask_manip.skills.ppo import (
     PPOConfig,
     bc_updates,
@@ -30,6 +31,7 @@ from when2ask_manip.skills.ppo import (
 )
 from when2ask_manip.skills.rollout import Collector, Rollout, make_vec_env
 from when2ask_manip.skills.skill_env import SkillEnvConfig
+from when2ask_manip.skills.train_eval import test_due, test_now
 
 
 @dataclass(frozen=True)
@@ -41,6 +43,7 @@ class TrainSkillConfig:
     seed: int = 0  # environment and torch seed
     num_envs: int = 4  # vectorised environments
     subprocess: bool = True  # run the environments in subprocesses
+    engine_workers: int = 0  # > 0: collect on the rollout engine's pool, this many processes
     depth_size: int = 128  # rendered depth side (pooled to input_size by the policy)
     input_size: int = 32  # policy depth input side (32: ~3.5x the training rate of 64 on CPU)
     base_planes: int = 32  # ResNet18 width (Habitat: 32)
@@ -65,6 +68,8 @@ class TrainSkillConfig:
     ppo_epochs: int = 4  # PPO passes per rollout
     bc_coef: float = 0.0  # keep an imitation term in PPO (0: pure PPO)
     ppo_log_std: float | None = None  # log sigma of the actions when PPO starts (None: keep)
+    eval_every: int = 0  # env steps between held-out test evaluations (0: none)
+    eval_episodes: int = 50  # test episodes per evaluation (episode k: reset seed k)
     time_budget_s: float = 0.0  # stop after this much training wall time (0: no limit)
     checkpoint_every_s: float = 180.0  # seconds between atomic checkpoints
     threads: int = 0  # torch threads (0: torch's default)
@@ -112,6 +117,7 @@ class _Run:
                                    fine_scale=cfg.fine_scale)
         self.phase, self.round, self.steps, self.ppo_steps, self.wall = "dagger", 0, 0, 0, 0.0
         self.polish_done = 0
+        self.tested_at = -1  # PPO steps at the last held-out test evaluation (-1: none yet)
         self.history: list[dict] = []
         self.opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.bc_lr)
         if cfg.warm_start_steps == 0:
@@ -152,7 +158,7 @@ class _Run:
     def save(self) -> None:
         extra = {"optimizer": self.opt.state_dict(), "phase": self.phase, "round": self.round,
                  "ppo_steps_done": self.ppo_steps, "polish_done": self.polish_done,
-                 "wall_s": self.wall, "history": self.history}
+                 "wall_s": self.wall, "history": self.history, "tested_at": self.tested_at}
         save_skill(self.out / "last.pt", skill_payload(
             self.policy, self.cfg.skill, asdict(self.cfg), self.steps, git_sha(), extra=extra))
         write_json_atomic(self.out / "metrics.json", {"config": asdict(self.cfg),
@@ -190,6 +196,7 @@ class _Run:
         self.steps, self.ppo_steps, self.wall = p["step"], p["ppo_steps_done"], p["wall_s"]
         self.history = p["history"]
         self.polish_done = p.get("polish_done", 0)  # 0 in runs that predate the polish
+        self.tested_at = p.get("tested_at", -1)
         if self.phase in ("ppo", "done") and self.ppo_steps == 0 and self.cfg.warm_start_steps and (
                 self.round < self.cfg.dagger_rounds or self.polish_done < self.cfg.polish_updates):
             # Resumed with more --dagger-rounds or --polish-updates before any PPO step: the
@@ -230,6 +237,15 @@ def load_dagger_data(out: Path, rounds: int) -> dict[str, np.ndarray]:
     return {key: np.concatenate([p[key] for p in parts], 1) for key in parts[0]}
 
 
+def _vec_env(cfg: TrainSkillConfig, seed: int):
+    """The training envs: on the engine's worker pool (depth pooled in the workers) when
+    engine_workers > 0, else gymnasium's vector env. Both give the same episodes."""
+    if cfg.engine_workers > 0:
+        return PoolSkillVecEnv(cfg.env_config(), cfg.num_envs, cfg.input_size,
+                               workers=cfg.engine_workers, seed=seed)
+    return make_vec_env(cfg.env_config(), cfg.num_envs, seed=seed, subprocess=cfg.subprocess)
+
+
 def train_skill(cfg: TrainSkillConfig) -> dict:
     """Trains (or resumes) one skill; returns the final metrics. Writes out_dir/last.pt every
     checkpoint_every_s seconds and at every phase boundary."""
@@ -248,8 +264,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
     elif cfg.init_from:
         run.load_init(Path(cfg.init_from))
     writer = SummaryWriter(str(run.out / "tb"))
-    vec = make_vec_env(cfg.env_config(),
-                       cfg.num_envs, seed=cfg.seed * 7919 + run.steps, subprocess=cfg.subprocess)
+    vec = _vec_env(cfg, seed=cfg.seed * 7919 + run.steps)
     collector = Collector(vec, run.policy)
     rng = np.random.default_rng(cfg.seed + run.steps)
     total = cfg.warm_start_steps + cfg.ppo_steps
@@ -278,6 +293,8 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
         # ---- DAgger warm start: the expert labels every step; who acts moves to the policy.
         per_round = max(chunk, cfg.warm_start_steps // max(1, cfg.dagger_rounds))
         while run.phase == "dagger" and not out_of_time():
+            if test_due(cfg, run):
+                test_now(cfg, run, log)
             k = run.round
             expert_prob = 0.0 if k == cfg.dagger_rounds - 1 else cfg.expert_share * 0.5**k
             # A round draws from (seed, round) alone, envs and minibatches: a round interrupted
@@ -338,6 +355,8 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
                     t_last_ckpt = time.time()
             if run.polish_done >= cfg.polish_updates:
                 run._enter_ppo()
+                if cfg.eval_every:
+                    test_now(cfg, run, log, phase="polish")  # the polished policy, same steps
             run.save_phase_end()
             t_last_ckpt = time.time()
         # ---- PPO.
@@ -350,6 +369,8 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
             with torch.no_grad():
                 run.policy.log_std.fill_(cfg.ppo_log_std)
         while run.phase == "ppo" and run.ppo_steps < cfg.ppo_steps and not out_of_time():
+            if test_due(cfg, run):
+                test_now(cfg, run, log)
             rollout = collector.collect(cfg.rollout_steps, want_labels=cfg.bc_coef > 0, rng=rng)
             stats = ppo_update(run.policy, run.opt, rollout, collector.bootstrap_value(),
                                ppo_cfg, rng)
@@ -363,6 +384,8 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
             if time.time() - t_last_ckpt >= cfg.checkpoint_every_s:
                 run.save()
                 t_last_ckpt = time.time()
+        if cfg.eval_every and run.tested_at < run.steps:
+            test_now(cfg, run, log)  # the curve ends at the policy this run stops with
         if run.phase == "ppo" and run.ppo_steps >= cfg.ppo_steps:
             run.phase = "done"
         out_of_time()

@@ -61,3 +61,14 @@ def test_table_reports_each_methods_p_value_against_hardcoded():
     assert float(rows[1]["stage3_p_vs_hardcoded"]) == 0.03125
     assert (rows[1]["stage3_only_this"], rows[1]["stage3_only_hardcoded"]) == ("6", "0")
     assert rows[0]["stage3_p_vs_hardcoded"] == "" and float(rows[0]["stage3_ci95_high"]) == 1.0
+
+
+def test_rows_of_one_method_are_told_apart_by_their_checkpoint():
+    from when2ask_manip.mediator.results_table import row_labels
+
+    reports = [{"method": "hardcoded"},
+               {"method": "when2ask", "checkpoint": "runs/seed1/asking_policy.pt"},
+               {"method": "when2ask", "checkpoint": "runs/seed2/asking_policy.pt"},
+               {"method": "when2ask"}]
+    assert row_labels(reports) == ["hardcoded", "when2ask (seed1)", "when2ask (seed2)",
+                                   "when2ask (#4)"]

@@ -210,3 +210,23 @@ def test_an_interrupted_run_resumes_to_the_uninterrupted_result(tmp_path, monkey
     assert (a["round"], a["polish_done"], a["step"]) == (b["round"], b["polish_done"], b["step"])
     for key, value in a["state_dict"].items():
         assert torch.equal(value, b["state_dict"][key]), key
+
+
+def test_engine_and_test_curve(tmp_path):
+    """DAgger and PPO collected on the engine's pool, the policy evaluated on held-out test
+    episodes before training, every eval_every env steps and at the end; a resumed run
+    continues the same curve."""
+    kw = dict(engine_workers=1, eval_every=128, eval_episodes=2)
+    out = train_skill(_config(tmp_path, **kw))
+    assert out["phase"] == "done" and out["steps"] == 256
+    run = tmp_path / "run"
+    curve = json.loads((run / "test_curve.json").read_text())
+    assert [(c["steps"], c["after"]) for c in curve] == [(0, "dagger"), (128, "ppo"),
+                                                         (256, "ppo")]
+    assert all(0.0 <= c["test_success"] <= 1.0 and c["test_episodes"] == 2 for c in curve)
+    assert (run / "test_curve.png").stat().st_size > 1000
+    assert sorted(p.name for p in (run / "tests").iterdir()) == [
+        "dagger_00000000.pt", "ppo_00000128.pt", "ppo_00000256.pt"]
+    train_skill(_config(tmp_path, **kw, ppo_steps=256, resume=True))
+    curve = json.loads((run / "test_curve.json").read_text())
+    assert [c["steps"] for c in curve] == [0, 128, 256, 384]
