@@ -17,14 +17,13 @@ if TYPE_CHECKING:  # the policies import torch and the env: only when one is mad
 
 METHODS = ("hardcoded", "always", "random", "never", "when2ask")  # Table 2's rows
 LEARNED = ("when2ask", "never")  # the methods with a trained checkpoint
-# The shipped checkpoint of each learned method, per actor it was trained with. The learned
-# actor's Never is the scripted actor's option policy until one is trained with it (its JSON
-# says what it was trained with).
+# The shipped checkpoint of each learned method, per actor it was trained with (its JSON says
+# how it was trained).
 SHIPPED_FILES = {
     ("when2ask", "scripted"): "when2ask_asking_policy.pt",
     ("when2ask", "learned"): "when2ask_asking_policy_learned.pt",
     ("never", "scripted"): "never_policy.pt",
-    ("never", "learned"): "never_policy.pt",
+    ("never", "learned"): "never_policy_learned.pt",
 }
 RUN_FILES = {"when2ask": "asking_policy.pt", "never": "never_policy.pt"}  # in a run's out dir
 RANDOM_ASK_PROB = 0.5  # the Random baseline's chance to ask at each step

@@ -50,7 +50,9 @@ def main() -> None:
     write_atomic(dest, lambda tmp: shutil.copyfile(source, tmp), suffix=".pt")
     n = len(report["episodes"])
     write_json_atomic(dest.with_suffix(".json"), {
-        "checkpoint": dest.name, "kind": "when2ask_asking_policy", "actor": config["actor"],
+        "checkpoint": dest.name, "actor": config["actor"],
+        "kind": "when2ask_asking_policy" + (" (the Never option policy: it picks options, "
+                                            "no LLM)" if config["method"] == "never" else ""),
         "note": args.note, "training_command": train_command(config),
         "planner": "SmolLM2-135M-Instruct + the shipped LoRA adapter (score)",
         "steps": training["steps"], "wall_time_s": training["wall_time_s"],

@@ -39,10 +39,11 @@ def test_every_method_builds_and_the_learned_ones_ship():
         for actor in ("scripted", "learned"):
             path = shipped_policy(method, actor)
             assert path.is_file() and path.with_suffix(".json").is_file()
-    # The learned actor's asking policy is its own, trained with the learned skills.
-    learned = json.loads(shipped_policy("when2ask", "learned").with_suffix(".json").read_text())
-    assert learned["actor"] == "learned" and shipped_policy("when2ask", "learned") != \
-        shipped_policy("when2ask", "scripted")
+    # The learned actor's policies are their own, trained with the learned skills.
+    for method in LEARNED:
+        learned = json.loads(shipped_policy(method, "learned").with_suffix(".json").read_text())
+        assert learned["actor"] == "learned" and shipped_policy(method, "learned") != \
+            shipped_policy(method, "scripted")
     with pytest.raises(ValueError, match="actor='oracle' is not allowed"):
         shipped_policy("when2ask", "oracle")
     with pytest.raises(ValueError, match="'oracle' is not allowed"):
