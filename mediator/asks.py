@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from when2ask_manip.atomic import save_figure_atomic
 from when2ask_manip.options import Option
 from when2ask_manip.task import PrivilegedState
 
@@ -94,7 +95,4 @@ def plot_ask_rates(reports: dict[str, list[dict]], path: Path, min_steps: int = 
     axes[-1][1].set(xlabel="distance to the option's goal (m)")
     axes[0][1].legend(fontsize=8)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    tmp.replace(path)
+    save_figure_atomic(fig, path)

@@ -9,7 +9,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.atomic import save_figure_atomic, write_json_atomic
 from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
 from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
 from when2ask_manip.mediator.evaluate import evaluate
@@ -133,10 +133,7 @@ def plot_results(reports: dict[str, dict], path: Path) -> None:
     ax2.set(xticks=x, xticklabels=methods, yscale="log", ylabel="interactions / episode")
     fig.suptitle("this demo's evaluation episodes", fontsize=9)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    tmp.replace(path)
+    save_figure_atomic(fig, path)
 
 
 def _handoff_video(out: Path, reports: dict, actor: str, planner) -> dict:

@@ -7,7 +7,7 @@ import json
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from when2ask_manip.atomic import write_json_atomic, write_text_atomic
+from when2ask_manip.atomic import save_figure_atomic, write_json_atomic, write_text_atomic
 from when2ask_manip.mediator.grid_table import METHOD_ORDER, grid_table
 from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner, shipped_grid_policy
 from when2ask_manip.mediator.methods import make_policy
@@ -118,7 +118,4 @@ def plot_room_curves(room: str, runs: list[Path], path: Path) -> None:
         ax.legend()
     fig.suptitle(f"MiniGrid {room}: When2Ask's asking policy during training", fontsize=9)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    tmp.replace(path)
+    save_figure_atomic(fig, path)

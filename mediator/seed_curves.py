@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from when2ask_manip.atomic import save_figure_atomic
 from when2ask_manip.mediator.train import smoothed_curves
 
 
@@ -32,7 +33,4 @@ def plot_seed_curves(runs: dict[str, Path], path: Path, window: int = 50,
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    tmp.replace(path)
+    save_figure_atomic(fig, path)

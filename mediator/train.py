@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from when2ask_manip.atomic import write_atomic
+from when2ask_manip.atomic import save_figure_atomic, write_atomic
 from when2ask_manip.mediator.methods import LEARNED, RUN_FILES
 from when2ask_manip.paths import git_sha
 from when2ask_manip.skills.names import ACTORS
@@ -297,7 +297,4 @@ def plot_curves(curves: list[dict], path: Path, window: int = 50, title: str = "
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    tmp.replace(path)
+    save_figure_atomic(fig, path)

@@ -6,7 +6,7 @@ from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 
-from when2ask_manip.atomic import write_atomic, write_json_atomic
+from when2ask_manip.atomic import save_figure_atomic, write_json_atomic
 from when2ask_manip.paths import git_sha
 from when2ask_manip.skills.checkpoint import save_skill, skill_payload
 from when2ask_manip.skills.evaluate import evaluate_skill
@@ -59,5 +59,4 @@ def plot_test_curve(curve: list[dict], path: Path, skill: str) -> None:
     ax.set(xlabel="env steps (DAgger and PPO)", ylabel="test success (%)", ylim=(0, 100),
            title=f"{skill}: held-out test success ({curve[-1]['test_episodes']} episodes)")
     fig.tight_layout()
-    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"), suffix=".png")
-    plt.close(fig)
+    save_figure_atomic(fig, path)

@@ -69,3 +69,14 @@ def episodes_log_path(summary: Path) -> Path:
     """Where a result file's per-episode log goes: results/x.json -> results/x.episodes.jsonl."""
     summary = Path(summary)
     return summary.with_name(f"{summary.stem}.episodes.jsonl")
+
+
+def save_figure_atomic(fig, path: Path, dpi: int = 100) -> None:
+    """Saves a matplotlib figure as PNG atomically and closes it."""
+    import matplotlib.pyplot as plt
+
+    try:
+        write_atomic(Path(path), lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"),
+                     suffix=".png")
+    finally:
+        plt.close(fig)
