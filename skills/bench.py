@@ -122,9 +122,10 @@ def bench_collect(skill: str = "pick", depth_size: int = 128, steps: int = 512,
         vec = make()
         collector = Collector(vec, policy)
         collector.collect(8, want_labels=labels)
+        per_env = max(1, steps // vec.num_envs)
         t = time.perf_counter()
-        collector.collect(max(1, steps // vec.num_envs), want_labels=labels)
-        sps = max(1, steps // vec.num_envs) * vec.num_envs / (time.perf_counter() - t)
+        collector.collect(per_env, want_labels=labels)
+        sps = per_env * vec.num_envs / (time.perf_counter() - t)
         vec.close()
         out["cases"][name] = {"env_steps_per_s": sps}
     ref = out["cases"]["gym_async_4"]["env_steps_per_s"]

@@ -4,10 +4,11 @@ where it is rendered, and the slice of gymnasium's vector API that the skill Col
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
-from when2ask_manip.skills.rollout import pool_depth
+from when2ask_manip.skills.rollout import env_seeds, pool_depth
 from when2ask_manip.skills.skill_env import SkillEnv, SkillEnvConfig
 from when2ask_manip.worker_pool import WorkerPool
 
@@ -43,11 +44,12 @@ class AutoResetSkillEnv:
         self.env.close()
 
 
+@dataclass(frozen=True)
 class _Factory:
     """Picklable slot factory (the forkserver pickles it into each worker)."""
 
-    def __init__(self, config: SkillEnvConfig, input_size: int) -> None:
-        self.config, self.input_size = config, input_size
+    config: SkillEnvConfig
+    input_size: int
 
     def __call__(self, slot: int) -> AutoResetSkillEnv:
         return AutoResetSkillEnv(self.config, self.input_size)
@@ -68,7 +70,7 @@ class PoolSkillVecEnv:
         self.num_envs = num_envs
         self.pool = WorkerPool(_Factory(config, input_size), num_envs, workers)
         if seed is not None:
-            self.reset(seed=[seed + 1000 * k for k in range(num_envs)])
+            self.reset(seed=env_seeds(seed, num_envs))
 
     @staticmethod
     def _stack(items: Sequence[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:

@@ -12,6 +12,11 @@ from when2ask_manip.skills.policy import SkillPolicy
 from when2ask_manip.skills.skill_env import SkillEnv, SkillEnvConfig
 
 
+def env_seeds(seed: int, num_envs: int) -> list[int]:
+    """Reset seeds of a vector env's envs: env k gets seed + 1000 k."""
+    return [seed + 1000 * k for k in range(num_envs)]
+
+
 def make_vec_env(config: SkillEnvConfig, num_envs: int, seed: int,
                  subprocess: bool = True) -> gym.vector.VectorEnv:
     """num_envs SkillEnvs (subprocesses by default); episodes reset in the step that ends them."""
@@ -20,7 +25,7 @@ def make_vec_env(config: SkillEnvConfig, num_envs: int, seed: int,
     vec = (gym.vector.AsyncVectorEnv(fns, autoreset_mode=mode, context="forkserver")
            if subprocess and num_envs > 1 else
            gym.vector.SyncVectorEnv(fns, autoreset_mode=mode))
-    vec.reset(seed=[seed + 1000 * k for k in range(num_envs)])
+    vec.reset(seed=env_seeds(seed, num_envs))
     return vec
 
 
@@ -69,8 +74,7 @@ class Collector:
         """Fresh episodes in every env (env k reset with seed + 1000 k when given), so that
         what follows depends on the seed alone, not on the episodes that were running."""
         n = self.n
-        obs, _ = self.vec.reset(seed=None if seed is None else [seed + 1000 * k
-                                                                for k in range(n)])
+        obs, _ = self.vec.reset(seed=None if seed is None else env_seeds(seed, n))
         self.obs = self._prep(obs)
         self.starts = np.ones(n, bool)
         self.prev_action = np.zeros((n, self.policy.action_dim), np.float32)

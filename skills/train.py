@@ -117,7 +117,7 @@ class _Run:
                                    fine_scale=cfg.fine_scale)
         self.phase, self.round, self.steps, self.ppo_steps, self.wall = "dagger", 0, 0, 0, 0.0
         self.polish_done = 0
-        self.tested_at = -1  # PPO steps at the last held-out test evaluation (-1: none yet)
+        self.tested_at = -1  # env steps at the last held-out test evaluation (-1: none yet)
         self.history: list[dict] = []
         self.opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.bc_lr)
         if cfg.warm_start_steps == 0:
