@@ -40,6 +40,9 @@ class AutoResetSkillEnv:
     def expert_action(self) -> np.ndarray:
         return self.env.expert_action()
 
+    def critic_state(self) -> np.ndarray:
+        return self.env.critic_state()
+
     def close(self) -> None:
         self.env.close()
 

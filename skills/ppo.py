@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from when2ask_manip.skills.policy import SkillPolicy
+from when2ask_manip.skills.privileged_critic import PrivilegedCritic
 from when2ask_manip.skills.rollout import Rollout
 
 
@@ -40,6 +41,8 @@ def columns(rollouts: list[Rollout]) -> dict[str, np.ndarray]:
         out[k] = np.concatenate([r.obs[k] for r in rollouts], 1)
     for k in ("prev_actions", "starts", "actions", "expert", "logp", "values", "rewards"):
         out[k] = np.concatenate([getattr(r, k) for r in rollouts], 1)
+    if all(r.critic_obs is not None for r in rollouts):
+        out["critic_obs"] = np.concatenate([r.critic_obs for r in rollouts], 1)
     out["h0"] = np.concatenate([r.state0[0] for r in rollouts], 1)
     out["c0"] = np.concatenate([r.state0[1] for r in rollouts], 1)
     return out
@@ -74,18 +77,46 @@ def gae(rollout: Rollout, last_value: np.ndarray, gamma: float, lam: float
     return adv, adv + rollout.values
 
 
+def explained_variance(values: np.ndarray, returns: np.ndarray) -> float:
+    """1 - Var(returns - values) / Var(returns): 1 is a perfect critic, <= 0 a useless one."""
+    var = float(np.var(returns))
+    return float("nan") if var == 0 else 1.0 - float(np.var(returns - values)) / var
+
+
 def ppo_update(policy: SkillPolicy, optimizer: torch.optim.Optimizer, rollout: Rollout,
-               last_value: np.ndarray, cfg: PPOConfig, rng: np.random.Generator) -> dict:
+               last_value: np.ndarray, cfg: PPOConfig, rng: np.random.Generator,
+               critic: PrivilegedCritic | None = None,
+               critic_optimizer: torch.optim.Optimizer | None = None,
+               update_actor: bool = True) -> dict:
     """Clipped-PPO epochs over one rollout; minibatches are groups of whole env sequences so
-    the LSTM state runs forward exactly as it did during collection."""
+    the LSTM state runs forward exactly as it did during collection.
+
+    With a privileged `critic` (its own optimizer) the value loss trains it alone: the policy's
+    loss has no value term, so no value gradient reaches the LSTM. update_actor=False trains
+    the critic only (its warm-up, while the policy keeps collecting as it is)."""
+    if (critic is None) != (critic_optimizer is None):
+        raise ValueError("a privileged critic needs its own optimizer (critic_optimizer)")
+    if not update_actor and critic is None:
+        raise ValueError("update_actor=False trains the privileged critic only; none given")
     adv, returns = gae(rollout, last_value, cfg.gamma, cfg.gae_lambda)
     data = columns([rollout])
     n = rollout.rewards.shape[1]
     adv_t, ret_t = torch.as_tensor(adv), torch.as_tensor(returns)
     stats: dict[str, list[float]] = {"policy_loss": [], "value_loss": [], "approx_kl": [],
                                      "clip_frac": []}
+    ev = explained_variance(rollout.values, returns)
     for _ in range(cfg.epochs):
         for idx in np.array_split(rng.permutation(n), cfg.minibatches):
+            if critic is not None:
+                value = critic(torch.as_tensor(data["critic_obs"][:, idx]))
+                v_loss = 0.5 * (value - ret_t[:, idx]).pow(2).mean()
+                critic_optimizer.zero_grad()
+                (cfg.value_coef * v_loss).backward()
+                torch.nn.utils.clip_grad_norm_(critic.parameters(), cfg.max_grad_norm)
+                critic_optimizer.step()
+                stats["value_loss"].append(v_loss.item())
+                if not update_actor:
+                    continue
             mean, value = run_columns(policy, data, idx)
             dist = policy.distribution(mean)
             logp = dist.log_prob(torch.as_tensor(data["actions"][:, idx])).sum(-1)
@@ -93,8 +124,11 @@ def ppo_update(policy: SkillPolicy, optimizer: torch.optim.Optimizer, rollout: R
             a = adv_t[:, idx]
             a = (a - a.mean()) / (a.std() + 1e-8)
             pg = -torch.min(ratio * a, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * a).mean()
-            v_loss = 0.5 * (value - ret_t[:, idx]).pow(2).mean()
-            loss = pg + cfg.value_coef * v_loss - cfg.entropy_coef * dist.entropy().sum(-1).mean()
+            loss = pg - cfg.entropy_coef * dist.entropy().sum(-1).mean()
+            if critic is None:
+                v_loss = 0.5 * (value - ret_t[:, idx]).pow(2).mean()
+                loss = loss + cfg.value_coef * v_loss
+                stats["value_loss"].append(v_loss.item())
             if cfg.bc_coef > 0:
                 loss = loss + cfg.bc_coef * (mean - torch.as_tensor(
                     data["expert"][:, idx])).pow(2).mean()
@@ -104,10 +138,9 @@ def ppo_update(policy: SkillPolicy, optimizer: torch.optim.Optimizer, rollout: R
             optimizer.step()
             with torch.no_grad():
                 stats["policy_loss"].append(pg.item())
-                stats["value_loss"].append(v_loss.item())
                 stats["approx_kl"].append(float(((ratio - 1) - ratio.log()).mean()))
                 stats["clip_frac"].append(float(((ratio - 1).abs() > cfg.clip).float().mean()))
-    return {k: float(np.mean(v)) for k, v in stats.items()}
+    return {"explained_variance": ev, **{k: float(np.mean(v)) for k, v in stats.items() if v}}
 
 
 def discounted_returns(rollouts: list[Rollout], gamma: float) -> list[np.ndarray]:

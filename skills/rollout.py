@@ -9,6 +9,7 @@ import numpy as np
 import torch
 
 from when2ask_manip.skills.policy import SkillPolicy
+from when2ask_manip.skills.privileged_critic import PrivilegedCritic
 from when2ask_manip.skills.skill_env import SkillEnv, SkillEnvConfig
 
 
@@ -58,13 +59,17 @@ class Rollout:
     state0: tuple[np.ndarray, np.ndarray]  # (layers, N, hidden) each
     episode_success: list[bool] = field(default_factory=list)  # episodes finished in it
     episode_returns: list[float] = field(default_factory=list)
+    critic_obs: np.ndarray | None = None  # (T, N, CRITIC_STATE_DIM) with a privileged critic
 
 
 class Collector:
-    """Steps a vector env with the policy (or the expert, DAgger-mixed), keeping LSTM state."""
+    """Steps a vector env with the policy (or the expert, DAgger-mixed), keeping LSTM state.
+    With a `critic` (an asymmetric one on the envs' `critic_state()`), values come from it
+    instead of the policy's own head."""
 
-    def __init__(self, vec: gym.vector.VectorEnv, policy: SkillPolicy) -> None:
-        self.vec, self.policy = vec, policy
+    def __init__(self, vec: gym.vector.VectorEnv, policy: SkillPolicy,
+                 critic: PrivilegedCritic | None = None) -> None:
+        self.vec, self.policy, self.critic = vec, policy, critic
         n = vec.num_envs
         self.n = n
         self.size = policy.kwargs["input_size"]
@@ -103,6 +108,8 @@ class Collector:
         expert = np.zeros((steps, n, a_dim), np.float32)
         logp, values, rewards = (np.zeros((steps, n), np.float32) for _ in range(3))
         dones, terminal = np.zeros((steps, n), bool), np.zeros((steps, n), bool)
+        critic_obs = None if self.critic is None else \
+            np.zeros((steps, n, self.critic.kwargs["in_dim"]), np.float32)
         state0 = tuple(s.numpy().copy() for s in self.state)
         out_success: list[bool] = []
         out_returns: list[float] = []
@@ -126,6 +133,9 @@ class Collector:
                 act_np = np.where(self._expert_acts[:, None], labels, act_np)
             actions[t] = act_np
             logp[t] = dist.log_prob(torch.as_tensor(act_np)).sum(-1).numpy()
+            if critic_obs is not None:
+                critic_obs[t] = self._critic_state()
+                value = self.critic(torch.as_tensor(critic_obs[t]))
             values[t] = value.numpy()
             obs, reward, term, trunc, info = self.vec.step(np.clip(act_np, -1.0, 1.0))
             rewards[t] = reward
@@ -140,11 +150,17 @@ class Collector:
             self.prev_action = np.clip(act_np, -1.0, 1.0).astype(np.float32)
             self.starts = done
         return Rollout(buf, prev, starts, actions, expert, logp, values, rewards, dones,
-                       terminal, state0, out_success, out_returns)
+                       terminal, state0, out_success, out_returns, critic_obs)
+
+    def _critic_state(self) -> np.ndarray:
+        """(N, CRITIC_STATE_DIM): the envs' current privileged state, as the critic reads it."""
+        return np.stack(self.vec.call("critic_state")).astype(np.float32)
 
     @torch.no_grad()
     def bootstrap_value(self) -> np.ndarray:
         """V of the observation after the last collected step, (N,)."""
+        if self.critic is not None:
+            return self.critic(torch.as_tensor(self._critic_state())).numpy()
         _, value, _ = self.policy(
             {k: torch.as_tensor(v[None], dtype=torch.float32) for k, v in self.obs.items()},
             torch.as_tensor((self.prev_action * (~self.starts)[:, None])[None]),

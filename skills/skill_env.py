@@ -15,6 +15,7 @@ from when2ask_manip.options import Option
 from when2ask_manip.skills.executor import OptionExecutor
 from when2ask_manip.skills.experts import NavigateExpert, PickExpert, PlaceExpert
 from when2ask_manip.skills.names import SKILLS
+from when2ask_manip.skills.privileged_critic import critic_features
 from when2ask_manip.skills.termination import (
     TIME_LIMITS,
     ee_at_rest,
@@ -308,6 +309,15 @@ class SkillEnv(gym.Env):
             # anywhere well inside the success box instead of at one exact pose.
             full[:3], full[11] = 0.0, 1.0
         return full[list(SKILL_ACTION_INDEX[self.skill])].astype(np.float32)
+
+    def critic_state(self) -> np.ndarray:
+        """What the asymmetric critic reads in this state (skills/privileged_critic.py); the
+        goal is the running option's approach pose (Pick's: the table's)."""
+        spec = self.env.episode_spec
+        goal = spec.sink_approach() if self.option in (Option.NAVIGATE_SINK, Option.PLACE) \
+            else spec.table_approach()
+        return critic_features(self.env.privileged_state(), goal,
+                               self._steps / TIME_LIMITS[self.option], self._event)
 
     def close(self) -> None:
         self.env.close()

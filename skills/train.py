@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from when2ask_manip.atomic import write_atomic, write_json_atomic
+from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.paths import git_sha
 from when2ask_manip.skills.checkpoint import (
     build_policy,
@@ -20,6 +20,7 @@ from when2ask_manip.skills.checkpoint import (
     save_skill,
     skill_payload,
 )
+from when2ask_manip.skills.dagger_data import load_dagger_data, round_data_path, save_round_data
 from when2ask_manip.skills.pool_vec_env import PoolSkillVecEnv
 from when2ask_manip.skills.ppo import (
     PPOConfig,
@@ -29,6 +30,7 @@ from when2ask_manip.skills.ppo import (
     ppo_update,
     refresh_states,
 )
+from when2ask_manip.skills.privileged_critic import PrivilegedCritic
 from when2ask_manip.skills.rollout import Collector, Rollout, make_vec_env
 from when2ask_manip.skills.skill_env import SkillEnvConfig
 from when2ask_manip.skills.train_eval import test_due, test_now
@@ -68,6 +70,9 @@ class TrainSkillConfig:
     ppo_epochs: int = 4  # PPO passes per rollout
     bc_coef: float = 0.0  # keep an imitation term in PPO (0: pure PPO)
     ppo_log_std: float | None = None  # log sigma of the actions when PPO starts (None: keep)
+    privileged_critic: bool = False  # PPO's value from the privileged state (asymmetric critic)
+    critic_lr: float = 3e-4  # Adam learning rate of the privileged critic
+    critic_warmup_steps: int = 0  # PPO env steps at its start in which only the critic learns
     eval_every: int = 0  # env steps between held-out test evaluations (0: none)
     eval_episodes: int = 50  # test episodes per evaluation (episode k: reset seed k)
     time_budget_s: float = 0.0  # stop after this much training wall time (0: no limit)
@@ -89,6 +94,9 @@ class TrainSkillConfig:
                              "in [0, 1]")
         if self.init_from and not Path(self.init_from).is_file():
             raise FileNotFoundError(f"init_from={self.init_from!r}: no such checkpoint file")
+        if self.critic_warmup_steps and not self.privileged_critic:
+            raise ValueError(f"critic_warmup_steps={self.critic_warmup_steps} warms up the "
+                             "privileged critic: set privileged_critic=True or 0 steps")
         if self.depth_size % self.input_size:
             raise ValueError(f"depth_size={self.depth_size} must be a multiple of "
                              f"input_size={self.input_size}")
@@ -120,6 +128,11 @@ class _Run:
         self.tested_at = -1  # env steps at the last held-out test evaluation (-1: none yet)
         self.history: list[dict] = []
         self.opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.bc_lr)
+        # Fresh for PPO whatever the warm start or --init-from: it sees the privileged state,
+        # which no checkpoint of a learned skill carries.
+        self.critic = PrivilegedCritic() if cfg.privileged_critic else None
+        self.critic_opt = None if self.critic is None else \
+            torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
         if cfg.warm_start_steps == 0:
             self._enter_ppo()
 
@@ -159,6 +172,10 @@ class _Run:
         extra = {"optimizer": self.opt.state_dict(), "phase": self.phase, "round": self.round,
                  "ppo_steps_done": self.ppo_steps, "polish_done": self.polish_done,
                  "wall_s": self.wall, "history": self.history, "tested_at": self.tested_at}
+        if self.critic is not None:
+            extra["critic"] = {"kwargs": dict(self.critic.kwargs),
+                               "state_dict": self.critic.state_dict(),
+                               "optimizer": self.critic_opt.state_dict()}
         save_skill(self.out / "last.pt", skill_payload(
             self.policy, self.cfg.skill, asdict(self.cfg), self.steps, git_sha(), extra=extra))
         write_json_atomic(self.out / "metrics.json", {"config": asdict(self.cfg),
@@ -197,6 +214,9 @@ class _Run:
         self.history = p["history"]
         self.polish_done = p.get("polish_done", 0)  # 0 in runs that predate the polish
         self.tested_at = p.get("tested_at", -1)
+        if self.critic is not None and "critic" in p:  # absent: a run without one, going on
+            self.critic.load_state_dict(p["critic"]["state_dict"])
+            self.critic_opt.load_state_dict(p["critic"]["optimizer"])
         if self.phase in ("ppo", "done") and self.ppo_steps == 0 and self.cfg.warm_start_steps and (
                 self.round < self.cfg.dagger_rounds or self.polish_done < self.cfg.polish_updates):
             # Resumed with more --dagger-rounds or --polish-updates before any PPO step: the
@@ -212,29 +232,6 @@ class _Run:
 
 
 _POLISH_CHUNK = 100  # polish updates per log entry and learning-rate step
-
-
-def _save_data(path: Path, data: dict[str, np.ndarray]) -> None:
-    write_atomic(path, lambda tmp: np.savez(open(tmp, "wb"), **data), suffix=".npz")
-
-
-def _round_data_path(out: Path, k: int) -> Path:
-    """Round k's own DAgger data. Keyed by round and replaced, never appended: a round that
-    was interrupted before its checkpoint is collected again into the same file."""
-    return out / "dagger_data" / f"round_{k:02d}.npz"
-
-
-def load_dagger_data(out: Path, rounds: int) -> dict[str, np.ndarray]:
-    """Rounds 0 .. rounds - 1's data, as (T, columns) arrays side by side."""
-    parts = []
-    for k in range(rounds):
-        path = _round_data_path(out, k)
-        if not path.exists():
-            raise FileNotFoundError(f"{path}: round {k}'s DAgger data is missing from the run "
-                                    f"folder {out}; it holds rounds up to {rounds - 1}")
-        with np.load(path) as saved:
-            parts.append({key: saved[key] for key in saved.files})
-    return {key: np.concatenate([p[key] for p in parts], 1) for key in parts[0]}
 
 
 def _vec_env(cfg: TrainSkillConfig, seed: int):
@@ -265,7 +262,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
         run.load_init(Path(cfg.init_from))
     writer = SummaryWriter(str(run.out / "tb"))
     vec = _vec_env(cfg, seed=cfg.seed * 7919 + run.steps)
-    collector = Collector(vec, run.policy)
+    collector = Collector(vec, run.policy, run.critic)
     rng = np.random.default_rng(cfg.seed + run.steps)
     total = cfg.warm_start_steps + cfg.ppo_steps
     bar = tqdm(total=total, initial=min(run.steps, total), desc=f"train {cfg.skill}",
@@ -310,7 +307,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
                 bar.update(chunk)
             new = columns(rollouts)
             new["returns"] = np.concatenate(discounted_returns(rollouts, 0.99), 1)
-            _save_data(_round_data_path(run.out, k), new)
+            save_round_data(round_data_path(run.out, k), new)
             data = load_dagger_data(run.out, k + 1)
             succ = [s for r in rollouts for s in r.episode_success]
             refresh_states(run.policy, data, cfg.num_envs)
@@ -372,13 +369,16 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
             if test_due(cfg, run):
                 test_now(cfg, run, log)
             rollout = collector.collect(cfg.rollout_steps, want_labels=cfg.bc_coef > 0, rng=rng)
+            warming = run.ppo_steps < cfg.critic_warmup_steps
             stats = ppo_update(run.policy, run.opt, rollout, collector.bootstrap_value(),
-                               ppo_cfg, rng)
+                               ppo_cfg, rng, run.critic, run.critic_opt,
+                               update_actor=not warming)
             run.steps += chunk
             run.ppo_steps += chunk
             bar.update(chunk)
             succ = rollout.episode_success
-            log({"phase": "ppo", "success": float(np.mean(succ)) if succ else None,
+            log({"phase": "ppo", "critic_warmup": warming,
+                 "success": float(np.mean(succ)) if succ else None,
                  "episodes": len(succ), "return": float(np.mean(rollout.episode_returns))
                  if succ else None, **stats})
             if time.time() - t_last_ckpt >= cfg.checkpoint_every_s:
