@@ -24,7 +24,11 @@ def _train_command(config: dict) -> str:
     for key, value in config.items():
         if key in _DEFAULT_FLAGS or getattr(defaults, key) == value:
             continue
-        flags.append(f"--{key.replace('_', '-')} {shlex.quote(str(value))}")
+        flag = key.replace("_", "-")
+        if isinstance(value, bool):  # the parser's switches: --flag / --no-flag
+            flags.append(f"--{flag}" if value else f"--no-{flag}")
+        else:
+            flags.append(f"--{flag} {shlex.quote(str(value))}")
     return "python scripts/train_skill.py " + " ".join(flags)
 
 

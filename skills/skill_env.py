@@ -94,6 +94,10 @@ class SkillEnvConfig:
     event_bonus: float = 1.0  # grasp (Pick) or release into the basin (Place)
     failure_penalty: float = 1.0  # dropping the apple, a wrong stop, the apple on the floor
     stop_label_fraction: float = 0.0  # Navigate: DAgger labels stop inside this share of the box
+    # Navigate(table) with the apple in hand: label "stop" at once. Its sensed target, the apple,
+    # is then near and ahead wherever the robot is, and no sensor says where the table is: the
+    # expert's drive to the table cannot be followed from what the policy senses.
+    stop_label_in_hand: bool = False
     pick_teacher: str = "phased"  # Pick's DAgger labels: "phased" (the expert) or "funnel"
 
     def __post_init__(self) -> None:
@@ -307,6 +311,10 @@ class SkillEnv(gym.Env):
                 navigate_succeeded(self.option, env._last_obs["sensors"]):
             # The learner's control is coarser than the expert's final 3 cm: teach it to stop
             # anywhere well inside the success box instead of at one exact pose.
+            full[:3], full[11] = 0.0, 1.0
+        elif self.option is Option.NAVIGATE_TABLE and self.config.stop_label_in_hand and \
+                env.privileged_state().holding and \
+                navigate_succeeded(self.option, env._last_obs["sensors"]):
             full[:3], full[11] = 0.0, 1.0
         return full[list(SKILL_ACTION_INDEX[self.skill])].astype(np.float32)
 

@@ -61,6 +61,7 @@ class TrainSkillConfig:
     polish_updates: int = 0  # BC steps on all DAgger data after the last round, lr cosine to 0
     stop_weight: float = 20.0  # Navigate: loss weight of the rare "stop" labels
     stop_label_fraction: float = 0.0  # Navigate: label "stop" within this share of the success box
+    stop_label_in_hand: bool = False  # Navigate(table) with the apple in hand: label "stop" at once
     pick_teacher: str = "phased"  # Pick's DAgger labels: phased (the scripted expert) or funnel
     nav_handoff_prob: float = 0.0  # Navigate: share of starts where the chain hands over
     nav_handoff_targets: str = "both"  # those starts: "both" targets, or "sink" (after Pick)
@@ -105,6 +106,7 @@ class TrainSkillConfig:
         """The training environment's config (the training specs)."""
         return SkillEnvConfig(skill=self.skill, depth_size=self.depth_size,
                               stop_label_fraction=self.stop_label_fraction,
+                              stop_label_in_hand=self.stop_label_in_hand,
                               pick_teacher=self.pick_teacher,
                               nav_handoff_prob=self.nav_handoff_prob,
                               nav_handoff_targets=self.nav_handoff_targets)

@@ -109,6 +109,21 @@ def test_navigate_stop_labels_follow_the_label_box(fraction, offset, stops):
         env.close()
 
 
+@pytest.mark.parametrize("seed, holding", [(22, True), (11, False)])  # test-split episodes
+@pytest.mark.parametrize("in_hand", [False, True])
+def test_navigate_table_stop_labels_with_the_apple_in_hand(seed, holding, in_hand):
+    env = SkillEnv(SkillEnvConfig(skill="navigate", split="test", depth_size=64,
+                                  stop_label_in_hand=in_hand))
+    try:
+        env.reset(seed=seed)
+        assert env.option is Option.NAVIGATE_TABLE
+        assert env.env.privileged_state().holding is holding
+        label = env.expert_action()  # at the start pose, away from the table
+        assert bool(label[3] > 0) is (holding and in_hand), label
+    finally:
+        env.close()
+
+
 @pytest.mark.parametrize("field, value", [
     ("stop_label_fraction", 1.5), ("pick_teacher", "oracle"), ("nav_handoff_prob", -0.1),
     ("nav_handoff_targets", "table")])

@@ -230,3 +230,30 @@ def test_engine_and_test_curve(tmp_path):
     train_skill(_config(tmp_path, **kw, ppo_steps=256, resume=True))
     curve = json.loads((run / "test_curve.json").read_text())
     assert [c["steps"] for c in curve] == [0, 128, 256, 384]
+
+
+def test_the_shipped_skill_training_command_parses_back_to_the_run_config():
+    """scripts/ship_skill.py writes the run's command line into the shipped JSON: parsed by
+    train-skill's own flags it gives the run's config again, switches (True and False) too."""
+    import argparse
+    import importlib.util
+    import shlex
+    from dataclasses import asdict
+    from pathlib import Path
+
+    from when2ask_manip.config_args import add_config_args, config_from_args
+
+    path = Path(__file__).resolve().parents[2] / "scripts" / "ship_skill.py"
+    spec = importlib.util.spec_from_file_location("ship_skill", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    config = TrainSkillConfig(skill="navigate", stop_label_in_hand=True, stop_label_fraction=0.8,
+                              nav_handoff_prob=0.5, nav_handoff_targets="sink",
+                              privileged_critic=True, critic_warmup_steps=1024,
+                              ppo_log_std=-3.0)
+    command = module._train_command(asdict(config))
+    assert "--stop-label-in-hand" in command and "True" not in command, command
+    parser = argparse.ArgumentParser()
+    add_config_args(parser, TrainSkillConfig)
+    parsed = config_from_args(TrainSkillConfig, parser.parse_args(shlex.split(command)[2:]))
+    assert parsed == config

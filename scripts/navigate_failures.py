@@ -1,0 +1,110 @@
+"""Traces a learned Navigate on the test episodes it fails (did it reach the sensed goal and not
+stop, or never get there?) and splits its success by how episodes start."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from when2ask_manip.options import Option
+from when2ask_manip.skills.checkpoint import load_skill_policy, skill_depth_size
+from when2ask_manip.skills.learned import SkillStepper
+from when2ask_manip.skills.skill_env import SkillEnv, SkillEnvConfig
+from when2ask_manip.skills.termination import NAV_TARGET_SENSORS, navigate_succeeded
+from when2ask_manip.specs import write_json_atomic
+
+STOP_DIM = 3  # navigate's actions: forward, lateral, yaw rate, stop (> 0 stops)
+
+
+def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int) -> dict:
+    """One episode with deterministic actions; per step, whether the sensed test would pass
+    if the policy stopped there ("at goal") and its stop output."""
+    obs, info = env.reset(seed=seed)
+    option = Option(info["option"])
+    stepper.reset([0])
+    holding = env.env.privileged_state().holding
+    goal = env.goal_pose()  # the expert's approach pose: where its stop labels are
+    at_goal, stop_out, dist, bearing, pose_err = [], [], [], [], []
+    i_dist, i_bearing = NAV_TARGET_SENSORS[option]
+    while True:
+        act = stepper.act([0], obs["depth"][None], obs["sensors"][None], [option])[0]
+        at_goal.append(navigate_succeeded(option, obs["sensors"]))
+        base = env.env.privileged_state().base_pose
+        pose_err.append(float(np.linalg.norm(base[:2] - goal[:2])))
+        stop_out.append(float(act[STOP_DIM]))
+        dist.append(float(obs["sensors"][i_dist]))
+        bearing.append(float(obs["sensors"][i_bearing]))
+        obs, _, term, trunc, info = env.step(act)
+        if term or trunc:
+            break
+    at = np.asarray(at_goal)
+    stops = np.asarray(stop_out)
+    return {"seed": seed, "spec_index": info["spec_index"], "option": option.value,
+            "success": bool(info["success"]), "timeout": bool(trunc), "steps": len(at),
+            "holding_at_start": bool(holding),
+            "steps_at_goal": int(at.sum()),
+            "first_at_goal": int(np.argmax(at)) if at.any() else None,
+            "max_stop_at_goal": float(stops[at].max()) if at.any() else None,
+            "min_distance": round(min(dist), 3),
+            "min_base_to_approach_pose": round(min(pose_err), 3),
+            "final_base_to_approach_pose": round(pose_err[-1], 3),
+            "final_distance": round(dist[-1], 3), "final_bearing": round(bearing[-1], 3)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--checkpoint", type=Path, required=True, help="a Navigate checkpoint")
+    parser.add_argument("--report", type=Path, required=True,
+                        help="its eval-skill --out report: the failed episodes are traced")
+    parser.add_argument("--torch-threads", type=int, default=1)
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    torch.set_num_threads(args.torch_threads)
+    report = json.loads(args.report.read_text())
+    if report["skill"] != "navigate" or report["split"] != "test":
+        parser.error(f"--report {args.report}: a navigate test report is needed, got "
+                     f"{report['skill']!r} on {report['split']!r}")
+    failed = [e["seed"] for e in report["episodes"] if not e["success"]]
+    policy, payload = load_skill_policy(args.checkpoint)
+    env = SkillEnv(SkillEnvConfig(skill="navigate", split="test",
+                                  depth_size=skill_depth_size(payload),
+                                  nav_handoff_prob=report["nav_handoff_prob"]))
+    stepper = SkillStepper(policy, "navigate", 1)
+    # Success by target and by whether the episode starts with the apple in hand (a reset
+    # alone tells), over every episode of the report.
+    slices: dict[str, list[int]] = {}
+    for e in report["episodes"]:
+        env.reset(seed=e["seed"])
+        key = f"{e['option']}, apple in hand: {env.env.privileged_state().holding}"
+        hits = slices.setdefault(key, [0, 0])
+        hits[0] += bool(e["success"])
+        hits[1] += 1
+    records = []
+    for seed in failed:
+        records.append(trace_episode(env, stepper, seed))
+        print(json.dumps(records[-1]), flush=True)
+    env.close()
+    counts: dict[str, dict[str, int]] = {}
+    for r in records:
+        kind = ("success on replay" if r["success"] else
+                # Navigate(table) with the apple in hand: the sensed test (the apple near and
+                # ahead) holds everywhere, so only the stop output decides
+                "time-out, apple in hand" if r["timeout"] and r["holding_at_start"]
+                and r["option"] == Option.NAVIGATE_TABLE.value else
+                "time-out, reached the goal" if r["timeout"] and r["steps_at_goal"] else
+                "time-out, never at the goal" if r["timeout"] else "wrong stop")
+        counts.setdefault(r["option"], {}).setdefault(kind, 0)
+        counts[r["option"]][kind] += 1
+    write_json_atomic(args.out, {"checkpoint": str(args.checkpoint), "report": str(args.report),
+                                 "success_by_start": {k: {"success": v[0], "episodes": v[1]}
+                                                      for k, v in sorted(slices.items())},
+                                 "failures": counts, "episodes": records})
+    print(json.dumps({"success_by_start": slices, "failures": counts}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
