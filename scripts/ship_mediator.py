@@ -6,30 +6,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import shutil
-from dataclasses import fields
 from pathlib import Path
 
 from when2ask_manip.atomic import write_atomic, write_json_atomic
+from when2ask_manip.config_args import config_flags
 from when2ask_manip.mediator.methods import RUN_FILES, shipped_policy
 from when2ask_manip.mediator.train import TrainMediatorConfig
 
 
 def train_command(config: dict) -> str:
     """The train-mediator command line of a run_config.json (its non-default flags)."""
-    defaults = TrainMediatorConfig()
-    flags = []
-    for f in fields(TrainMediatorConfig):
-        value = config.get(f.name, getattr(defaults, f.name))
-        if value == getattr(defaults, f.name) or f.name == "resume":
-            continue
-        flag = "--" + f.name.replace("_", "-")
-        if isinstance(value, bool):
-            flags.append(flag if value else "--no-" + f.name.replace("_", "-"))
-        else:
-            flags.append(f"{flag} {shlex.quote(str(value))}")
-    return "when2ask-manip train-mediator " + " ".join(flags)
+    return "when2ask-manip train-mediator " + " ".join(
+        config_flags(TrainMediatorConfig, config, skip=("resume",)))
 
 
 def main() -> None:

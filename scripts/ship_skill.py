@@ -5,30 +5,20 @@ command, steps, wall time, the shipped file's test success)."""
 from __future__ import annotations
 
 import argparse
-import shlex
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.config_args import config_flags
 from when2ask_manip.skills.actor import shipped_skill_checkpoint
 from when2ask_manip.skills.checkpoint import load_skill_policy, save_skill, skill_payload
 from when2ask_manip.skills.evaluate import evaluate_skill
-
-_DEFAULT_FLAGS = {"subprocess": True, "resume": False}
 
 
 def _train_command(config: dict) -> str:
     from when2ask_manip.skills.train import TrainSkillConfig
 
-    defaults = TrainSkillConfig()
-    flags = []
-    for key, value in config.items():
-        if key in _DEFAULT_FLAGS or getattr(defaults, key) == value:
-            continue
-        flag = key.replace("_", "-")
-        if isinstance(value, bool):  # the parser's switches: --flag / --no-flag
-            flags.append(f"--{flag}" if value else f"--no-{flag}")
-        else:
-            flags.append(f"--{flag} {shlex.quote(str(value))}")
+    # subprocess and resume say how the run was executed, not what it trained
+    flags = config_flags(TrainSkillConfig, config, skip=("subprocess", "resume"))
     return "python scripts/train_skill.py " + " ".join(flags)
 
 

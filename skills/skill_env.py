@@ -306,17 +306,22 @@ class SkillEnv(gym.Env):
         elif self.skill == "navigate" and self._steps % 10 == 0 and not self._expert._final:
             self._expert._replan(env)  # the learner may have left the expert's path
         full = self._expert.act(env._last_obs, env)
-        if self.skill == "navigate" and self.config.stop_label_fraction > 0 and \
-                self.at_goal(env.privileged_state(), self.config.stop_label_fraction) and \
-                navigate_succeeded(self.option, env._last_obs["sensors"]):
-            # The learner's control is coarser than the expert's final 3 cm: teach it to stop
-            # anywhere well inside the success box instead of at one exact pose.
-            full[:3], full[11] = 0.0, 1.0
-        elif self.option is Option.NAVIGATE_TABLE and self.config.stop_label_in_hand and \
-                env.privileged_state().holding and \
+        if self.skill == "navigate" and self._extra_stop_label() and \
                 navigate_succeeded(self.option, env._last_obs["sensors"]):
             full[:3], full[11] = 0.0, 1.0
         return full[list(SKILL_ACTION_INDEX[self.skill])].astype(np.float32)
+
+    def _extra_stop_label(self) -> bool:
+        """Where Navigate's labels stop although the expert would drive on (the sensed test
+        must hold too): well inside the success box, since the learner's control is coarser
+        than the expert's final 3 cm; and, for Navigate(table), anywhere with the apple in hand
+        (stop_label_in_hand)."""
+        c = self.config
+        if not (c.stop_label_fraction > 0 or c.stop_label_in_hand):
+            return False
+        state = self.env.privileged_state()
+        return (c.stop_label_fraction > 0 and self.at_goal(state, c.stop_label_fraction)) or \
+            (c.stop_label_in_hand and self.option is Option.NAVIGATE_TABLE and state.holding)
 
     def critic_state(self) -> np.ndarray:
         """What the asymmetric critic reads in this state (skills/privileged_critic.py); the

@@ -8,7 +8,12 @@ from dataclasses import dataclass
 import pytest
 
 from when2ask_manip.cli import build_parser
-from when2ask_manip.config_args import _field_docs, add_config_args, config_from_args
+from when2ask_manip.config_args import (
+    _field_docs,
+    add_config_args,
+    config_flags,
+    config_from_args,
+)
 from when2ask_manip.planner import PlannerConfig
 
 
@@ -28,6 +33,18 @@ def parse(argv, **kwargs):
     p = argparse.ArgumentParser()
     add_config_args(p, Example, **kwargs)
     return config_from_args(Example, p.parse_args(argv)), p
+
+
+@pytest.mark.parametrize("config", [Example(), Example(rate=0.25, name="a b", loud=False),
+                                    Example(count=0, loud=True)])
+def test_config_flags_parse_back_to_the_config(config):
+    import shlex
+    from dataclasses import asdict
+
+    flags = config_flags(Example, asdict(config), skip=())
+    assert parse(shlex.split(" ".join(flags)))[0] == config
+    skipped = config_flags(Example, {**asdict(config), "count": 9}, skip=("count",))
+    assert skipped == [f for f in flags if not f.startswith("--count")]
 
 
 def test_fields_become_typed_flags_with_their_docs():

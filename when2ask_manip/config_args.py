@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import ast
 import inspect
+import shlex
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import MISSING, fields
 from typing import Any
@@ -109,3 +110,20 @@ def config_from_args(cls: type, args: argparse.Namespace, **overrides: Any) -> A
     """`cls` from the parsed flags of its fields (fields without a flag keep their default)."""
     values = {f.name: getattr(args, f.name) for f in fields(cls) if hasattr(args, f.name)}
     return cls(**{**values, **overrides})
+
+
+def config_flags(cls: type, config: Mapping[str, Any], skip: Iterable[str] = ()) -> list[str]:
+    """The flags that give `config` (a dict of `cls`'s fields) back through add_config_args:
+    the non-default fields, booleans as `--x` / `--no-x`; `skip` names fields to leave out."""
+    defaults, skip = cls(), set(skip)
+    flags = []
+    for f in fields(cls):
+        value = config.get(f.name, getattr(defaults, f.name))
+        if f.name in skip or value == getattr(defaults, f.name):
+            continue
+        flag = f.name.replace("_", "-")
+        if isinstance(value, bool):
+            flags.append(f"--{flag}" if value else f"--no-{flag}")
+        else:
+            flags.append(f"--{flag} {shlex.quote(str(value))}")
+    return flags
