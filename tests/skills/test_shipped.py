@@ -27,7 +27,7 @@ def test_actor_has_a_learned_skill_per_option():
 
 
 # The shipped skills must beat uniform random actions: Navigate (80.0 % on 200 test episodes;
-# random 0 %: six episodes show no success with probability ~0.1 %), Pick (67.5 % vs 0 %) and
+# random 0 %: six episodes show no success with probability ~0.1 %), Pick (72.0 % vs 0 %) and
 # Place (99 % vs 53 % on 30: the rest pose already hangs the apple over the basin, hence 20
 # episodes here). Episodes and actions are seeded: the outcome repeats run to run on a machine.
 
