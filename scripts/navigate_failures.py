@@ -10,14 +10,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.options import Option
 from when2ask_manip.skills.checkpoint import load_skill_policy, skill_depth_size
 from when2ask_manip.skills.learned import SkillStepper
-from when2ask_manip.skills.skill_env import SkillEnv, SkillEnvConfig
+from when2ask_manip.skills.skill_env import NAV_STOP_DIM, SkillEnv, SkillEnvConfig
 from when2ask_manip.skills.termination import NAV_TARGET_SENSORS, navigate_succeeded
-from when2ask_manip.specs import write_json_atomic
-
-STOP_DIM = 3  # navigate's actions: forward, lateral, yaw rate, stop (> 0 stops)
 
 
 def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int) -> dict:
@@ -35,7 +33,7 @@ def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int) -> dict:
         at_goal.append(navigate_succeeded(option, obs["sensors"]))
         base = env.env.privileged_state().base_pose
         pose_err.append(float(np.linalg.norm(base[:2] - goal[:2])))
-        stop_out.append(float(act[STOP_DIM]))
+        stop_out.append(float(act[NAV_STOP_DIM]))
         dist.append(float(obs["sensors"][i_dist]))
         bearing.append(float(obs["sensors"][i_bearing]))
         obs, _, term, trunc, info = env.step(act)

@@ -34,6 +34,7 @@ SKILL_ACTION_INDEX = {
     "pick": (3, 4, 5, 6, 7, 8, 9, 10),  # arm joint deltas, grip
     "place": (3, 4, 5, 6, 7, 8, 9, 10),
 }
+NAV_STOP_DIM = SKILL_ACTION_INDEX["navigate"].index(11)  # Navigate's stop output (> 0 stops)
 SKILL_OPTIONS = {
     "navigate": (Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK),
     "pick": (Option.PICK,),

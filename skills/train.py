@@ -32,7 +32,7 @@ from when2ask_manip.skills.ppo import (
 )
 from when2ask_manip.skills.privileged_critic import PrivilegedCritic
 from when2ask_manip.skills.rollout import Collector, Rollout, make_vec_env
-from when2ask_manip.skills.skill_env import SkillEnvConfig
+from when2ask_manip.skills.skill_env import NAV_STOP_DIM, SkillEnvConfig
 from when2ask_manip.skills.train_eval import test_due, test_now
 
 
@@ -272,7 +272,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
     t_last_ckpt = time.time()
     t0, wall0 = time.time(), run.wall
     chunk = cfg.rollout_steps * cfg.num_envs
-    stop_dim = 3 if cfg.skill == "navigate" else None  # SKILL_ACTION_INDEX order
+    stop_dim = NAV_STOP_DIM if cfg.skill == "navigate" else None
 
     def out_of_time() -> bool:
         run.wall = wall0 + time.time() - t0
