@@ -71,7 +71,9 @@ def main() -> None:
     env = SkillEnv(SkillEnvConfig(skill="navigate", split="test",
                                   depth_size=skill_depth_size(payload),
                                   nav_handoff_prob=report["nav_handoff_prob"]))
-    stepper = SkillStepper(policy, "navigate", 1)
+    # The replay stops as the report's episodes did (reports before the stop gate: no gate).
+    stepper = SkillStepper(policy, "navigate", 1,
+                           nav_stop_gate=report.get("nav_stop_gate", "none"))
     # Success by target and by whether the episode starts with the apple in hand (a reset
     # alone tells), over every episode of the report.
     slices: dict[str, list[int]] = {}

@@ -10,20 +10,36 @@ import torch
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
 from when2ask_manip.skills.base import Skill
+from when2ask_manip.skills.names import NAV_STOP_GATE
 from when2ask_manip.skills.policy import SkillPolicy
 from when2ask_manip.skills.rollout import pool_depth
-from when2ask_manip.skills.skill_env import SKILL_OPTIONS, option_one_hot, skill_of, to_env_action
-
-HOLDING_SENSOR = 10  # sensors[10]: is-holding (0/1)
+from when2ask_manip.skills.skill_env import (
+    NAV_STOP_DIM,
+    SKILL_OPTIONS,
+    option_one_hot,
+    skill_of,
+    to_env_action,
+)
+from when2ask_manip.skills.termination import HOLDING_SENSOR, NAV_STOP_GATES, navigate_gate
 
 
 class SkillStepper:
     """One skill policy stepping `n` independent slots (envs), each with its own recurrent
-    state and previous action; a call runs one forward over the slots it names."""
+    state and previous action; a call runs one forward over the slots it names.
+
+    nav_stop_gate (Navigate only, one of termination.NAV_STOP_GATES): where the gate's rule
+    holds on a step's sensors the skill stops there, base still; the network's own stop output
+    still stops it anywhere. "halt" (default): where the sensed test holds with the base
+    commanded still, and Navigate(table) with the apple in hand; "in_hand": only the latter;
+    "sensed": wherever the sensed test holds; "none": the network alone."""
 
     def __init__(self, policy: SkillPolicy, skill: str, n: int = 1,
-                 deterministic: bool = True) -> None:
+                 deterministic: bool = True, nav_stop_gate: str = NAV_STOP_GATE) -> None:
+        if nav_stop_gate not in NAV_STOP_GATES:
+            raise ValueError(f"nav_stop_gate={nav_stop_gate!r} is not allowed; use one of "
+                             f"{NAV_STOP_GATES}")
         self.policy, self.skill, self.n, self.deterministic = policy, skill, n, deterministic
+        self.nav_stop_gate = nav_stop_gate if skill == "navigate" else "none"
         self.input_size = int(policy.kwargs["input_size"])
         self._h, self._c = policy.initial_state(n)  # (layers, n, hidden) each
         self._prev = torch.zeros(n, policy.action_dim)
@@ -51,19 +67,34 @@ class SkillStepper:
         mean, _, (h, c) = self.policy(x, self._prev[idx][None], self._start[idx][None], state)
         act = mean if self.deterministic else self.policy.distribution(mean).sample()
         act = act[0].clamp(-1.0, 1.0)  # (B, A)
+        if self.nav_stop_gate != "none":
+            act = self._gate(act, sensors, options)
         self._h[:, idx], self._c[:, idx] = h, c
         self._prev[idx] = act
         self._start[idx] = False
         return act.numpy().astype(np.float64)
+
+    def _gate(self, act: torch.Tensor, sensors: np.ndarray, options: Sequence[Option]
+              ) -> torch.Tensor:
+        """act (B, 4) with the stop set, and the base still, where the gate's rule holds
+        (the recurrent input gets what was executed, as with the network's own stop)."""
+        base = act[:, :NAV_STOP_DIM].numpy()  # (B, 3): forward, lateral, yaw rate
+        gated = [i for i, o in enumerate(options)
+                 if navigate_gate(self.nav_stop_gate, o, sensors[i], base[i])]
+        if gated:
+            act = act.clone()
+            act[gated] = 0.0  # forward, lateral, yaw rate: hold still on the stop step
+            act[gated, NAV_STOP_DIM] = 1.0
+        return act
 
 
 class BatchedActor:
     """The learned actor of `n` envs: per skill one SkillStepper; `act` groups the requests
     by skill so that each skill runs one forward per step."""
 
-    def __init__(self, policies: dict[str, SkillPolicy], n: int, deterministic: bool = True
-                 ) -> None:
-        self.steppers = {name: SkillStepper(p, name, n, deterministic)
+    def __init__(self, policies: dict[str, SkillPolicy], n: int, deterministic: bool = True,
+                 nav_stop_gate: str = NAV_STOP_GATE) -> None:
+        self.steppers = {name: SkillStepper(p, name, n, deterministic, nav_stop_gate)
                          for name, p in policies.items()}
         self.n = n
 
@@ -97,13 +128,13 @@ class LearnedSkill(Skill):
     (a batch-1 SkillStepper: the same code as the batched engine)."""
 
     def __init__(self, policy: SkillPolicy, skill: str, option: Option,
-                 deterministic: bool = True) -> None:
+                 deterministic: bool = True, nav_stop_gate: str = NAV_STOP_GATE) -> None:
         if option not in SKILL_OPTIONS[skill]:
             raise ValueError(f"the {skill} skill runs {[o.value for o in SKILL_OPTIONS[skill]]}, "
                              f"not {option.value}")
         super().__init__(option)
         self.policy, self.skill, self.deterministic = policy, skill, deterministic
-        self._stepper = SkillStepper(policy, skill, 1, deterministic)
+        self._stepper = SkillStepper(policy, skill, 1, deterministic, nav_stop_gate)
 
     def reset(self, env: PickPlaceEnv | None) -> None:
         self._stepper.reset([0])

@@ -2,3 +2,7 @@
 
 SKILLS = ("navigate", "pick", "place")  # one trained policy each (Navigate serves both targets)
 ACTORS = ("scripted", "learned")  # the privileged-state experts, or the shipped checkpoints
+# The learned Navigate's stop gates (skills/termination.py: navigate_gate has the rule of each)
+# and the one the learned actor runs unless told otherwise.
+NAV_STOP_GATES = ("halt", "in_hand", "sensed", "none")
+NAV_STOP_GATE = "halt"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from when2ask_manip.options import Option
+from when2ask_manip.skills.names import NAV_STOP_GATES
 from when2ask_manip.task import PrivilegedState
 
 EE_REST_TOLERANCE = 0.1  # m: end-effector "back at rest"
@@ -25,6 +26,17 @@ RESET_ARM_STEPS = 40  # bound on the Reset Arm move that runs between options
 NAV_TARGET_SENSORS = {Option.NAVIGATE_TABLE: (17, 18), Option.NAVIGATE_SINK: (19, 20)}
 NAV_MAX_DISTANCE = {Option.NAVIGATE_TABLE: 0.85, Option.NAVIGATE_SINK: 0.9}  # m
 NAV_MAX_BEARING = 0.25  # rad: "facing it"
+HOLDING_SENSOR = 10  # sensors[10]: is-holding (0/1)
+# The learned Navigate's stop gate, a rule on its own sensors beside its stop output:
+# "in_hand" stops Navigate(table) when the apple, its target, is already in the gripper (the
+# sensed test then holds wherever the robot is, and no sensor says where the table is);
+# "halt" also stops where the sensed test holds and the policy commands the base to stay still
+# (every base command under NAV_HALT_SPEED, as Habitat's learned Navigate stops on a speed
+# below a threshold); "sensed" stops wherever the sensed test holds. The sensed test is taken
+# NAV_GATE_MARGIN inside both limits (m and rad), so that the stop step's own motion cannot
+# carry it out; "none" leaves the stop to the network.
+NAV_GATE_MARGIN = 0.02
+NAV_HALT_SPEED = 0.1  # share of full speed (the skill's base commands are in [-1, 1])
 
 
 def ee_at_rest(state: PrivilegedState) -> bool:
@@ -39,6 +51,34 @@ def navigate_succeeded(option: Option, sensors: np.ndarray, stop: bool = True) -
     i_dist, i_bearing = NAV_TARGET_SENSORS[option]
     return bool(stop and sensors[i_dist] < NAV_MAX_DISTANCE[option]
                 and abs(sensors[i_bearing]) < NAV_MAX_BEARING)
+
+
+def navigate_goal_sensed(option: Option, sensors: np.ndarray,
+                         margin: float = NAV_GATE_MARGIN) -> bool:
+    """Whether Navigate's sensed test holds `margin` inside its distance and bearing limits:
+    the learned Navigate's stop gate (its goal detector, as Pick's is holding + arm at rest)."""
+    if option not in NAV_TARGET_SENSORS:
+        raise ValueError(f"option={option!r} is not a Navigate option; allowed: "
+                         f"{[o.value for o in NAV_TARGET_SENSORS]}")
+    i_dist, i_bearing = NAV_TARGET_SENSORS[option]
+    return bool(sensors[i_dist] < NAV_MAX_DISTANCE[option] - margin
+                and abs(sensors[i_bearing]) < NAV_MAX_BEARING - margin)
+
+
+def navigate_gate(gate: str, option: Option, sensors: np.ndarray,
+                  base_command: np.ndarray | None = None) -> bool:
+    """Whether the learned Navigate's stop gate `gate` stops it on these sensors, given the
+    base command (forward, lateral, yaw rate in [-1, 1]) the policy gives there ("halt")."""
+    if gate not in NAV_STOP_GATES:
+        raise ValueError(f"nav_stop_gate={gate!r} is not allowed; use one of {NAV_STOP_GATES}")
+    if gate == "none" or not navigate_goal_sensed(option, sensors):
+        return False
+    in_hand = option is Option.NAVIGATE_TABLE and sensors[HOLDING_SENSOR] > 0.5
+    if gate == "halt" and not in_hand:
+        if base_command is None:
+            raise ValueError("the 'halt' gate needs the policy's base command")
+        return bool(np.abs(base_command).max() < NAV_HALT_SPEED)
+    return gate == "sensed" or in_hand
 
 
 def option_succeeded(option: Option, state: PrivilegedState, sensors: np.ndarray,

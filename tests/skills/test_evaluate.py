@@ -59,3 +59,21 @@ def test_shipped_navigate_reads_64_and_128_renders_alike():
                                                          depth_size=s)["episodes"])
             for s in (64, 128)}
     assert abs(hits[64] - hits[128]) <= 2, hits
+
+
+def test_the_stop_gate_ends_navigate_table_with_the_apple_in_hand_at_once():
+    """Episode seed 22 starts Navigate(table) holding the apple: its sensed target is in the
+    gripper, so the gated learned Navigate stops on its first step, and that is a success."""
+    from when2ask_manip.skills.actor import shipped_skill_checkpoint
+    from when2ask_manip.skills.skill_env import SkillEnv, SkillEnvConfig
+
+    env = SkillEnv(SkillEnvConfig(skill="navigate", split="test", depth_size=64))
+    try:
+        obs, info = env.reset(seed=22)
+    finally:
+        env.close()
+    assert info["option"] == "Navigate(table)" and obs["sensors"][10] > 0.5
+    report = evaluate_skill("navigate", shipped_skill_checkpoint("navigate"), 1, seed=22,
+                            depth_size=64, num_envs=1, workers=0)
+    assert report["nav_stop_gate"] == "halt"
+    assert report["episodes"][0]["success"] and report["episodes"][0]["steps"] == 1

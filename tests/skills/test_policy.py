@@ -172,3 +172,41 @@ def test_fine_sensor_input_resolves_centimetres_and_round_trips(tmp_path):
     args = (torch.zeros(T, B, 8), torch.zeros(T, B, dtype=torch.bool), loaded.initial_state(B))
     with torch.no_grad():
         assert torch.allclose(fine(x, *args)[0], loaded(x, *args)[0], atol=1e-6)
+
+
+def test_navigate_stop_gates_stop_still_where_their_rule_holds():
+    """A gate's slots stop with the base still; the others get the network's own action,
+    the same as with no gate."""
+    from when2ask_manip.skills.learned import SkillStepper
+    from when2ask_manip.skills.termination import NAV_MAX_DISTANCE
+
+    torch.manual_seed(1)
+    nav = build_policy("navigate", hidden_size=32).eval()
+    torch.nn.init.normal_(nav.actor.weight, std=0.5)
+    torch.nn.init.constant_(nav.actor.bias, -3.0)  # the network itself never says stop
+    options = [Option.NAVIGATE_TABLE, Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK,
+               Option.NAVIGATE_TABLE]
+    sensors = np.zeros((4, 24), np.float32)
+    sensors[:, 17:21] = 5.0, 0.0, 5.0, 0.0  # both targets far
+    sensors[0, 17] = NAV_MAX_DISTANCE[Option.NAVIGATE_TABLE] - 0.1  # 0: at the apple on the table
+    sensors[1, [10, 17]] = 1.0, 0.4  # 1: the apple in hand
+    sensors[2, 19] = 0.3  # 2: at the basin, navigating to the sink, holding nothing
+    sensors[3, 19] = 0.3  # 3: at the basin, but it navigates to the table
+    depth = np.random.default_rng(0).random((4, 64, 64, 1)).astype(np.float32)
+    acts = {gate: SkillStepper(nav, "navigate", 4, nav_stop_gate=gate).act(
+        [0, 1, 2, 3], depth, sensors, options) for gate in ("none", "in_hand", "halt", "sensed")}
+    plain = acts["none"]
+    assert (plain[:, 3] < 0).all() and np.abs(plain[:, :3]).max() > 0.01  # moving, no stop
+    stopped = [0.0, 0.0, 0.0, 1.0]
+    # "halt": the base is commanded to move in slots 0 and 2, so only the in-hand slot stops.
+    for gate, gated in (("in_hand", [1]), ("halt", [1]), ("sensed", [0, 1, 2])):
+        for k in range(4):
+            if k in gated:
+                np.testing.assert_array_equal(acts[gate][k], stopped, err_msg=f"{gate} {k}")
+            else:
+                np.testing.assert_allclose(acts[gate][k], plain[k], err_msg=f"{gate} {k}")
+    assert SkillStepper(nav, "navigate", 1).nav_stop_gate == "halt"  # the default
+    pick = SkillStepper(build_policy("pick", hidden_size=32).eval(), "pick", 1)
+    assert pick.nav_stop_gate == "none"  # the gate is Navigate's alone
+    with pytest.raises(ValueError, match="nav_stop_gate='always'"):
+        SkillStepper(nav, "navigate", 1, nav_stop_gate="always")

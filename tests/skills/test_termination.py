@@ -7,7 +7,15 @@ import pytest
 
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
-from when2ask_manip.skills.termination import NAV_MAX_BEARING, NAV_MAX_DISTANCE, navigate_succeeded
+from when2ask_manip.skills.termination import (
+    NAV_GATE_MARGIN,
+    NAV_HALT_SPEED,
+    NAV_MAX_BEARING,
+    NAV_MAX_DISTANCE,
+    navigate_gate,
+    navigate_goal_sensed,
+    navigate_succeeded,
+)
 
 
 def _sensors(option: Option, dist: float, bearing: float) -> np.ndarray:
@@ -45,6 +53,25 @@ def test_not_a_navigate_option_is_named():
 
 
 @pytest.mark.parametrize("option", [Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK])
+@pytest.mark.parametrize("dist_off, bearing_off, ok", [
+    (-0.1, -0.1, True),  # well inside both limits
+    (-2 * NAV_GATE_MARGIN, -2 * NAV_GATE_MARGIN, True),
+    (-NAV_GATE_MARGIN / 2, -0.1, False),  # inside the test, not inside its margin
+    (-0.1, -NAV_GATE_MARGIN / 2, False),
+    (0.05, -0.1, False),  # outside the test
+])
+def test_the_stop_gate_holds_only_a_margin_inside_the_test(option, dist_off, bearing_off, ok):
+    for sign in (1.0, -1.0):
+        s = _sensors(option, NAV_MAX_DISTANCE[option] + dist_off,
+                     sign * (NAV_MAX_BEARING + bearing_off))
+        assert navigate_goal_sensed(option, s) is ok
+        if ok:  # whatever the gate passes, the success test passes on a stop there
+            assert navigate_succeeded(option, s)
+    with pytest.raises(ValueError, match="not a Navigate option"):
+        navigate_goal_sensed(Option.PLACE, s)
+
+
+@pytest.mark.parametrize("option", [Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK])
 def test_in_the_scene_the_approach_pose_passes_and_poses_off_it_fail(option):
     env = PickPlaceEnv(split="test", use_depth=False)
     try:
@@ -59,3 +86,36 @@ def test_in_the_scene_the_approach_pose_passes_and_poses_off_it_fail(option):
             assert navigate_succeeded(option, obs["sensors"]) is ok, offset
     finally:
         env.close()
+
+
+def test_the_in_hand_gate_is_navigate_table_holding_the_apple_alone():
+    near = _sensors(Option.NAVIGATE_TABLE, 0.4, 0.0)  # the apple near and ahead
+    held = near.copy()
+    held[10] = 1.0  # ... because it is in the gripper
+    assert not navigate_gate("in_hand", Option.NAVIGATE_TABLE, near)  # on the table: no gate
+    assert navigate_gate("in_hand", Option.NAVIGATE_TABLE, held)
+    assert navigate_gate("sensed", Option.NAVIGATE_TABLE, near)
+    sink = _sensors(Option.NAVIGATE_SINK, 0.4, 0.0)
+    sink[10] = 1.0
+    assert not navigate_gate("in_hand", Option.NAVIGATE_SINK, sink)  # the basin is never held
+    assert navigate_gate("sensed", Option.NAVIGATE_SINK, sink)
+    assert not any(navigate_gate("none", o, s) for o, s in
+                   ((Option.NAVIGATE_TABLE, held), (Option.NAVIGATE_SINK, sink)))
+    with pytest.raises(ValueError, match="nav_stop_gate='all'"):
+        navigate_gate("all", Option.NAVIGATE_TABLE, held)
+
+
+def test_the_halt_gate_needs_the_goal_and_a_base_commanded_still():
+    near = _sensors(Option.NAVIGATE_SINK, 0.5, 0.1)
+    far = _sensors(Option.NAVIGATE_SINK, 2.0, 0.1)
+    still, slow = np.zeros(3), np.array([0.0, 0.5 * NAV_HALT_SPEED, -0.5 * NAV_HALT_SPEED])
+    moving = np.array([0.0, 0.0, 2 * NAV_HALT_SPEED])  # turning on the spot
+    assert navigate_gate("halt", Option.NAVIGATE_SINK, near, still)
+    assert navigate_gate("halt", Option.NAVIGATE_SINK, near, slow)
+    assert not navigate_gate("halt", Option.NAVIGATE_SINK, near, moving)
+    assert not navigate_gate("halt", Option.NAVIGATE_SINK, far, still)  # not at the goal
+    held = _sensors(Option.NAVIGATE_TABLE, 0.4, 0.0)
+    held[10] = 1.0
+    assert navigate_gate("halt", Option.NAVIGATE_TABLE, held, moving)  # in hand: at once
+    with pytest.raises(ValueError, match="base command"):
+        navigate_gate("halt", Option.NAVIGATE_SINK, near)

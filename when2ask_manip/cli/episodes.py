@@ -17,7 +17,7 @@ from when2ask_manip.cli.args import (
 from when2ask_manip.cli.planner import add_planner_args, planner_config
 from when2ask_manip.mediator.methods import METHODS
 from when2ask_manip.minigrid.names import TASK_NAMES
-from when2ask_manip.skills.names import ACTORS, SKILLS
+from when2ask_manip.skills.names import ACTORS, NAV_STOP_GATE, NAV_STOP_GATES, SKILLS
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -135,7 +135,8 @@ def _eval_skill(args: argparse.Namespace) -> int:
                                     nav_handoff_prob=args.nav_handoff_prob,
                                     num_envs=args.num_envs, workers=args.workers,
                                     progress=lambda record: (
-                                        bar.update(), log is not None and log(record)))
+                                        bar.update(), log is not None and log(record)),
+                                    nav_stop_gate=args.nav_stop_gate)
         finally:
             if log is not None:
                 log.close()
@@ -288,6 +289,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     es.add_argument("--nav-handoff-prob", type=float, default=0.0,
                     help="navigate: share of episodes that start where the chain hands over "
                          "(after the scripted Pick or Place)")
+    es.add_argument("--nav-stop-gate", default=NAV_STOP_GATE, choices=NAV_STOP_GATES,
+                    help="learned navigate: also stop where this rule holds (in_hand: "
+                         "Navigate(table) with the apple in hand; halt: that, and where the "
+                         "sensed test holds with the base commanded still; sensed: wherever "
+                         "the sensed test holds; none: the network's stop output alone)")
     es.set_defaults(func=_eval_skill)
 
     table = sub.add_parser("table", help="combine evaluate JSON files into the paper's Table 2")
