@@ -26,8 +26,9 @@ def test_actor_has_a_learned_skill_per_option():
     assert actor[Option.NAVIGATE_SINK].option is Option.NAVIGATE_SINK
 
 
-# The shipped skills must beat uniform random actions: Navigate (80.0 % on 200 test episodes;
-# random 0 %: six episodes show no success with probability ~0.1 %), Pick (72.0 % vs 0 %) and
+# The shipped skills must beat uniform random actions: Navigate (90.0 % on 200 test episodes
+# with its stop gate; random 0 %: six episodes show no success with probability under 0.1 %),
+# Pick (84.0 % vs 0 %) and
 # Place (99 % vs 53 % on 30: the rest pose already hangs the apple over the basin, hence 20
 # episodes here). Episodes and actions are seeded: the outcome repeats run to run on a machine.
 
