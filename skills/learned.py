@@ -20,7 +20,7 @@ from when2ask_manip.skills.skill_env import (
     skill_of,
     to_env_action,
 )
-from when2ask_manip.skills.termination import HOLDING_SENSOR, NAV_STOP_GATES, navigate_gate
+from when2ask_manip.skills.termination import HOLDING_SENSOR, check_nav_stop_gate, navigate_gate
 
 
 class SkillStepper:
@@ -35,9 +35,7 @@ class SkillStepper:
 
     def __init__(self, policy: SkillPolicy, skill: str, n: int = 1,
                  deterministic: bool = True, nav_stop_gate: str = NAV_STOP_GATE) -> None:
-        if nav_stop_gate not in NAV_STOP_GATES:
-            raise ValueError(f"nav_stop_gate={nav_stop_gate!r} is not allowed; use one of "
-                             f"{NAV_STOP_GATES}")
+        check_nav_stop_gate(nav_stop_gate)
         self.policy, self.skill, self.n, self.deterministic = policy, skill, n, deterministic
         self.nav_stop_gate = nav_stop_gate if skill == "navigate" else "none"
         self.input_size = int(policy.kwargs["input_size"])

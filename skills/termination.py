@@ -43,35 +43,30 @@ def ee_at_rest(state: PrivilegedState) -> bool:
     return bool(np.linalg.norm(state.ee_pos - state.ee_rest_pos) < EE_REST_TOLERANCE)
 
 
-def navigate_succeeded(option: Option, sensors: np.ndarray, stop: bool = True) -> bool:
-    """Navigate's success test on the 24-d sensors: stopped with the target near and ahead."""
+def navigate_succeeded(option: Option, sensors: np.ndarray, stop: bool = True,
+                       margin: float = 0.0) -> bool:
+    """Navigate's success test on the 24-d sensors: stopped with the target near and ahead
+    (`margin` inside both limits, m and rad: the stop gate's form of the test)."""
     if option not in NAV_TARGET_SENSORS:
         raise ValueError(f"option={option!r} is not a Navigate option; allowed: "
                          f"{[o.value for o in NAV_TARGET_SENSORS]}")
     i_dist, i_bearing = NAV_TARGET_SENSORS[option]
-    return bool(stop and sensors[i_dist] < NAV_MAX_DISTANCE[option]
-                and abs(sensors[i_bearing]) < NAV_MAX_BEARING)
-
-
-def navigate_goal_sensed(option: Option, sensors: np.ndarray,
-                         margin: float = NAV_GATE_MARGIN) -> bool:
-    """Whether Navigate's sensed test holds `margin` inside its distance and bearing limits:
-    the learned Navigate's stop gate (its goal detector, as Pick's is holding + arm at rest)."""
-    if option not in NAV_TARGET_SENSORS:
-        raise ValueError(f"option={option!r} is not a Navigate option; allowed: "
-                         f"{[o.value for o in NAV_TARGET_SENSORS]}")
-    i_dist, i_bearing = NAV_TARGET_SENSORS[option]
-    return bool(sensors[i_dist] < NAV_MAX_DISTANCE[option] - margin
+    return bool(stop and sensors[i_dist] < NAV_MAX_DISTANCE[option] - margin
                 and abs(sensors[i_bearing]) < NAV_MAX_BEARING - margin)
+
+
+def check_nav_stop_gate(gate: str) -> None:
+    """A stop gate that is not one of NAV_STOP_GATES is an error naming it and the allowed."""
+    if gate not in NAV_STOP_GATES:
+        raise ValueError(f"nav_stop_gate={gate!r} is not allowed; use one of {NAV_STOP_GATES}")
 
 
 def navigate_gate(gate: str, option: Option, sensors: np.ndarray,
                   base_command: np.ndarray | None = None) -> bool:
     """Whether the learned Navigate's stop gate `gate` stops it on these sensors, given the
     base command (forward, lateral, yaw rate in [-1, 1]) the policy gives there ("halt")."""
-    if gate not in NAV_STOP_GATES:
-        raise ValueError(f"nav_stop_gate={gate!r} is not allowed; use one of {NAV_STOP_GATES}")
-    if gate == "none" or not navigate_goal_sensed(option, sensors):
+    check_nav_stop_gate(gate)
+    if gate == "none" or not navigate_succeeded(option, sensors, margin=NAV_GATE_MARGIN):
         return False
     in_hand = option is Option.NAVIGATE_TABLE and sensors[HOLDING_SENSOR] > 0.5
     if gate == "halt" and not in_hand:

@@ -13,7 +13,6 @@ from when2ask_manip.skills.termination import (
     NAV_MAX_BEARING,
     NAV_MAX_DISTANCE,
     navigate_gate,
-    navigate_goal_sensed,
     navigate_succeeded,
 )
 
@@ -64,11 +63,11 @@ def test_the_stop_gate_holds_only_a_margin_inside_the_test(option, dist_off, bea
     for sign in (1.0, -1.0):
         s = _sensors(option, NAV_MAX_DISTANCE[option] + dist_off,
                      sign * (NAV_MAX_BEARING + bearing_off))
-        assert navigate_goal_sensed(option, s) is ok
+        assert navigate_succeeded(option, s, margin=NAV_GATE_MARGIN) is ok
         if ok:  # whatever the gate passes, the success test passes on a stop there
             assert navigate_succeeded(option, s)
     with pytest.raises(ValueError, match="not a Navigate option"):
-        navigate_goal_sensed(Option.PLACE, s)
+        navigate_succeeded(Option.PLACE, s, margin=NAV_GATE_MARGIN)
 
 
 @pytest.mark.parametrize("option", [Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK])
