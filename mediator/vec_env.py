@@ -28,7 +28,7 @@ from when2ask_manip.skills.checkpoint import check_render_size
 from when2ask_manip.skills.executor import ExternalSkill
 from when2ask_manip.skills.experts import scripted_skill
 from when2ask_manip.skills.learned import BatchedActor
-from when2ask_manip.skills.names import NAV_STOP_GATE
+from when2ask_manip.skills.names import NAV_STOP_GATE, PICK_GRIP_GATE
 from when2ask_manip.worker_pool import WorkerError, WorkerPool
 
 Reset = tuple[int, dict | None]  # (reset seed, reset options) of one episode
@@ -141,7 +141,7 @@ class VecMediatorEnv(VecEnv):
     the asks of all envs in a step together; the learned skills run here, one forward per
     skill per step over the envs running it. `actor` is "scripted" or "learned" (the shipped
     skill checkpoints, or `checkpoints`: {skill name: path}; `nav_stop_gate`: the learned
-    Navigate's stop gate, skills.learned.SkillStepper).
+    Navigate's stop gate, `pick_grip_gate`: the learned Pick's, skills.learned.SkillStepper).
 
     Episodes: `episodes` yields (seed, reset options) for each new episode in turn (default:
     seeds seed, seed + 1, ... with the spec drawn from the seed, as SB3 would reset)."""
@@ -153,7 +153,8 @@ class VecMediatorEnv(VecEnv):
                  checkpoints: dict | None = None, seed: int = 0,
                  episodes: Iterator[Reset] | None = None,
                  plan_many: Callable[[list[tuple[list[str], Option | None]]], list] | None = None,
-                 nav_stop_gate: str = NAV_STOP_GATE) -> None:
+                 nav_stop_gate: str = NAV_STOP_GATE,
+                 pick_grip_gate: str = PICK_GRIP_GATE) -> None:
         self.config = c = config or MediatorConfig()
         self.engine = e = engine or EngineConfig()
         if actor not in ACTORS:
@@ -168,7 +169,8 @@ class VecMediatorEnv(VecEnv):
         if actor == "learned":
             policies, self.skill_payloads = load_learned_policies(checkpoints)
             check_depth_sizes(c.render, self.skill_payloads)
-            self.actor = BatchedActor(policies, e.num_envs, nav_stop_gate=nav_stop_gate)
+            self.actor = BatchedActor(policies, e.num_envs, nav_stop_gate=nav_stop_gate,
+                                      pick_grip_gate=pick_grip_gate)
             learned = frozenset(self.actor.options())
         self.learned = learned
         super().__init__(e.num_envs, observation_space(c), action_space(c))

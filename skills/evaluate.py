@@ -15,7 +15,7 @@ from when2ask_manip.options import Option
 from when2ask_manip.skills.chain import wilson_interval
 from when2ask_manip.skills.checkpoint import check_render_size, load_skill_policy, skill_depth_size
 from when2ask_manip.skills.learned import SkillStepper
-from when2ask_manip.skills.names import NAV_STOP_GATE
+from when2ask_manip.skills.names import NAV_STOP_GATE, PICK_GRIP_GATE
 from when2ask_manip.skills.skill_env import SKILL_ACTION_INDEX, SkillEnv, SkillEnvConfig
 from when2ask_manip.worker_pool import WorkerError, WorkerPool
 
@@ -50,7 +50,8 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
                    split: str = "test", depth_size: int | None = None, threads: int = 0,
                    nav_handoff_prob: float = 0.0, num_envs: int = 8, workers: int = 2,
                    progress: Callable[[dict], None] | None = None,
-                   nav_stop_gate: str = NAV_STOP_GATE) -> dict:
+                   nav_stop_gate: str = NAV_STOP_GATE,
+                   pick_grip_gate: str = PICK_GRIP_GATE) -> dict:
     """Success rate (95 % Wilson interval) over `episodes` seeded episodes (episode k: reset
     seed seed + k, the same whatever num_envs is).
 
@@ -62,7 +63,8 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
     num_envs / workers: episodes run together / the worker processes that hold them.
     progress(record): runs as each episode finishes (a progress bar, a JsonLines log).
     nav_stop_gate: a learned Navigate's stop gate (SkillStepper; the default is the chain's and
-    the mediator's, "none" scores the network's own stop output alone)."""
+    the mediator's, "none" scores the network's own stop output alone). pick_grip_gate: a
+    learned Pick's grip gate (SkillStepper; "none" scores the network's own grip output)."""
     for name, value, low in (("episodes", episodes, 1), ("seed", seed, 0),
                              ("threads", threads, 0), ("num_envs", num_envs, 1),
                              ("workers", workers, 0)):
@@ -78,7 +80,7 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
         render = skill_depth_size(payload) if depth_size is None else depth_size
         check_render_size(render, payload, actor)
         stepper = SkillStepper(policy, skill, min(num_envs, episodes),
-                               nav_stop_gate=nav_stop_gate)
+                               nav_stop_gate=nav_stop_gate, pick_grip_gate=pick_grip_gate)
     config = SkillEnvConfig(skill=skill, split=split, depth_size=render,
                             nav_handoff_prob=nav_handoff_prob)
     n = min(num_envs, episodes)
@@ -96,6 +98,7 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
     hits = sum(r["success"] for r in records)
     return {"skill": skill, "actor": str(actor), "nav_handoff_prob": nav_handoff_prob,
             "nav_stop_gate": stepper.nav_stop_gate if stepper is not None else "none",
+            "pick_grip_gate": stepper.pick_grip_gate if stepper is not None else "none",
             "split": split, "seed": seed, "n": episodes, "depth_size": render,
             "engine": {"num_envs": n, "workers": pool.n_workers,
                        "torch_threads": torch.get_num_threads()},

@@ -10,17 +10,24 @@ import torch
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
 from when2ask_manip.skills.base import Skill
-from when2ask_manip.skills.names import NAV_STOP_GATE
+from when2ask_manip.skills.names import NAV_STOP_GATE, PICK_GRIP_GATE
 from when2ask_manip.skills.policy import SkillPolicy
 from when2ask_manip.skills.rollout import pool_depth
 from when2ask_manip.skills.skill_env import (
     NAV_STOP_DIM,
+    PICK_GRIP_DIM,
     SKILL_OPTIONS,
     option_one_hot,
     skill_of,
     to_env_action,
 )
-from when2ask_manip.skills.termination import HOLDING_SENSOR, check_nav_stop_gate, navigate_gate
+from when2ask_manip.skills.termination import (
+    HOLDING_SENSOR,
+    check_nav_stop_gate,
+    check_pick_grip_gate,
+    navigate_gate,
+    pick_grip_gate,
+)
 
 
 class SkillStepper:
@@ -31,13 +38,21 @@ class SkillStepper:
     holds on a step's sensors the skill stops there, base still; the network's own stop output
     still stops it anywhere. "halt" (default): where the sensed test holds with the base
     commanded still, and Navigate(table) with the apple in hand; "in_hand": only the latter;
-    "sensed": wherever the sensed test holds; "none": the network alone."""
+    "sensed": wherever the sensed test holds; "none": the network alone.
+
+    pick_grip_gate (Pick only, one of termination.PICK_GRIP_GATES): where the gate's rule holds
+    the grip output is "close" whatever the network says. "auto" (default): with the apple
+    held, and where the sensed apple is within the grasp radius; "hold": only the former, so a
+    held apple is never let go; "none": the network alone."""
 
     def __init__(self, policy: SkillPolicy, skill: str, n: int = 1,
-                 deterministic: bool = True, nav_stop_gate: str = NAV_STOP_GATE) -> None:
+                 deterministic: bool = True, nav_stop_gate: str = NAV_STOP_GATE,
+                 pick_grip_gate: str = PICK_GRIP_GATE) -> None:
         check_nav_stop_gate(nav_stop_gate)
+        check_pick_grip_gate(pick_grip_gate)
         self.policy, self.skill, self.n, self.deterministic = policy, skill, n, deterministic
         self.nav_stop_gate = nav_stop_gate if skill == "navigate" else "none"
+        self.pick_grip_gate = pick_grip_gate if skill == "pick" else "none"
         self.input_size = int(policy.kwargs["input_size"])
         self._h, self._c = policy.initial_state(n)  # (layers, n, hidden) each
         self._prev = torch.zeros(n, policy.action_dim)
@@ -67,6 +82,12 @@ class SkillStepper:
         act = act[0].clamp(-1.0, 1.0)  # (B, A)
         if self.nav_stop_gate != "none":
             act = self._gate(act, sensors, options)
+        if self.pick_grip_gate != "none":
+            closed = [i for i in range(len(options))
+                      if pick_grip_gate(self.pick_grip_gate, sensors[i])]
+            if closed:
+                act = act.clone()
+                act[closed, PICK_GRIP_DIM] = 1.0  # the recurrent input gets the executed grip
         self._h[:, idx], self._c[:, idx] = h, c
         self._prev[idx] = act
         self._start[idx] = False
@@ -91,8 +112,10 @@ class BatchedActor:
     by skill so that each skill runs one forward per step."""
 
     def __init__(self, policies: dict[str, SkillPolicy], n: int, deterministic: bool = True,
-                 nav_stop_gate: str = NAV_STOP_GATE) -> None:
-        self.steppers = {name: SkillStepper(p, name, n, deterministic, nav_stop_gate)
+                 nav_stop_gate: str = NAV_STOP_GATE,
+                 pick_grip_gate: str = PICK_GRIP_GATE) -> None:
+        self.steppers = {name: SkillStepper(p, name, n, deterministic, nav_stop_gate,
+                                            pick_grip_gate)
                          for name, p in policies.items()}
         self.n = n
 
@@ -126,13 +149,15 @@ class LearnedSkill(Skill):
     (a batch-1 SkillStepper: the same code as the batched engine)."""
 
     def __init__(self, policy: SkillPolicy, skill: str, option: Option,
-                 deterministic: bool = True, nav_stop_gate: str = NAV_STOP_GATE) -> None:
+                 deterministic: bool = True, nav_stop_gate: str = NAV_STOP_GATE,
+                 pick_grip_gate: str = PICK_GRIP_GATE) -> None:
         if option not in SKILL_OPTIONS[skill]:
             raise ValueError(f"the {skill} skill runs {[o.value for o in SKILL_OPTIONS[skill]]}, "
                              f"not {option.value}")
         super().__init__(option)
         self.policy, self.skill, self.deterministic = policy, skill, deterministic
-        self._stepper = SkillStepper(policy, skill, 1, deterministic, nav_stop_gate)
+        self._stepper = SkillStepper(policy, skill, 1, deterministic, nav_stop_gate,
+                                     pick_grip_gate)
 
     def reset(self, env: PickPlaceEnv | None) -> None:
         self._stepper.reset([0])

@@ -6,3 +6,7 @@ ACTORS = ("scripted", "learned")  # the privileged-state experts, or the shipped
 # and the one the learned actor runs unless told otherwise.
 NAV_STOP_GATES = ("halt", "in_hand", "sensed", "none")
 NAV_STOP_GATE = "halt"
+# The learned Pick's grip gates (skills/termination.py: pick_grip_gate has the rule of each)
+# and the one the learned actor runs unless told otherwise.
+PICK_GRIP_GATES = ("auto", "hold", "none")
+PICK_GRIP_GATE = "auto"

@@ -35,6 +35,7 @@ SKILL_ACTION_INDEX = {
     "place": (3, 4, 5, 6, 7, 8, 9, 10),
 }
 NAV_STOP_DIM = SKILL_ACTION_INDEX["navigate"].index(11)  # Navigate's stop output (> 0 stops)
+PICK_GRIP_DIM = SKILL_ACTION_INDEX["pick"].index(10)  # Pick's grip output (>= 0 closes)
 SKILL_OPTIONS = {
     "navigate": (Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK),
     "pick": (Option.PICK,),

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from when2ask_manip.options import Option
-from when2ask_manip.skills.names import NAV_STOP_GATES
+from when2ask_manip.sim import GRASP_RADIUS
+from when2ask_manip.skills.names import NAV_STOP_GATES, PICK_GRIP_GATES
 from when2ask_manip.task import PrivilegedState
 
 EE_REST_TOLERANCE = 0.1  # m: end-effector "back at rest"
@@ -37,6 +38,13 @@ HOLDING_SENSOR = 10  # sensors[10]: is-holding (0/1)
 # carry it out; "none" leaves the stop to the network.
 NAV_GATE_MARGIN = 0.02
 NAV_HALT_SPEED = 0.1  # share of full speed (the skill's base commands are in [-1, 1])
+# The learned Pick's grip gate, a rule on its own sensors beside its grip output: "hold" keeps
+# the grip closed once the apple is held (Habitat's learned Pick masks the release of a held
+# object the same way); "auto" also closes it where the sensed apple (sensors 11-13, apple -
+# grip site) is within the grasp radius, the distance at which a closed grip holds it (as
+# Habitat's auto_grasp arm action grasps on its own condition); "none" leaves the grip to the
+# network.
+APPLE_REL_EE_SENSORS = slice(11, 14)
 
 
 def ee_at_rest(state: PrivilegedState) -> bool:
@@ -74,6 +82,23 @@ def navigate_gate(gate: str, option: Option, sensors: np.ndarray,
             raise ValueError("the 'halt' gate needs the policy's base command")
         return bool(np.abs(base_command).max() < NAV_HALT_SPEED)
     return gate == "sensed" or in_hand
+
+
+def check_pick_grip_gate(gate: str) -> None:
+    """A grip gate that is not one of PICK_GRIP_GATES is an error naming it and the allowed."""
+    if gate not in PICK_GRIP_GATES:
+        raise ValueError(f"pick_grip_gate={gate!r} is not allowed; use one of {PICK_GRIP_GATES}")
+
+
+def pick_grip_gate(gate: str, sensors: np.ndarray) -> bool:
+    """Whether the learned Pick's grip gate `gate` closes the grip on these sensors."""
+    check_pick_grip_gate(gate)
+    if gate == "none":
+        return False
+    if sensors[HOLDING_SENSOR] > 0.5:
+        return True
+    return gate == "auto" and \
+        bool(np.linalg.norm(sensors[APPLE_REL_EE_SENSORS]) < GRASP_RADIUS)
 
 
 def option_succeeded(option: Option, state: PrivilegedState, sensors: np.ndarray,

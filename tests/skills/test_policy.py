@@ -70,9 +70,10 @@ def test_state_is_masked_at_episode_start(policy):
 
 def test_step_by_step_matches_batched(policy):
     """LearnedSkill (one step at a time, feeding back its own clipped action) gives the same
-    actions as one batched forward over the sequence."""
+    actions as one batched forward over the sequence (the network's own: no grip gate, which
+    random sensors would trip)."""
     obs = _obs(T, 1, seed=1)
-    skill = LearnedSkill(policy, "pick", Option.PICK)
+    skill = LearnedSkill(policy, "pick", Option.PICK, pick_grip_gate="none")
     stepped = []
     for t in range(T):
         o = {k: v[t, 0].numpy() for k, v in obs.items()}
@@ -210,3 +211,39 @@ def test_navigate_stop_gates_stop_still_where_their_rule_holds():
     assert pick.nav_stop_gate == "none"  # the gate is Navigate's alone
     with pytest.raises(ValueError, match="nav_stop_gate='always'"):
         SkillStepper(nav, "navigate", 1, nav_stop_gate="always")
+
+
+def test_pick_grip_gates_close_the_grip_where_their_rule_holds():
+    """A gate's slots get "close" as their grip output; the rest of their action, and every
+    other slot, is the network's own, the same as with no gate."""
+    from when2ask_manip.skills.learned import SkillStepper
+    from when2ask_manip.skills.skill_env import PICK_GRIP_DIM
+
+    torch.manual_seed(2)
+    pick = build_policy("pick", hidden_size=32).eval()
+    torch.nn.init.normal_(pick.actor.weight, std=0.5)
+    torch.nn.init.constant_(pick.actor.bias, 0.0)
+    pick.actor.bias.data[PICK_GRIP_DIM] = -3.0  # the network itself always opens
+    sensors = np.zeros((3, 24), np.float32)
+    sensors[:, 11:14] = 0.0, 0.0, -0.2  # the apple 20 cm below the grip site
+    sensors[1, 10] = 1.0  # 1: holding it
+    sensors[2, 11:14] = 0.01, 0.0, -0.02  # 2: the apple within the grasp radius, not held
+    depth = np.random.default_rng(0).random((3, 64, 64, 1)).astype(np.float32)
+    options = [Option.PICK] * 3
+    acts = {gate: SkillStepper(pick, "pick", 3, pick_grip_gate=gate).act(
+        [0, 1, 2], depth, sensors, options) for gate in ("none", "hold", "auto")}
+    plain = acts["none"]
+    assert (plain[:, PICK_GRIP_DIM] < 0).all()
+    arm = [i for i in range(8) if i != PICK_GRIP_DIM]
+    for gate, closed in (("hold", [1]), ("auto", [1, 2])):
+        for k in range(3):
+            if k in closed:
+                assert acts[gate][k, PICK_GRIP_DIM] == 1.0, (gate, k)
+                np.testing.assert_allclose(acts[gate][k, arm], plain[k, arm])
+            else:
+                np.testing.assert_allclose(acts[gate][k], plain[k], err_msg=f"{gate} {k}")
+    assert SkillStepper(pick, "pick", 1).pick_grip_gate == "auto"  # the default
+    nav = SkillStepper(build_policy("navigate", hidden_size=32), "navigate", 1)
+    assert nav.pick_grip_gate == "none"  # the gate is Pick's alone
+    with pytest.raises(ValueError, match="pick_grip_gate='always'"):
+        SkillStepper(pick, "pick", 1, pick_grip_gate="always")

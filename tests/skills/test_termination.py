@@ -1,4 +1,4 @@
-"""Navigate's sensed success test: near the target, facing it, stopped."""
+"""Navigate's sensed success test and stop gates, and Pick's grip gates."""
 
 from __future__ import annotations
 
@@ -14,7 +14,9 @@ from when2ask_manip.skills.termination import (
     NAV_MAX_DISTANCE,
     navigate_gate,
     navigate_succeeded,
+    pick_grip_gate,
 )
+from when2ask_manip.task import sensor_vector
 
 
 def _sensors(option: Option, dist: float, bearing: float) -> np.ndarray:
@@ -118,3 +120,38 @@ def test_the_halt_gate_needs_the_goal_and_a_base_commanded_still():
     assert navigate_gate("halt", Option.NAVIGATE_TABLE, held, moving)  # in hand: at once
     with pytest.raises(ValueError, match="base command"):
         navigate_gate("halt", Option.NAVIGATE_SINK, near)
+
+
+def test_the_grip_gates_close_on_holding_and_auto_also_within_the_grasp_radius():
+    from when2ask_manip.sim import GRASP_RADIUS
+
+
+    far, near, held = np.zeros(24), np.zeros(24), np.zeros(24)
+    far[11:14] = 0.0, 0.0, -0.1
+    near[11:14] = 0.0, 0.6 * GRASP_RADIUS, -0.6 * GRASP_RADIUS  # 0.85 of the radius
+    held[[10, 13]] = 1.0, -0.01
+    assert [pick_grip_gate("hold", s) for s in (far, near, held)] == [False, False, True]
+    assert [pick_grip_gate("auto", s) for s in (far, near, held)] == [False, True, True]
+    assert not any(pick_grip_gate("none", s) for s in (far, near, held))
+    with pytest.raises(ValueError, match="pick_grip_gate='grab'"):
+        pick_grip_gate("grab", near)
+
+
+def test_in_the_scene_the_auto_gate_senses_the_grasp_assists_own_distance():
+    """Sensors 11-13 are the apple's offset from the grip site, so "auto" closes exactly
+    where a closed grip would hold the apple: checked with the apple moved into the grip."""
+    env = PickPlaceEnv(depth_size=64, split="test")
+    try:
+        env.reset(seed=4)
+        sim = env.sim
+        s0, sens0 = env.privileged_state(), sensor_vector(env.sim)
+        assert not s0.apple_in_grasp_zone and not pick_grip_gate("auto", sens0)
+        sim.put_apple_in_gripper()
+        sim._release()  # in the fingers' reach, not held: the assist would attach on "close"
+        s1, sens1 = env.privileged_state(), sensor_vector(env.sim)
+        assert s1.apple_in_grasp_zone and not s1.holding
+        assert pick_grip_gate("auto", sens1) and not pick_grip_gate("hold", sens1)
+        np.testing.assert_allclose(np.linalg.norm(sens1[11:14]),
+                                   np.linalg.norm(s1.apple_pos - s1.ee_pos), atol=1e-5)
+    finally:
+        env.close()

@@ -17,7 +17,14 @@ from when2ask_manip.cli.args import (
 from when2ask_manip.cli.planner import add_planner_args, planner_config
 from when2ask_manip.mediator.methods import METHODS
 from when2ask_manip.minigrid.names import TASK_NAMES
-from when2ask_manip.skills.names import ACTORS, NAV_STOP_GATE, NAV_STOP_GATES, SKILLS
+from when2ask_manip.skills.names import (
+    ACTORS,
+    NAV_STOP_GATE,
+    NAV_STOP_GATES,
+    PICK_GRIP_GATE,
+    PICK_GRIP_GATES,
+    SKILLS,
+)
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -136,7 +143,8 @@ def _eval_skill(args: argparse.Namespace) -> int:
                                     num_envs=args.num_envs, workers=args.workers,
                                     progress=lambda record: (
                                         bar.update(), log is not None and log(record)),
-                                    nav_stop_gate=args.nav_stop_gate)
+                                    nav_stop_gate=args.nav_stop_gate,
+                                    pick_grip_gate=args.pick_grip_gate)
         finally:
             if log is not None:
                 log.close()
@@ -294,6 +302,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                          "Navigate(table) with the apple in hand; halt: that, and where the "
                          "sensed test holds with the base commanded still; sensed: wherever "
                          "the sensed test holds; none: the network's stop output alone)")
+    es.add_argument("--pick-grip-gate", default=PICK_GRIP_GATE, choices=PICK_GRIP_GATES,
+                    help="learned pick: also close the grip where this rule holds (hold: with "
+                         "the apple held, as Habitat masks the release; auto: that, and where "
+                         "the sensed apple is within the grasp radius; none: the network's "
+                         "grip output alone)")
     es.set_defaults(func=_eval_skill)
 
     table = sub.add_parser("table", help="combine evaluate JSON files into the paper's Table 2")

@@ -1,0 +1,92 @@
+"""Traces a learned Pick on the test episodes it fails: was the apple ever held, how close the
+grip site came to it, and with which grip output, and where the apple ended."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.options import Option
+from when2ask_manip.sim import GRASP_RADIUS
+from when2ask_manip.skills.checkpoint import load_skill_policy, skill_depth_size
+from when2ask_manip.skills.learned import SkillStepper
+from when2ask_manip.skills.skill_env import PICK_GRIP_DIM, SkillEnv, SkillEnvConfig
+from when2ask_manip.skills.termination import APPLE_REL_EE_SENSORS
+
+
+def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int) -> dict:
+    """One episode with deterministic actions, replayed as the report ran it."""
+    obs, info = env.reset(seed=seed)
+    stepper.reset([0])
+    start = env.env.privileged_state()
+    first_held, in_reach, grip_in_reach, closest = None, 0, [], float("inf")
+    steps = 0
+    while True:
+        act = stepper.act([0], obs["depth"][None], obs["sensors"][None], [Option.PICK])[0]
+        gap = float(np.linalg.norm(obs["sensors"][APPLE_REL_EE_SENSORS]))
+        closest = min(closest, gap)
+        if gap < GRASP_RADIUS and obs["sensors"][10] < 0.5:
+            in_reach += 1
+            grip_in_reach.append(float(act[PICK_GRIP_DIM]))
+        obs, _, term, trunc, info = env.step(act)
+        steps += 1
+        state = env.env.privileged_state()
+        if state.holding and first_held is None:
+            first_held = steps
+        if term or trunc:
+            break
+    return {"seed": seed, "spec_index": info["spec_index"], "success": bool(info["success"]),
+            "timeout": bool(trunc), "steps": steps, "first_held": first_held,
+            "holding_at_end": bool(state.holding), "on_floor": bool(state.on_floor),
+            "closest_apple_to_grip_site": round(closest, 3),
+            "steps_in_grasp_reach_not_held": in_reach,
+            "max_grip_output_in_reach": round(max(grip_in_reach), 3) if grip_in_reach else None,
+            "apple_moved_xy": round(float(np.linalg.norm(state.apple_pos[:2]
+                                                         - start.apple_pos[:2])), 3)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--checkpoint", type=Path, required=True, help="a Pick checkpoint")
+    parser.add_argument("--report", type=Path, required=True,
+                        help="its eval-skill --out report: the failed episodes are traced")
+    parser.add_argument("--torch-threads", type=int, default=1)
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    torch.set_num_threads(args.torch_threads)
+    report = json.loads(args.report.read_text())
+    if report["skill"] != "pick" or report["split"] != "test":
+        parser.error(f"--report {args.report}: a pick test report is needed, got "
+                     f"{report['skill']!r} on {report['split']!r}")
+    policy, payload = load_skill_policy(args.checkpoint)
+    env = SkillEnv(SkillEnvConfig(skill="pick", split="test",
+                                  depth_size=skill_depth_size(payload)))
+    # The replay grips as the report's episodes did (reports before the grip gate: none).
+    stepper = SkillStepper(policy, "pick", 1,
+                           pick_grip_gate=report.get("pick_grip_gate", "none"))
+    records = []
+    for seed in [e["seed"] for e in report["episodes"] if not e["success"]]:
+        records.append(trace_episode(env, stepper, seed))
+        print(json.dumps(records[-1]), flush=True)
+    env.close()
+    counts: dict[str, int] = {}
+    for r in records:
+        kind = ("success on replay" if r["success"] else
+                "time-out, holding" if r["timeout"] and r["holding_at_end"] else
+                "time-out, never held" if r["timeout"] and r["first_held"] is None else
+                "time-out, let go" if r["timeout"] else
+                "on the floor, never held" if r["first_held"] is None else "dropped")
+        counts[kind] = counts.get(kind, 0) + 1
+    write_json_atomic(args.out, {"checkpoint": str(args.checkpoint), "report": str(args.report),
+                                 "pick_grip_gate": stepper.pick_grip_gate, "failures": counts,
+                                 "episodes": records})
+    print(json.dumps({"failures": counts}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
