@@ -3,17 +3,15 @@ grip site came to it, and with which grip output, and where the apple ended."""
 
 from __future__ import annotations
 
-import argparse
 import json
-from pathlib import Path
 
 import numpy as np
-import torch
 
 from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.options import Option
 from when2ask_manip.sim import GRASP_RADIUS
 from when2ask_manip.skills.checkpoint import load_skill_policy, skill_depth_size
+from when2ask_manip.skills.failure_replay import parse_failure_replay_args
 from when2ask_manip.skills.learned import SkillStepper
 from when2ask_manip.skills.skill_env import PICK_GRIP_DIM, SkillEnv, SkillEnvConfig
 from when2ask_manip.skills.termination import APPLE_REL_EE_SENSORS
@@ -51,18 +49,7 @@ def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--checkpoint", type=Path, required=True, help="a Pick checkpoint")
-    parser.add_argument("--report", type=Path, required=True,
-                        help="its eval-skill --out report: the failed episodes are traced")
-    parser.add_argument("--torch-threads", type=int, default=1)
-    parser.add_argument("--out", type=Path, required=True)
-    args = parser.parse_args()
-    torch.set_num_threads(args.torch_threads)
-    report = json.loads(args.report.read_text())
-    if report["skill"] != "pick" or report["split"] != "test":
-        parser.error(f"--report {args.report}: a pick test report is needed, got "
-                     f"{report['skill']!r} on {report['split']!r}")
+    args, report = parse_failure_replay_args("pick", __doc__)
     policy, payload = load_skill_policy(args.checkpoint)
     env = SkillEnv(SkillEnvConfig(skill="pick", split="test",
                                   depth_size=skill_depth_size(payload)))
