@@ -14,7 +14,7 @@ from when2ask_manip.skills.checkpoint import load_skill_policy, skill_depth_size
 from when2ask_manip.skills.failure_replay import parse_failure_replay_args
 from when2ask_manip.skills.learned import SkillStepper
 from when2ask_manip.skills.skill_env import PICK_GRIP_DIM, SkillEnv, SkillEnvConfig
-from when2ask_manip.skills.termination import APPLE_REL_EE_SENSORS
+from when2ask_manip.skills.termination import APPLE_REL_EE_SENSORS, HOLDING_SENSOR
 
 
 def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int) -> dict:
@@ -28,7 +28,7 @@ def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int) -> dict:
         act = stepper.act([0], obs["depth"][None], obs["sensors"][None], [Option.PICK])[0]
         gap = float(np.linalg.norm(obs["sensors"][APPLE_REL_EE_SENSORS]))
         closest = min(closest, gap)
-        if gap < GRASP_RADIUS and obs["sensors"][10] < 0.5:
+        if gap < GRASP_RADIUS and obs["sensors"][HOLDING_SENSOR] < 0.5:
             in_reach += 1
             grip_in_reach.append(float(act[PICK_GRIP_DIM]))
         obs, _, term, trunc, info = env.step(act)

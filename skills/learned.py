@@ -83,11 +83,11 @@ class SkillStepper:
         if self.nav_stop_gate != "none":
             act = self._gate(act, sensors, options)
         if self.pick_grip_gate != "none":
-            closed = [i for i in range(len(options))
-                      if pick_grip_gate(self.pick_grip_gate, sensors[i])]
-            if closed:
+            closed = pick_grip_gate(self.pick_grip_gate, sensors)  # (B,)
+            if closed.any():
                 act = act.clone()
-                act[closed, PICK_GRIP_DIM] = 1.0  # the recurrent input gets the executed grip
+                # the recurrent input gets the executed grip
+                act[torch.as_tensor(closed), PICK_GRIP_DIM] = 1.0
         self._h[:, idx], self._c[:, idx] = h, c
         self._prev[idx] = act
         self._start[idx] = False

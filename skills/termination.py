@@ -90,15 +90,15 @@ def check_pick_grip_gate(gate: str) -> None:
         raise ValueError(f"pick_grip_gate={gate!r} is not allowed; use one of {PICK_GRIP_GATES}")
 
 
-def pick_grip_gate(gate: str, sensors: np.ndarray) -> bool:
-    """Whether the learned Pick's grip gate `gate` closes the grip on these sensors."""
+def pick_grip_gate(gate: str, sensors: np.ndarray) -> np.ndarray:
+    """Whether the learned Pick's grip gate `gate` closes the grip on these sensors: sensors
+    (..., 24) -> bool array (...), one decision per row."""
     check_pick_grip_gate(gate)
-    if gate == "none":
-        return False
-    if sensors[HOLDING_SENSOR] > 0.5:
-        return True
-    return gate == "auto" and \
-        bool(np.linalg.norm(sensors[APPLE_REL_EE_SENSORS]) < GRASP_RADIUS)
+    sensors = np.asarray(sensors)
+    closed = sensors[..., HOLDING_SENSOR] > 0.5
+    if gate == "auto":
+        closed |= np.linalg.norm(sensors[..., APPLE_REL_EE_SENSORS], axis=-1) < GRASP_RADIUS
+    return closed & (gate != "none")
 
 
 def option_succeeded(option: Option, state: PrivilegedState, sensors: np.ndarray,

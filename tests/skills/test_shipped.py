@@ -28,9 +28,9 @@ def test_actor_has_a_learned_skill_per_option():
 
 # The shipped skills must beat uniform random actions: Navigate (90.0 % on 200 test episodes
 # with its stop gate; random 0 %: six episodes show no success with probability under 0.1 %),
-# Pick (84.0 % vs 0 %) and
-# Place (99 % vs 53 % on 30: the rest pose already hangs the apple over the basin, hence 20
-# episodes here). Episodes and actions are seeded: the outcome repeats run to run on a machine.
+# Pick (98.0 % with its grip gate, 84.0 % without; random 0 %) and Place (99 % vs 53 % on 30:
+# the rest pose already hangs the apple over the basin, hence 20 episodes here). Episodes and
+# actions are seeded: the outcome repeats run to run on a machine.
 
 
 @pytest.mark.slow
