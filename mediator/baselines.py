@@ -71,3 +71,29 @@ class RandomMediator(AskingPolicy):
     def act(self, obs: dict[str, np.ndarray], info: dict, slot: int = 0) -> int:
         rng = self._rngs.setdefault(slot, np.random.default_rng(self._seed))
         return ASK if rng.random() < self.p else NOT_ASK
+
+
+class OnChangeMediator(AskingPolicy):
+    """Asks when the running option's termination test fires (as Hard-coded) and whenever the
+    translator's facts (info["facts"]) differ from the facts at its last ask: the cheap
+    event-triggered rule a learned asking policy must beat. Facts compare as a set (their
+    order carries no meaning)."""
+
+    name = "onchange"
+
+    def __init__(self) -> None:
+        self._asked_at: dict[int, frozenset[str]] = {}
+
+    def reset(self, seed: int | None = None, slot: int = 0) -> None:
+        self._asked_at.pop(slot, None)
+
+    def act(self, obs: dict[str, np.ndarray], info: dict, slot: int = 0) -> int:
+        if "facts" not in info:
+            raise ValueError("onchange reads info['facts'] (the translator's facts), which "
+                             "this env's info lacks")
+        facts = frozenset(info["facts"])
+        if (info.get("option") is None or info.get("option_done")
+                or self._asked_at.get(slot) != facts):
+            self._asked_at[slot] = facts
+            return ASK
+        return NOT_ASK

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -56,11 +57,15 @@ class MediatorConfig:
     mode: str = "ask"  # "ask": {keep, ask the planner}; "options": pick the option, no LLM (Never)
     option_status: bool = False  # add obs["status"]: the running option's termination test
     # (1 if it passed on the last step) and its steps as a fraction of its time limit
+    ask_on_termination: bool = False  # ask whenever the running option's termination test
+    # passed on the last step, whatever the policy says (the authors' code: When2Ask asks when
+    # its plan finishes and learns the asks in between)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.option_status, bool):
-            raise ValueError(f"option_status={self.option_status!r} is not allowed; use True "
-                             "or False")
+        for name in ("option_status", "ask_on_termination"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name}={getattr(self, name)!r} is not allowed; use True "
+                                 "or False")
         for name in ("frames", "depth_size", "max_episode_steps"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
@@ -116,9 +121,36 @@ class MediatorCore:
         self.ask_hist = AskHistogram()  # where this episode asked (mediator/asks.py)
         return self.observation(), self._info(info, asked=False, plan=None, done_test=False)
 
+    def get_state(self) -> dict:
+        """The whole episode state between two steps (picklable): the executor's (env,
+        skills, frames), the counters, the trace and the ask counts. set_state on a core of
+        the same config replays the same steps (the oracle's lookahead)."""
+        if self._pending is not None:
+            raise RuntimeError("get_state() between decide() and act(): finish the step first")
+        return {"executor": self.executor.get_state(), "seed": self.seed,
+                "interactions": self.interactions, "steps": self.steps,
+                "done_now": self._done_now, "done": self._done,
+                "trace": copy.deepcopy(self.trace), "ask_hist": copy.deepcopy(self.ask_hist.counts)}
+
+    def set_state(self, state: dict) -> tuple[dict[str, np.ndarray], list[str]]:
+        """Restores get_state's dict; returns the mediator observation and the facts."""
+        self.executor.set_state(state["executor"])
+        self.seed, self.interactions = state["seed"], state["interactions"]
+        self.steps, self._done_now, self._done = state["steps"], state["done_now"], state["done"]
+        self.trace = copy.deepcopy(state["trace"])
+        self.ask_hist = AskHistogram()
+        self.ask_hist.counts = copy.deepcopy(state["ask_hist"])
+        self._pending = None
+        return self.observation(), self.facts()
+
     def facts(self) -> list[str]:
         """The translator's description of the current state (what the planner reads)."""
         return translate(self.env.privileged_state())
+
+    def must_ask(self) -> bool:
+        """Whether this step asks whatever the policy says: no option runs yet, or (with
+        ask_on_termination) the running option's termination test passed on the last step."""
+        return self.option is None or (self.config.ask_on_termination and self._done_now)
 
     def actor_obs(self) -> dict[str, np.ndarray]:
         """The latest PickPlaceEnv observation (what a skill policy reads)."""
@@ -138,9 +170,9 @@ class MediatorCore:
                               goal_distance(self.option, self.env.privileged_state()), asked)
         if asked:
             self.interactions += 1
-            if planned is self.option:
+            if planned is self.option:  # eq. 1: the answer repeats the running option
                 seg.reward -= self.config.penalty
-        if planned is not None and planned is not self.option:
+        if starts_option(planned, self.option, self._done_now):
             if self.trace:
                 self.trace[-1]["end"] = "done" if self._done else "switched"
             self.trace.append({"option": planned.value, "steps": 0, "end": "",
@@ -215,8 +247,16 @@ class MediatorCore:
         out = {k: info[k] for k in keys if k in info}
         out.update(interactions=self.interactions, asked=asked, option_done=done_test,
                    option=None if self.option is None else self.option.value,
-                   option_steps=self.executor.option_steps, plan=plan)
+                   option_steps=self.executor.option_steps, plan=plan, facts=self.facts())
         return out
+
+
+def starts_option(planned: Option | None, running: Option | None, done: bool) -> bool:
+    """Whether an answer (or, in mode "options", a choice) starts an option afresh: another
+    option than the running one, or the running one again once its termination test passed
+    (habitat-lab's high-level policy calls a skill anew); the running option named while it
+    still runs goes on (eq. 1's redundant ask)."""
+    return planned is not None and (planned is not running or done)
 
 
 def check_action(mode: str, action) -> None:
@@ -301,7 +341,7 @@ class MediatorEnv(gym.Env):
         if self.config.mode == "options":
             asked, planned, plan = False, OPTIONS[int(action)], None
         else:
-            asked = bool(action == ASK) or self.option is None  # no option yet: must ask
+            asked = bool(action == ASK) or self.core.must_ask()
             planned = plan = None
             self.last_plan_cost = None
             if asked:

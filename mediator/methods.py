@@ -15,7 +15,16 @@ from when2ask_manip.paths import assets_dir
 if TYPE_CHECKING:  # the policies import torch and the env: only when one is made
     from when2ask_manip.mediator.baselines import AskingPolicy
 
-METHODS = ("hardcoded", "always", "random", "never", "when2ask")  # Table 2's rows
+# Table 2's rows: the paper's methods and OnChange (ask at termination and when the facts change)
+METHODS = ("hardcoded", "always", "random", "onchange", "never", "when2ask")
+BASELINES = ("hardcoded", "always", "random", "onchange")  # rules, no training, no checkpoint
+# The headroom rows: best-of (an episode solved by any baseline, from their reports) and
+# oracle (privileged lookahead, mediator/oracle.py); evaluate runs the oracle.
+HEADROOM = ("best-of", "oracle")
+# Methods that ask whenever the running option's termination test passes unless told
+# otherwise (MediatorConfig.ask_on_termination; the authors' code); a user's --policy too.
+# Hard-coded, Always and OnChange ask there by their own rule; Never does not ask.
+ASK_ON_TERMINATION = ("random", "when2ask")
 LEARNED = ("when2ask", "never")  # the methods with a trained checkpoint
 # The shipped checkpoint of each learned method, per actor it was trained with (its JSON says
 # how it was trained).
@@ -50,12 +59,18 @@ def make_policy(method: str, seed: int = 0, checkpoint: str | Path | None = None
                 deterministic: bool = False, actor: str = "scripted") -> AskingPolicy:
     """The asking policy of a built-in method; the learned ones load `checkpoint` (default:
     the file shipped for `actor`'s skills) and sample their actions unless `deterministic`."""
-    from when2ask_manip.mediator.baselines import AlwaysMediator, HardCodedMediator, RandomMediator
+    from when2ask_manip.mediator.baselines import (
+        AlwaysMediator,
+        HardCodedMediator,
+        OnChangeMediator,
+        RandomMediator,
+    )
     from when2ask_manip.mediator.checkpoint import NeverMediator, WhenToAskMediator
 
     check_method(method)
     if method not in LEARNED:
         return {"hardcoded": HardCodedMediator, "always": AlwaysMediator,
+                "onchange": OnChangeMediator,
                 "random": lambda: RandomMediator(RANDOM_ASK_PROB, seed)}[method]()
     path = Path(checkpoint) if checkpoint is not None else shipped_policy(method, actor)
     if not path.is_file():

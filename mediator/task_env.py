@@ -76,6 +76,8 @@ class TaskMediatorConfig:
     frames: int = 5  # stacked consecutive frames (the paper's five)
     option_status: bool = True  # obs["status"]: the option's termination test passed on the
     # last step, and its steps as a share of its time limit
+    ask_on_termination: bool = False  # ask whenever the running option's termination test
+    # passed on the last step, whatever the policy says (the authors' code)
 
     def __post_init__(self) -> None:
         if isinstance(self.frames, bool) or not isinstance(self.frames, int) or self.frames < 1:
@@ -131,16 +133,17 @@ class TaskMediatorEnv(gym.Env):
         if action not in (NOT_ASK, ASK):
             raise ValueError(f"action {action!r}; allowed: 0 (not ask), 1 (ask)")
         reward, plan = 0.0, None
-        asked = bool(action == ASK) or self.option is None
+        asked = bool(action == ASK) or self.option is None or (
+            self.config.ask_on_termination and self._done_test)
         if asked:
             self.interactions += 1
             facts = self.task.facts(self.env)
             result = self.planner(facts, self.option, self.task.candidates(facts))
             plan = result.to_dict() if hasattr(result, "to_dict") else {"option": result.option}
-            if result.option == self.option:
+            if result.option == self.option:  # eq. 1: the answer repeats the running option
                 reward -= self.config.penalty
-            else:
-                self._switch(result.option)
+            if result.option != self.option or self._done_test:  # new, or ended and named
+                self._switch(result.option)  # again: it starts afresh
         obs, env_reward, terminated, truncated, info = self.env.step(self.skill.act(self.env))
         reward += float(env_reward)
         self.steps += 1
@@ -185,5 +188,6 @@ class TaskMediatorEnv(gym.Env):
         return {"success": self.task.success(info), "interactions": self.interactions,
                 "asked": asked, "option": self.option, "option_done": self._done_test,
                 "option_steps": self.option_steps, "plan": plan,
+                "facts": self.task.facts(self.env),
                 **({"option_timeout": info["option_timeout"]} if "option_timeout" in info
                    else {})}

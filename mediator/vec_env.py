@@ -21,6 +21,7 @@ from when2ask_manip.mediator.env import (
     check_action,
     observation_space,
     split_plan_record,
+    starts_option,
 )
 from when2ask_manip.options import Option
 from when2ask_manip.skills.actor import ACTORS, load_learned_policies
@@ -46,7 +47,7 @@ class MediatorSlot:
     def reset(self, reset: Reset) -> tuple:
         seed, options = reset
         obs, info = self.core.reset(seed=seed, options=options)
-        return obs, info, self.core.facts(), self.core.actor_obs()
+        return obs, info, info["facts"], self.core.actor_obs()
 
     def decide(self, asked: bool, planned: Option | None, plan: dict | None,
                next_reset: Reset | None) -> tuple[str, Any]:
@@ -59,6 +60,14 @@ class MediatorSlot:
 
     def act(self, action: np.ndarray | None, next_reset: Reset | None) -> tuple:
         return self._after(self.core.act(action), next_reset)
+
+    def snapshot(self) -> dict:
+        return self.core.get_state()
+
+    def restore(self, state: dict) -> tuple:
+        """(facts, actor obs) of the restored state."""
+        _, facts = self.core.set_state(state)
+        return facts, self.core.actor_obs()
 
     def step(self, asked: bool, planned: Option | None, plan: dict | None,
              action: np.ndarray | None, next_reset: Reset | None) -> tuple:
@@ -77,7 +86,7 @@ class MediatorSlot:
             record = self.core.record(info, terminated)
             if next_reset is not None:
                 reset = self.reset(next_reset)
-        return (obs, reward, terminated, truncated, info, self.core.facts(),
+        return (obs, reward, terminated, truncated, info, info["facts"],
                 self.core.actor_obs(), record, reset)
 
     def close(self) -> None:
@@ -259,6 +268,54 @@ class VecMediatorEnv(VecEnv):
                         policy.reset(self._tracks[k].reset[0], slot=k)
         return [records[i] for i in range(len(schedule))]
 
+    # ------------------------------------------------------------- lanes (the oracle's)
+    def start_episodes(self, resets: dict[int, Reset]) -> dict[int, dict]:
+        """Starts the given episode in each named env, outside any schedule: {env: info}.
+        With an empty schedule (`self.clear_schedule()`) an ended env then waits idle."""
+        out = self._call("reset", {k: (r,) for k, r in resets.items()})
+        for k, (_, info, facts, actor_obs) in out.items():
+            self._begin(k, (-1, resets[k]), info, facts)
+            self._tracks[k].obs = actor_obs
+            self._tracks[k].active = True
+        return {k: self._tracks[k].info for k in resets}
+
+    def clear_schedule(self) -> None:
+        """No further episodes: an env whose episode ends stays idle until told otherwise."""
+        self._episodes = iter(())
+
+    def step_envs(self, actions: dict[int, int]) -> dict[int, tuple]:
+        """One mediator step of the named envs only: {env: (obs, reward, done, info)}."""
+        return self._step_slots(actions)
+
+    def track(self, k: int) -> tuple[Option | None, dict, list[str]]:
+        """Env k's running option, last info and facts (the main process's copy)."""
+        t = self._tracks[k]
+        return t.option, t.info, t.facts
+
+    def snapshot(self, slots: Sequence[int]) -> dict[int, dict]:
+        """The whole state of each named env's episode (the worker's MediatorCore, this
+        process's bookkeeping and learned-skill states): restore() puts it into any env."""
+        cores = self._call("snapshot", {k: () for k in slots})
+        out = {}
+        for k in slots:
+            t = self._tracks[k]
+            out[k] = {"core": cores[k], "option": t.option, "info": dict(t.info),
+                      "facts": list(t.facts), "reset": t.reset, "llm_wall": t.llm_wall,
+                      "actor": None if self.actor is None else self.actor.get_slot(k)}
+        return out
+
+    def restore(self, states: dict[int, dict]) -> None:
+        """Puts snapshot() states into the named envs (each into any env)."""
+        out = self._call("restore", {k: (s["core"],) for k, s in states.items()})
+        for k, s in states.items():
+            t = self._tracks[k]
+            t.option, t.info, t.facts = s["option"], dict(s["info"]), list(s["facts"])
+            t.reset, t.llm_wall, t.pending, t.active = s["reset"], s["llm_wall"], None, True
+            t.obs = out[k][1]
+            t.start = time.perf_counter()
+            if self.actor is not None:
+                self.actor.set_slot(k, s["actor"])
+
     # -------------------------------------------------------------------------- internals
     def _next_reset(self) -> tuple[int, Reset] | None:
         try:
@@ -301,7 +358,8 @@ class VecMediatorEnv(VecEnv):
             t = self._tracks[k]
             if mode == "options":
                 decisions[k] = (False, OPTIONS[a], None)
-            elif a == ASK or t.option is None:  # no option yet: must ask
+            elif a == ASK or t.option is None or (  # no option yet, or (ask_on_termination)
+                    self.config.ask_on_termination and t.info.get("option_done")):  # it ended
                 asks.append(k)
             else:
                 decisions[k] = (False, None, None)
@@ -336,7 +394,7 @@ class VecMediatorEnv(VecEnv):
             t = self._tracks[k]
             option = decisions[k][1] if self._switches(k, decisions[k][1]) else t.option
             if self.actor is not None and option in self.learned:
-                if option is not t.option:
+                if self._switches(k, decisions[k][1]):  # a new option, or one restarted
                     self.actor.start(k, option)
                 running[k] = (option, obs_for.get(k) or self._actor_obs(k))
         acts = self.actor.act(running) if running else {}
@@ -369,7 +427,8 @@ class VecMediatorEnv(VecEnv):
                                  f"{err}") from err
 
     def _switches(self, k: int, planned: Option | None) -> bool:
-        return planned is not None and planned is not self._tracks[k].option
+        t = self._tracks[k]
+        return starts_option(planned, t.option, bool(t.info.get("option_done")))
 
     def _peek_reset(self, k: int) -> Reset | None:
         """The next episode's reset for env k, drawn now (used only if this step ends it)."""

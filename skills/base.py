@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import abc
+import copy
 
 import numpy as np
 
@@ -31,3 +32,11 @@ class Skill(abc.ABC):
     def is_done(self, state: PrivilegedState, stop: bool) -> bool:
         """The option's termination test (one implementation for every kind of skill)."""
         return is_option_done(self.option, state, stop)
+
+    def get_state(self) -> dict:
+        """What the option's next actions depend on (plain values, picklable); an expert's
+        attributes by default. set_state puts it back (the oracle's lookahead)."""
+        return copy.deepcopy(self.__dict__)
+
+    def set_state(self, state: dict) -> None:
+        self.__dict__.update(copy.deepcopy(state))

@@ -26,6 +26,12 @@ class ExternalSkill(Skill):
     def reset(self, env: PickPlaceEnv | None) -> None:
         pass
 
+    def get_state(self) -> dict:
+        return {}  # its state lives where its actions come from
+
+    def set_state(self, state: dict) -> None:
+        pass
+
     def act(self, obs: dict[str, np.ndarray], env: PickPlaceEnv) -> np.ndarray:
         raise RuntimeError(f"{self.option.value} acts outside this process: pass its action "
                            "to OptionExecutor.step")
@@ -84,6 +90,23 @@ class OptionExecutor:
         obs, info = self.env.reset(seed=seed, options=options)
         self.begin(obs)
         return obs, info
+
+    def get_state(self) -> dict:
+        """The env's and the running option's state, the frame store and the counters
+        (picklable); set_state on an executor over the same kind of env restores it."""
+        return {"env": self.env.get_state(), "frames": list(self.frames),
+                "option": self.option, "option_steps": self.option_steps,
+                "env_steps": self.env_steps,
+                "skills": {o: s.get_state() for o, s in self.skills.items()}}
+
+    def set_state(self, state: dict) -> None:
+        self.env.set_state(state["env"])
+        self.frames.clear()
+        self.frames.extend(state["frames"])
+        self.option, self.option_steps = state["option"], state["option_steps"]
+        self.env_steps = state["env_steps"]
+        for option, skill_state in state["skills"].items():
+            self.skills[option].set_state(skill_state)
 
     def start(self, option: Option) -> Segment:
         """Switches to `option`: Reset Arm if an option ran before, then the skill's reset.

@@ -58,6 +58,16 @@ class SkillStepper:
         self._prev = torch.zeros(n, policy.action_dim)
         self._start = torch.ones(n, dtype=torch.bool)
 
+    def get_slot(self, slot: int) -> dict[str, torch.Tensor]:
+        """One slot's recurrent state, previous action and start flag (copies)."""
+        return {"h": self._h[:, slot].clone(), "c": self._c[:, slot].clone(),
+                "prev": self._prev[slot].clone(), "start": self._start[slot].clone()}
+
+    def set_slot(self, slot: int, state: dict[str, torch.Tensor]) -> None:
+        """Puts get_slot's state into `slot` (any slot: states move between envs)."""
+        self._h[:, slot], self._c[:, slot] = state["h"], state["c"]
+        self._prev[slot], self._start[slot] = state["prev"], state["start"]
+
     def reset(self, slots: Sequence[int]) -> None:
         """The named slots start an option: their recurrent state is cleared."""
         idx = torch.as_tensor(list(slots), dtype=torch.long)
@@ -127,6 +137,14 @@ class BatchedActor:
         """Env `slot` starts `option`: its skill's recurrent state there is cleared."""
         self.steppers[skill_of(option)].reset([slot])
 
+    def get_slot(self, slot: int) -> dict[str, dict]:
+        """Every skill's state in env `slot` (set_slot puts it into any slot)."""
+        return {name: s.get_slot(slot) for name, s in self.steppers.items()}
+
+    def set_slot(self, slot: int, state: dict[str, dict]) -> None:
+        for name, s in self.steppers.items():
+            s.set_slot(slot, state[name])
+
     def act(self, requests: dict[int, tuple[Option, dict[str, np.ndarray]]]
             ) -> dict[int, np.ndarray]:
         """{slot: (option, observation)} -> {slot: the 12-d env action}."""
@@ -161,6 +179,12 @@ class LearnedSkill(Skill):
 
     def reset(self, env: PickPlaceEnv | None) -> None:
         self._stepper.reset([0])
+
+    def get_state(self) -> dict:
+        return self._stepper.get_slot(0)
+
+    def set_state(self, state: dict) -> None:
+        self._stepper.set_slot(0, state)
 
     def act(self, obs: dict[str, np.ndarray], env: PickPlaceEnv | None = None) -> np.ndarray:
         a = self.act_skill(obs)

@@ -159,18 +159,34 @@ class PickPlaceEnv(gym.Env):
             on_floor=apple_on_floor(sim), stage=self._stages.stage,
         )
 
+    def get_state(self) -> dict:
+        """The episode's whole state (plain values, picklable): physics, grasp weld, stage
+        flags, step count, last observation. set_state on any PickPlaceEnv of the same config
+        replays the same steps from here (the oracle's lookahead, tests)."""
+        return {"spec_index": self.episode_spec.index, "sim": self.sim.get_state(),
+                "stages": list(self._stages.done), "steps": self._steps,
+                "last_obs": {k: v.copy() for k, v in (self._last_obs or {}).items()}}
+
+    def set_state(self, state: dict) -> None:
+        """Restores get_state's dict."""
+        self.episode_spec = self.specs[int(state["spec_index"])]
+        self.sim.lay_out(self.episode_spec)
+        self.sim.set_state(state["sim"])
+        self._stages = StageTracker()
+        self._stages.done = list(state["stages"])
+        self._steps = int(state["steps"])
+        self._last_obs = {k: v.copy() for k, v in state["last_obs"].items()}
+
     def teleport_base(self, pose: np.ndarray) -> dict[str, np.ndarray]:
         """Moves the base to (x, y, yaw) at once and returns the new observation.
 
         For tests, demonstrations and skill-specific start distributions; the arm, the
         gripper and a held apple move with the base."""
-        import mujoco
-
         pose = np.asarray(pose, dtype=np.float64)
         if pose.shape != (3,) or not np.isfinite(pose).all():
             raise ValueError(f"pose {pose.tolist()} must be three finite numbers (x, y, yaw)")
         self.sim.set_base_pose(pose)
-        mujoco.mj_forward(self.sim.model, self.sim.data)
+        self.sim.forward()
         return self._observe()
 
     def start_holding(self) -> dict[str, np.ndarray]:

@@ -14,6 +14,9 @@ FURNITURE_PARK_Z = -5.0  # unused furniture waits below the floor
 GRASP_RADIUS = 0.035  # m, apple centre to grip site distance at which closed fingers hold it
 _SIM_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
                  mujoco.mjtWarning.mjWARN_BADQVEL)
+# What a saved state holds: everything mj_step integrates (positions, velocities, actuator
+# state, controls, the solver's warm start, the grasp weld's activation, time).
+_STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 def _wrap(angle: float) -> float:
@@ -64,22 +67,18 @@ class KitchenSim:
         self.grip_closed = False
         self.holding = False
         self._rest_ee_base = self._rest_ee_in_base()
+        # The integration state before the last physics substep: after mj_step the positions'
+        # derived quantities (body and site poses, contacts) are those of that state, which a
+        # restored state must reproduce for the same readings and renders (get_state).
+        self._state_size = mujoco.mj_stateSize(self.model, _STATE_SPEC)
+        self._lag_state = np.zeros(self._state_size)
 
     # ----------------------------------------------------------------------------- episode setup
     def reset(self, spec: EpisodeSpec, base_pose: np.ndarray) -> None:
         """Lays out the spec, puts the robot at base_pose (x, y, yaw) with the arm at rest."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        table, counter, *furniture = self._layout_bodies
-        m.body_pos[table] = (*spec.table_xy, 0.0)
-        m.body_pos[counter] = (m.body_pos[counter][0], spec.counter_y, 0.0)
-        for body, pose in zip(furniture, spec.furniture, strict=False):
-            if pose is None:
-                m.body_pos[body] = (0.0, 0.0, FURNITURE_PARK_Z)
-                m.body_quat[body] = (1.0, 0.0, 0.0, 0.0)
-            else:
-                m.body_pos[body] = (pose[0], pose[1], 0.0)
-                m.body_quat[body] = (np.cos(pose[2] / 2), 0.0, 0.0, np.sin(pose[2] / 2))
+        self.lay_out(spec)
         apple_xy = spec.apple_xy
         d.qpos[self._apple_qadr:self._apple_qadr + 7] = (
             apple_xy[0], apple_xy[1], TABLE_HEIGHT + m.geom_size[self.apple_geom][0] + 1e-3,
@@ -95,7 +94,50 @@ class KitchenSim:
         d.ctrl[self._arm_act] = self.arm_target
         d.ctrl[self._torso_act] = scene.TORSO_HEIGHT
         d.ctrl[self._finger_act] = self._finger_open
+        self.forward()
+
+    def lay_out(self, spec: EpisodeSpec) -> None:
+        """Places the spec's table, counter and furniture (model body poses)."""
+        m = self.model
+        table, counter, *furniture = self._layout_bodies
+        m.body_pos[table] = (*spec.table_xy, 0.0)
+        m.body_pos[counter] = (m.body_pos[counter][0], spec.counter_y, 0.0)
+        for body, pose in zip(furniture, spec.furniture, strict=False):
+            if pose is None:
+                m.body_pos[body] = (0.0, 0.0, FURNITURE_PARK_Z)
+                m.body_quat[body] = (1.0, 0.0, 0.0, 0.0)
+            else:
+                m.body_pos[body] = (pose[0], pose[1], 0.0)
+                m.body_quat[body] = (np.cos(pose[2] / 2), 0.0, 0.0, np.sin(pose[2] / 2))
+
+    def forward(self) -> None:
+        """mj_forward after a direct state write (reset, teleport): derived quantities are
+        those of the current state, which is then also the "before the last substep" one."""
+        mujoco.mj_forward(self.model, self.data)
+        mujoco.mj_getState(self.model, self.data, self._lag_state, _STATE_SPEC)
+
+    def get_state(self) -> dict:
+        """Everything the next steps depend on, as plain arrays (picklable): set_state on a
+        KitchenSim of the same scene, laid out for the same spec, replays the same steps."""
+        state = np.zeros(self._state_size)
+        mujoco.mj_getState(self.model, self.data, state, _STATE_SPEC)
+        return {"physics": state, "lag": self._lag_state.copy(),
+                "weld": self.model.eq_data[self._weld].copy(),
+                "arm_target": self.arm_target.copy(), "grip_closed": self.grip_closed,
+                "holding": self.holding}
+
+    def set_state(self, state: dict) -> None:
+        """Restores get_state's dict (the layout must already be the spec's: lay_out)."""
+        m, d = self.model, self.data
+        # Derived quantities from the state before the last substep, as after mj_step ...
+        mujoco.mj_setState(m, d, state["lag"], _STATE_SPEC)
         mujoco.mj_forward(m, d)
+        # ... and the integration state itself.
+        mujoco.mj_setState(m, d, state["physics"], _STATE_SPEC)
+        self._lag_state[:] = state["lag"]
+        m.eq_data[self._weld] = state["weld"]
+        self.arm_target = state["arm_target"].copy()
+        self.grip_closed, self.holding = bool(state["grip_closed"]), bool(state["holding"])
 
     def set_base_pose(self, pose: np.ndarray) -> None:
         """Writes base joint positions so the pivot sits at (x, y) with heading yaw."""
@@ -126,7 +168,10 @@ class KitchenSim:
             self._release()
         for w in _SIM_WARNINGS:
             d.warning[w].number = 0
-        mujoco.mj_step(m, d, nstep=c.substeps)
+        if c.substeps > 1:  # the same substeps as mj_step(nstep=substeps), the last one apart
+            mujoco.mj_step(m, d, nstep=c.substeps - 1)
+        mujoco.mj_getState(m, d, self._lag_state, _STATE_SPEC)
+        mujoco.mj_step(m, d)
         error = self._sim_error()
         if error is None:
             self._update_grasp()
@@ -186,7 +231,7 @@ class KitchenSim:
         d = self.data
         d.qpos[self._apple_qadr:self._apple_qadr + 3] = d.site_xpos[self.grip_site]
         d.qvel[self._apple_dadr:self._apple_dadr + 6] = 0.0
-        mujoco.mj_forward(self.model, d)
+        self.forward()
         self.grip_closed = True
         d.ctrl[self._finger_act] = 0.0
         self._attach()

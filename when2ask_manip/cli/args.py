@@ -55,3 +55,12 @@ def engine_config(args: argparse.Namespace):
 
     return EngineConfig(num_envs=args.num_envs, workers=args.workers,
                         torch_threads=args.torch_threads)
+
+
+def add_skill_rules_arg(p: argparse.ArgumentParser) -> None:
+    from when2ask_manip.skills.names import SKILL_RULE, SKILL_RULES
+
+    p.add_argument("--skill-rules", default=SKILL_RULE, choices=tuple(SKILL_RULES),
+                   help="the learned skills' regime: gated (the shipped stop and grip gates "
+                        "beside the networks; default) or network (no gates: the skills end on "
+                        "their own outputs, as the paper's)")

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from when2ask_manip.cli.args import (
     add_engine_args,
+    add_skill_rules_arg,
     engine_config,
     nonneg_int,
     out_file,
@@ -24,6 +25,7 @@ from when2ask_manip.skills.names import (
     PICK_GRIP_GATE,
     PICK_GRIP_GATES,
     SKILLS,
+    skill_rule_gates,
 )
 
 
@@ -79,9 +81,13 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.task != "pickplace":
         return _evaluate_task(args)
     engine = engine_config(args)  # a bad --num-envs fails here, before anything loads
-    episode_schedule(args.episodes, args.seed, args.split)
+    schedule = episode_schedule(args.episodes, args.seed, args.split)
     engine.num_envs = min(engine.num_envs, args.episodes)  # no env without an episode
     planner_cfg = planner_config(args)
+    nav_gate, pick_gate = skill_rule_gates(args.skill_rules)
+    ask_on_termination = ask_on_termination_for(args)
+    if args.method == "oracle":
+        return _evaluate_oracle(args, engine, schedule, planner_cfg, nav_gate, pick_gate)
     if args.policy is not None:
         policy = user_policy(args.policy, args.deterministic)
     else:
@@ -93,9 +99,11 @@ def _evaluate(args: argparse.Namespace) -> int:
     sizes = mediator_sizes(meta) if meta else {}  # what a trained policy was trained on
     env = VecMediatorEnv(None if never else planner.plan,
                          MediatorConfig(split=args.split, penalty=args.penalty,
-                                        mode="options" if never else "ask", **sizes),
+                                        mode="options" if never else "ask",
+                                        ask_on_termination=ask_on_termination, **sizes),
                          actor=args.actor, engine=engine,
-                         plan_many=None if never else planner.plan_many)
+                         plan_many=None if never else planner.plan_many,
+                         nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
     log = JsonLines(episodes_log_path(args.json)) if args.json else None
     try:
         report = evaluate(env, policy, args.episodes, args.seed, on_episode=log)
@@ -108,6 +116,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.policy is not None:
         report["policy"] = args.policy
     report["actor"] = args.actor
+    report["skill_rules"] = args.skill_rules if args.actor == "learned" else "scripted"
+    report["ask_on_termination"] = ask_on_termination
     report["depth_size"] = env.config.depth_size
     report["planner"] = None if never else {
         "model": planner.model_name, "interactions": planner.interactions,
@@ -116,6 +126,68 @@ def _evaluate(args: argparse.Namespace) -> int:
     print(f"{report['method']}: Stage1 {s['stage1_success']['mean']:.1%}  Stage2 "
           f"{s['stage2_success']['mean']:.1%}  Stage3 {s['stage3_success']['mean']:.1%}  "
           f"interactions {s['interactions']['mean']:.2f}  steps {s['steps']['mean']:.0f}")
+    if args.json:
+        write_json_atomic(args.json, report)
+        print(f"wrote {args.json} (episodes as they finished: {log.path})")
+    return 0
+
+
+def ask_on_termination_for(args: argparse.Namespace) -> bool:
+    """--ask-on-termination / --no-ask-on-termination, else the method's default (on for
+    When2Ask, Random and a user's --policy, as the authors' code; the others ask there by
+    their own rule, or never ask)."""
+    from when2ask_manip.mediator.methods import ASK_ON_TERMINATION
+
+    if args.ask_on_termination is not None:
+        return bool(args.ask_on_termination)
+    return args.policy is not None or args.method in ASK_ON_TERMINATION
+
+
+def _evaluate_oracle(args, engine, schedule, planner_cfg, nav_gate: str, pick_gate: str) -> int:
+    """evaluate --method oracle: the privileged-lookahead headroom row (mediator/oracle.py)."""
+    from when2ask_manip.atomic import JsonLines, episodes_log_path, write_json_atomic
+    from when2ask_manip.mediator.env import MediatorConfig
+    from when2ask_manip.mediator.evaluate import summarize_episodes
+    from when2ask_manip.mediator.oracle import CHECK_EVERY, evaluate_oracle
+    from when2ask_manip.mediator.vec_env import VecMediatorEnv
+    from when2ask_manip.planner import Planner
+
+    if args.actor != "learned":
+        raise ValueError("--method oracle needs --actor learned: the scripted experts hand "
+                         "over perfectly, so there is nothing to look ahead for")
+    planner = Planner(planner_cfg)
+    env = VecMediatorEnv(planner.plan, MediatorConfig(split=args.split, penalty=args.penalty),
+                         actor="learned", engine=engine, plan_many=planner.plan_many,
+                         nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
+    log = JsonLines(episodes_log_path(args.json)) if args.json else None
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(schedule), desc="evaluate oracle", unit="ep")
+    try:
+        records, wall = evaluate_oracle(env, planner.plan_many, schedule, progress=lambda r: (
+            bar.update(), log is not None and log(r)))
+    finally:
+        bar.close()
+        env.close()
+        if log is not None:
+            log.close()
+    for r in records:
+        r.pop("index", None)
+    report = {"method": "oracle", "split": args.split, "seed": args.seed,
+              "engine": env.engine.to_dict(), "episodes": records,
+              "summary": summarize_episodes(records), "actor": "learned",
+              "skill_rules": args.skill_rules, "ask_on_termination": False,
+              "depth_size": env.config.depth_size,
+              "oracle": {"check_every": CHECK_EVERY, "wall_s": wall,
+                         "rollouts": sum(r["oracle_rollouts"] for r in records),
+                         "rollout_steps": sum(r["oracle_rollout_steps"] for r in records)},
+              "planner": {"model": planner.model_name, "interactions": planner.interactions,
+                          "cache_hits": planner.cache_hits}}
+    s = report["summary"]
+    print(f"oracle: Stage1 {s['stage1_success']['mean']:.1%}  Stage2 "
+          f"{s['stage2_success']['mean']:.1%}  Stage3 {s['stage3_success']['mean']:.1%}  "
+          f"interactions {s['interactions']['mean']:.2f}  ({report['oracle']['rollouts']} "
+          f"rollouts, {report['oracle']['rollout_steps']} steps, {wall:.0f} s)")
     if args.json:
         write_json_atomic(args.json, report)
         print(f"wrote {args.json} (episodes as they finished: {log.path})")
@@ -254,7 +326,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     ev = sub.add_parser("evaluate", help="run an asking policy on seeded held-out episodes")
     who = ev.add_mutually_exclusive_group(required=True)
-    who.add_argument("--method", choices=METHODS, help="a built-in method")
+    who.add_argument("--method", choices=[*METHODS, "oracle"],
+                     help="a built-in method, or oracle: the privileged-lookahead headroom "
+                          "(switch early where a rollout says it pays; --actor learned)")
     who.add_argument("--policy", default=None,
                      help="your own asking policy: package.module:factory (factory() returns "
                           "an AskingPolicy) or a stable-baselines3 PPO .zip (docs/policies.md)")
@@ -274,6 +348,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                          "seeded sample")
     ev.add_argument("--actor", default="scripted", choices=ACTORS,
                     help="skills: scripted experts or the shipped learned checkpoints")
+    add_skill_rules_arg(ev)
+    ev.add_argument("--ask-on-termination", action=argparse.BooleanOptionalAction,
+                    default=None, help="ask whenever the running option's termination test "
+                    "passes, whatever the policy says (default: on for when2ask, random and "
+                    "--policy, as the authors' code; the other methods ask there by their "
+                    "own rule)")
     add_engine_args(ev)
     add_planner_args(ev)
     ev.set_defaults(func=_evaluate)
