@@ -14,11 +14,18 @@ from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
 from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
 from when2ask_manip.mediator.evaluate import evaluate
 from when2ask_manip.mediator.handoff_video import pick_handoff_failure, write_handoff_video
-from when2ask_manip.mediator.methods import LEARNED, METHODS, make_policy, shipped_policy
+from when2ask_manip.mediator.methods import (
+    ASK_ON_TERMINATION,
+    LEARNED,
+    METHODS,
+    make_policy,
+    shipped_policy,
+)
 from when2ask_manip.mediator.results_table import results_table
 from when2ask_manip.mediator.train import plot_curves
 from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
 from when2ask_manip.skills.actor import ACTORS, make_actor
+from when2ask_manip.skills.names import SKILL_RULE, skill_rule_gates
 
 
 @dataclass(frozen=True)
@@ -31,6 +38,7 @@ class DemoConfig:
     out_dir: Path = Path("results/demo")
     methods: tuple[str, ...] = METHODS  # which methods to compare
     actor: str = "learned"  # skills: the shipped learned checkpoints or the scripted experts
+    skill_rules: str = SKILL_RULE  # the learned skills' regime (skills.names.SKILL_RULES)
     video: bool = True  # render one Hard-coded vs When2Ask hand-off video
     num_envs: int = 8  # episodes run together by the rollout engine
     workers: int = 2  # its worker processes
@@ -45,6 +53,7 @@ class DemoConfig:
             raise ValueError(f"methods {bad or '[]'} not allowed; choose from {list(METHODS)}")
         if self.actor not in ACTORS:
             raise ValueError(f"actor={self.actor!r} is not allowed; use one of {ACTORS}")
+        skill_rule_gates(self.skill_rules)
         self.engine()
 
     def engine(self) -> EngineConfig:
@@ -67,20 +76,26 @@ def run_demo(config: DemoConfig) -> dict:
     warmup = planner.plan(["robot is not holding the apple"]).latency_s
     reports: dict[str, dict] = {}
     start = time.perf_counter()
+    nav_gate, pick_gate = skill_rule_gates(config.skill_rules)
+    rules = config.skill_rules if config.actor == "learned" else "scripted"
     for method in config.methods:
         never = method == "never"
         policy = make_policy(method, config.seed, actor=config.actor)
         sizes = mediator_sizes(policy.meta) if method in LEARNED else {}
         env = VecMediatorEnv(None if never else planner.plan,
                              MediatorConfig(split="test", mode="options" if never else "ask",
+                                            ask_on_termination=method in ASK_ON_TERMINATION,
                                             **sizes),
                              actor=config.actor, engine=config.engine(),
-                             plan_many=None if never else planner.plan_many)
+                             plan_many=None if never else planner.plan_many,
+                             nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
         try:
             report = evaluate(env, policy, config.episodes, config.seed)
         finally:
             env.close()
         report["actor"] = config.actor
+        report["skill_rules"] = rules
+        report["ask_on_termination"] = env.config.ask_on_termination
         write_json_atomic(out / f"{method}.json", report)
         reports[method] = report
     markdown, csv_text = results_table(list(reports.values()))
@@ -97,8 +112,9 @@ def run_demo(config: DemoConfig) -> dict:
             f"{meta.get('steps', 0):,} steps): its curves, not this demo's episodes"))
     video = None
     if config.video and {"hardcoded", "when2ask"} <= set(reports):
-        video = _handoff_video(out, reports, config.actor, planner)
-    summary = {"actor": config.actor, "episodes": config.episodes, "table": markdown,
+        video = _handoff_video(out, reports, config, planner)
+    summary = {"actor": config.actor, "skill_rules": rules, "episodes": config.episodes,
+               "table": markdown,
                "wall_time_s": time.perf_counter() - start, "machine": platform.platform(),
                "planner_warmup_s": warmup, "results_plot": str(results_png),
                "curves": str(curves) if curves else None, "video": video}
@@ -128,23 +144,31 @@ def plot_results(reports: dict[str, dict], path: Path) -> None:
     ax1.set(xticks=x, xticklabels=methods, ylim=(0, 1.05),
             ylabel=f"success ({n} test episodes, 95 % CI)")
     ax1.legend(fontsize=8)
-    ax2.bar(x, [max(reports[m]["summary"]["interactions"]["mean"], 1e-2) for m in methods],
+    ax2.bar(x, [reports[m]["summary"]["interactions"]["mean"] for m in methods],
             color="tab:red")
-    ax2.set(xticks=x, xticklabels=methods, yscale="log", ylabel="interactions / episode")
+    # symlog: linear near 0, so Never's 0 interactions is drawn as 0, log above (Always asks
+    # at every step)
+    ax2.set(xticks=x, xticklabels=methods, ylabel="interactions / episode")
+    ax2.set_yscale("symlog", linthresh=1.0)
+    ax2.set_ylim(bottom=0)
     fig.suptitle("this demo's evaluation episodes", fontsize=9)
     fig.tight_layout()
     save_figure_atomic(fig, path)
 
 
-def _handoff_video(out: Path, reports: dict, actor: str, planner) -> dict:
+def _handoff_video(out: Path, reports: dict, config: DemoConfig, planner) -> dict:
     chosen = pick_handoff_failure(reports["hardcoded"]["episodes"],
                                   reports["when2ask"]["episodes"])
     h = chosen or reports["hardcoded"]["episodes"][0]
-    when2ask = WhenToAskMediator(shipped_policy("when2ask", actor))
-    env = MediatorEnv(planner.plan, MediatorConfig(split="test", **mediator_sizes(when2ask.meta)),
-                      skills=make_actor(actor))
+    when2ask = WhenToAskMediator(shipped_policy("when2ask", config.actor))
+    nav_gate, pick_gate = skill_rule_gates(config.skill_rules)
+    env = MediatorEnv(planner.plan, MediatorConfig(split="test", ask_on_termination=True,
+                                                   **mediator_sizes(when2ask.meta)),
+                      skills=make_actor(config.actor, nav_stop_gate=nav_gate,
+                                        pick_grip_gate=pick_gate))
+    label = f"hardcoded ({h['end']})"
     info = write_handoff_video(out / "handoff.mp4", env, make_policy("hardcoded"), when2ask,
-                               h["seed"], h["spec_index"])
+                               h["seed"], h["spec_index"], left_title=label)
     env.close()
     return {"path": info["video"], "seed": h["seed"], "spec_index": h["spec_index"],
-            "handoff_failure": chosen is not None}
+            "handoff_failure": chosen is not None, "hardcoded_end": h["end"]}

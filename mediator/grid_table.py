@@ -23,7 +23,7 @@ PAPER_TABLE1 = {
     "moving-obstacle": {"hardcoded": (2.29, 82.36, 0.43), "always": (39.49, 39.49, 0.94),
                         "random": (20.70, 44.90, 0.93), "when2ask": (6.94, 48.63, 0.92)},
 }
-METHOD_ORDER = ("hardcoded", "always", "random", "when2ask")
+METHOD_ORDER = ("hardcoded", "always", "random", "onchange", "when2ask")
 
 
 def grid_table(reports: list[dict]) -> str:

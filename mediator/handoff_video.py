@@ -66,23 +66,28 @@ def side_by_side(left: list[np.ndarray], right: list[np.ndarray]) -> list[np.nda
 
 def pick_handoff_failure(baseline: list[dict], candidate: list[dict]) -> dict | None:
     """The first episode (records of two methods on the same episodes, in order) where the
-    baseline fails after a hand-off (at least two options ran, so an option ended and a later
-    one failed) and the candidate reaches a later stage; None if there is none."""
+    baseline fails and the candidate succeeds (Stage3), else the first where the baseline
+    fails and the candidate reaches a later stage; None if there is neither."""
     stage = lambda r: r["stage1"] + r["stage2"] + r["stage3"]  # noqa: E731
+    later = None
     for b, c in zip(baseline, candidate, strict=True):
         if (b["seed"], b["spec_index"]) != (c["seed"], c["spec_index"]):
             raise ValueError(f"records differ in episode: {b['seed']}/{b['spec_index']} vs "
                              f"{c['seed']}/{c['spec_index']}")
-        if not b["stage3"] and b["interactions"] >= 2 and stage(c) > stage(b):
+        if not b["stage3"] and c["stage3"]:
             return b
-    return None
+        if later is None and not b["stage3"] and stage(c) > stage(b):
+            later = b
+    return later
 
 
 def write_handoff_video(path: Path, env: MediatorEnv, left: AskingPolicy, right: AskingPolicy,
-                        seed: int, spec_index: int, stride: int = 2) -> dict:
+                        seed: int, spec_index: int, stride: int = 2,
+                        left_title: str | None = None) -> dict:
     """Records both policies on the same episode and writes the side-by-side mp4."""
     fps = max(1, round(env.env.config.control_hz / stride))
-    a, rec_a = record_episode(env, left, seed, spec_index, stride, title=left.name, hold=fps)
+    a, rec_a = record_episode(env, left, seed, spec_index, stride,
+                              title=left_title or left.name, hold=fps)
     b, rec_b = record_episode(env, right, seed, spec_index, stride, title=right.name, hold=fps)
     write_mp4(path, side_by_side(a, b), fps)
     return {"video": str(path), "seed": seed, "spec_index": spec_index,

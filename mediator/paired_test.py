@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from math import comb
+from math import comb, sqrt
 
 
 def mcnemar_exact(only_a: int, only_b: int) -> float:
@@ -34,3 +34,15 @@ def paired_test(a: list[dict], b: list[dict], key: str = "stage3") -> dict:
         only_b += bool(rb[key]) and not ra[key]
     return {"key": key, "episodes": len(a), "only_a": only_a, "only_b": only_b,
             "p_value": mcnemar_exact(only_a, only_b)}
+
+
+def paired_difference(a: list[dict], b: list[dict], key: str = "stage3") -> dict:
+    """A's rate minus B's on the same episodes, with a 95 % Wald interval that uses the
+    pairing (only the discordant episodes vary): {"diff", "ci95", "only_a", "only_b", n}."""
+    test = paired_test(a, b, key)
+    n, x, y = test["episodes"], test["only_a"], test["only_b"]
+    if n == 0:
+        raise ValueError("no episodes to compare")
+    diff = (x - y) / n
+    se = sqrt(max(0.0, x + y - (x - y) ** 2 / n)) / n
+    return {**test, "diff": diff, "ci95": (diff - 1.96 * se, diff + 1.96 * se)}

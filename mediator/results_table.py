@@ -5,11 +5,17 @@ from __future__ import annotations
 import csv
 import io
 import json
+from collections import Counter
 from pathlib import Path
 
 from when2ask_manip.mediator.paired_test import paired_test
 
-REFERENCE = "hardcoded"  # the paired test compares each method with this one, on Stage3
+# The paired test compares each method with these, on Stage3: Hard-coded (the paper's
+# reference) and OnChange (the cheap rule a learned policy must beat).
+REFERENCES = ("hardcoded", "onchange")
+REFERENCE = REFERENCES[0]
+# The baselines whose union is the best-of headroom row (rules, no lookahead, no training).
+BEST_OF_METHODS = ("hardcoded", "always", "random", "onchange")
 
 
 SUMMARY_KEYS = ("stage1_success", "stage2_success", "stage3_success", "interactions", "steps",
@@ -63,72 +69,134 @@ def row_labels(reports: list[dict]) -> list[str]:
     return out
 
 
+def best_of(reports: list[dict]) -> dict | None:
+    """The best-of headroom row: an episode reaches a stage if any baseline's run of it did
+    (BEST_OF_METHODS present among `reports`, matched by seed and spec). None with fewer than
+    two such reports. Interactions are not a method's here: the row carries none."""
+    runs = [r for r in reports if r["method"] in BEST_OF_METHODS]
+    if len(runs) < 2:
+        return None
+    keys = [_episode_key(e) for e in runs[0]["episodes"]]
+    by_run = [{_episode_key(e): e for e in r["episodes"]} for r in runs]
+    keys = [k for k in keys if all(k in m for m in by_run)]
+    episodes = []
+    for k in keys:
+        rec = {"seed": k[0], "spec_index": k[1], "interactions": 0.0, "steps": 0.0,
+               "llm_wall_s": 0.0}
+        for stage in ("stage1", "stage2", "stage3"):
+            rec[stage] = any(bool(m[k][stage]) for m in by_run)
+        episodes.append(rec)
+    from when2ask_manip.mediator.evaluate import summarize_episodes
+
+    return {"method": "best-of", "episodes": episodes, "summary": summarize_episodes(episodes),
+            "of": [r["method"] for r in runs], "skill_rules": runs[0].get("skill_rules")}
+
+
+def _episode_key(e: dict) -> tuple:
+    return e["seed"], e.get("spec_index")
+
+
+def matched(a: list[dict], b: list[dict]) -> tuple[list[dict], list[dict]]:
+    """The episodes two evaluations share (by seed and spec), in a's order."""
+    index = {_episode_key(e): e for e in b}
+    pairs = [(e, index[_episode_key(e)]) for e in a if _episode_key(e) in index]
+    return [x for x, _ in pairs], [y for _, y in pairs]
+
+
 def results_table(reports: list[dict]) -> tuple[str, str]:
     """(Markdown, CSV) with one row per method: Stage1/2/3 success with 95 % intervals,
-    interactions, steps and LLM wall time per episode; with a Hard-coded report among them on
-    the same episodes, also each method's McNemar exact p-value on Stage3 against it."""
+    interactions, steps and LLM wall time per episode; with Hard-coded (and OnChange) among
+    them, each method's McNemar exact p-value on Stage3 against each, on the episodes both
+    ran; with two or more baselines, the best-of headroom row."""
+    union = best_of(reports)
+    if union is not None and not any(r["method"] == "best-of" for r in reports):
+        reports = [*reports, union]
     header = ["method", "episodes", "Stage1", "Stage2", "Stage3", "interactions", "steps",
               "LLM s/episode"]
-    reference = next((r for r in reports if r["method"] == REFERENCE), None)
-    if reference is not None:
-        header.append(f"Stage3 p vs {REFERENCE}")
+    refs = [next((r for r in reports if r["method"] == m), None) for m in REFERENCES]
+    refs = [(m, r) for m, r in zip(REFERENCES, refs, strict=True) if r is not None]
+    header += [f"Stage3 p vs {m}" for m, _ in refs]
     rows = []
     for r, label in zip(reports, row_labels(reports), strict=True):
         s = r["summary"]
+        headroom = r["method"] == "best-of"
         row = [label, str(len(r["episodes"])), _rate(s, "stage1_success"),
                _rate(s, "stage2_success"), _rate(s, "stage3_success"),
-               f"{s['interactions']['mean']:.2f}", f"{s['steps']['mean']:.0f}",
-               f"{s['llm_wall_s']['mean']:.2f}"]
-        if reference is not None:
-            row.append(_p_value(r, reference))
+               "–" if headroom else f"{s['interactions']['mean']:.2f}",
+               "–" if headroom else f"{s['steps']['mean']:.0f}",
+               "–" if headroom else f"{s['llm_wall_s']['mean']:.2f}"]
+        row += [_p_value(r, ref) for _, ref in refs]
         rows.append(row)
     md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     md += ["| " + " | ".join(row) + " |" for row in rows]
+    rules = sorted({str(r.get("skill_rules")) for r in reports if r.get("skill_rules")})
     md += ["", "Brackets: 95 % Wilson intervals over the episodes."
-           + (f" p: McNemar's exact test on Stage3 against {REFERENCE} on the same episodes "
-              "(episodes only this method / only the reference reached Stage3)."
-              if reference is not None else "")]
-    return "\n".join(md), _csv(reports, reference)
+           + (f" Skill regime: {', '.join(rules)}." if rules else "")
+           + (" best-of: an episode counts if any of "
+              f"{', '.join(union['of'])} reached the stage in it (a headroom row, not a "
+              "method)." if union is not None else "")
+           + (f" p: McNemar's exact test on Stage3 against {' and '.join(m for m, _ in refs)} "
+              "on the episodes both ran (episodes only this method / only the reference "
+              "reached Stage3)." if refs else "")]
+    return "\n".join(md), _csv(reports, refs)
 
 
-def _csv(reports: list[dict], reference: dict | None) -> str:
+def _csv(reports: list[dict], refs: list[tuple[str, dict]]) -> str:
     """The same table with every number in its own column (rates in [0, 1])."""
-    header = ["method", "episodes"]
+    header = ["method", "episodes", "skill_rules"]
     for k in (1, 2, 3):
         header += [f"stage{k}", f"stage{k}_ci95_low", f"stage{k}_ci95_high"]
     header += ["interactions", "steps", "llm_s_per_episode"]
-    if reference is not None:
-        header += [f"stage3_p_vs_{REFERENCE}", "stage3_only_this", f"stage3_only_{REFERENCE}"]
+    for m, _ in refs:
+        header += [f"stage3_p_vs_{m}", f"stage3_only_this_vs_{m}", f"stage3_only_{m}"]
     buf = io.StringIO()
     writer = csv.writer(buf)
     writer.writerow(header)
     for r, label in zip(reports, row_labels(reports), strict=True):
         s = r["summary"]
-        row: list = [label, len(r["episodes"])]
+        row: list = [label, len(r["episodes"]), r.get("skill_rules", "")]
         for k in (1, 2, 3):
             rate = s[f"stage{k}_success"]
             row += [rate["mean"], *rate["ci95"]]
-        row += [s["interactions"]["mean"], s["steps"]["mean"], s["llm_wall_s"]["mean"]]
-        if reference is not None:
-            test = None
-            if r is not reference:
-                try:
-                    test = paired_test(r["episodes"], reference["episodes"])
-                except ValueError:
-                    test = None
+        if r["method"] == "best-of":
+            row += ["", "", ""]
+        else:
+            row += [s["interactions"]["mean"], s["steps"]["mean"], s["llm_wall_s"]["mean"]]
+        for _, ref in refs:
+            test = _test(r, ref)
             row += ["", "", ""] if test is None else [test["p_value"], test["only_a"],
                                                        test["only_b"]]
         writer.writerow(row)
     return buf.getvalue()
 
 
+def _test(report: dict, reference: dict) -> dict | None:
+    if report is reference:
+        return None
+    a, b = matched(report["episodes"], reference["episodes"])
+    if not a:
+        return None
+    return paired_test(a, b)
+
+
 def _p_value(report: dict, reference: dict) -> str:
-    """McNemar's exact p on Stage3 (the same episodes), '-' for the reference itself or
-    for evaluations of other episodes."""
+    """McNemar's exact p on Stage3 (the episodes both ran), '-' for the reference itself,
+    'n/a' for evaluations of other episodes."""
     if report is reference:
         return "-"
-    try:
-        test = paired_test(report["episodes"], reference["episodes"])
-    except ValueError:
+    test = _test(report, reference)
+    if test is None:
         return "n/a (other episodes)"
-    return f"{test['p_value']:.3g} ({test['only_a']} vs {test['only_b']})"
+    shared = "" if test["episodes"] == len(report["episodes"]) == len(reference["episodes"]) \
+        else f", {test['episodes']} shared"
+    return f"{test['p_value']:.3g} ({test['only_a']} vs {test['only_b']}{shared})"
+
+
+def ends_table(reports: dict[str, dict]) -> str:
+    """Episode ends (success, each option's time-out, a drop, ...) per method."""
+    counts = {m: Counter(e["end"] for e in r["episodes"]) for m, r in reports.items()}
+    ends = sorted({e for c in counts.values() for e in c}, key=lambda e: (e != "success", e))
+    lines = ["| end | " + " | ".join(counts) + " |", "|---" * (len(counts) + 1) + "|"]
+    lines += [f"| {end} | " + " | ".join(str(c[end]) for c in counts.values()) + " |"
+              for end in ends]
+    return "\n".join(lines)

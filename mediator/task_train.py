@@ -31,6 +31,8 @@ class TrainTaskConfig:
     checkpoint_every: int = 8192  # steps between atomic checkpoints
     resume: bool = False  # continue from out_dir/last.zip
     torch_threads: int = 1  # torch threads (PPO and the planner)
+    ask_on_termination: bool = True  # ask whenever the running option's termination test
+    # passes (the authors' code); the policy learns the asks in between
 
     def __post_init__(self) -> None:
         for name in ("total_steps", "num_envs", "n_steps", "batch_size", "n_epochs",
@@ -46,7 +48,8 @@ def make_task_env(task: MediatorTask, planner, config: TrainTaskConfig):
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    mediator = TaskMediatorConfig(penalty=config.penalty)
+    mediator = TaskMediatorConfig(penalty=config.penalty,
+                                  ask_on_termination=config.ask_on_termination)
     return DummyVecEnv([lambda: Monitor(TaskMediatorEnv(task, planner, mediator))
                         for _ in range(config.num_envs)])
 

@@ -13,7 +13,7 @@ from tqdm import tqdm
 from when2ask_manip.atomic import save_figure_atomic, write_atomic
 from when2ask_manip.mediator.methods import LEARNED, RUN_FILES
 from when2ask_manip.paths import git_sha
-from when2ask_manip.skills.names import ACTORS
+from when2ask_manip.skills.names import ACTORS, SKILL_RULE, skill_rule_gates
 
 
 @dataclass(frozen=True)
@@ -42,12 +42,16 @@ class TrainMediatorConfig:
     # elapsed share of its time limit (MediatorConfig.option_status)
     init_from: str = ""  # start from this policy's weights (asking_policy.pt or a PPO .zip);
     # inputs it lacks (e.g. the option status) start with zero weight
+    ask_on_termination: bool = True  # ask whenever the running option's termination test
+    # passes (the authors' code); the policy learns the asks in between (when2ask only)
+    skill_rules: str = SKILL_RULE  # the learned skills' regime: gated or network
 
     def __post_init__(self) -> None:
         if self.method not in LEARNED:
             raise ValueError(f"method={self.method!r} is not allowed; use one of {LEARNED}")
         if self.actor not in ACTORS:
             raise ValueError(f"actor={self.actor!r} is not allowed; use one of {ACTORS}")
+        skill_rule_gates(self.skill_rules)
         self.engine()  # names a bad num_envs, workers or threads
 
     def engine(self):
@@ -68,11 +72,14 @@ def make_training_env(config: TrainMediatorConfig):
     mediator = MediatorConfig(penalty=config.penalty, split="train",
                               depth_size=config.depth_size, render_size=config.render_size,
                               mode="options" if never else "ask",
-                              option_status=config.option_status)
+                              option_status=config.option_status,
+                              ask_on_termination=config.ask_on_termination and not never)
+    nav_gate, pick_gate = skill_rule_gates(config.skill_rules)
     # SB3 reseeds it with PPO's seed (episode k of env training: reset seed seed + k).
     return VecMediatorEnv(None if never else planner.plan, mediator, actor=config.actor,
                           engine=config.engine(), seed=config.seed,
-                          plan_many=None if never else planner.plan_many)
+                          plan_many=None if never else planner.plan_many,
+                          nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
 
 
 def train_mediator(config: TrainMediatorConfig) -> dict:

@@ -11,6 +11,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from when2ask_manip.mediator.engine_lanes import EngineLanes
 from when2ask_manip.mediator.env import (
     ASK,
     OPTIONS,
@@ -141,7 +142,7 @@ class _Track:
     pending: tuple[int, Reset] | None = None  # the next episode, drawn at this one's first step
 
 
-class VecMediatorEnv(VecEnv):
+class VecMediatorEnv(EngineLanes, VecEnv):
     """N MediatorEnvs with the stable-baselines3 VecEnv interface (SB3's PPO trains on it as
     it is): the same observation, action, reward and info as MediatorEnv, auto-reset at an
     episode's end (info["terminal_observation"], info["episode_record"]).
@@ -267,54 +268,6 @@ class VecMediatorEnv(VecEnv):
                     if self._tracks[k].active:
                         policy.reset(self._tracks[k].reset[0], slot=k)
         return [records[i] for i in range(len(schedule))]
-
-    # ------------------------------------------------------------- lanes (the oracle's)
-    def start_episodes(self, resets: dict[int, Reset]) -> dict[int, dict]:
-        """Starts the given episode in each named env, outside any schedule: {env: info}.
-        With an empty schedule (`self.clear_schedule()`) an ended env then waits idle."""
-        out = self._call("reset", {k: (r,) for k, r in resets.items()})
-        for k, (_, info, facts, actor_obs) in out.items():
-            self._begin(k, (-1, resets[k]), info, facts)
-            self._tracks[k].obs = actor_obs
-            self._tracks[k].active = True
-        return {k: self._tracks[k].info for k in resets}
-
-    def clear_schedule(self) -> None:
-        """No further episodes: an env whose episode ends stays idle until told otherwise."""
-        self._episodes = iter(())
-
-    def step_envs(self, actions: dict[int, int]) -> dict[int, tuple]:
-        """One mediator step of the named envs only: {env: (obs, reward, done, info)}."""
-        return self._step_slots(actions)
-
-    def track(self, k: int) -> tuple[Option | None, dict, list[str]]:
-        """Env k's running option, last info and facts (the main process's copy)."""
-        t = self._tracks[k]
-        return t.option, t.info, t.facts
-
-    def snapshot(self, slots: Sequence[int]) -> dict[int, dict]:
-        """The whole state of each named env's episode (the worker's MediatorCore, this
-        process's bookkeeping and learned-skill states): restore() puts it into any env."""
-        cores = self._call("snapshot", {k: () for k in slots})
-        out = {}
-        for k in slots:
-            t = self._tracks[k]
-            out[k] = {"core": cores[k], "option": t.option, "info": dict(t.info),
-                      "facts": list(t.facts), "reset": t.reset, "llm_wall": t.llm_wall,
-                      "actor": None if self.actor is None else self.actor.get_slot(k)}
-        return out
-
-    def restore(self, states: dict[int, dict]) -> None:
-        """Puts snapshot() states into the named envs (each into any env)."""
-        out = self._call("restore", {k: (s["core"],) for k, s in states.items()})
-        for k, s in states.items():
-            t = self._tracks[k]
-            t.option, t.info, t.facts = s["option"], dict(s["info"]), list(s["facts"])
-            t.reset, t.llm_wall, t.pending, t.active = s["reset"], s["llm_wall"], None, True
-            t.obs = out[k][1]
-            t.start = time.perf_counter()
-            if self.actor is not None:
-                self.actor.set_slot(k, s["actor"])
 
     # -------------------------------------------------------------------------- internals
     def _next_reset(self) -> tuple[int, Reset] | None:

@@ -5,22 +5,11 @@ method loses end (a Markdown table)."""
 from __future__ import annotations
 
 import argparse
-from collections import Counter
 from pathlib import Path
 
 from when2ask_manip.atomic import write_text_atomic
 from when2ask_manip.mediator.asks import plot_ask_rates
-from when2ask_manip.mediator.results_table import load_report
-
-
-def ends_table(reports: dict[str, dict]) -> str:
-    """Episode ends (success, each option's time-out, a drop, ...) per method."""
-    counts = {m: Counter(e["end"] for e in r["episodes"]) for m, r in reports.items()}
-    ends = sorted({e for c in counts.values() for e in c}, key=lambda e: (e != "success", e))
-    lines = ["| end | " + " | ".join(counts) + " |", "|---" * (len(counts) + 1) + "|"]
-    lines += [f"| {end} | " + " | ".join(str(c[end]) for c in counts.values()) + " |"
-              for end in ends]
-    return "\n".join(lines)
+from when2ask_manip.mediator.results_table import ends_table, load_report
 
 
 def main() -> None:

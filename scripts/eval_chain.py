@@ -6,16 +6,11 @@ import argparse
 import json
 from pathlib import Path
 
+from when2ask_manip.cli.args import add_skill_rules_arg, skill_gates
 from when2ask_manip.mediator.env import MediatorConfig
 from when2ask_manip.mediator.evaluate import evaluate_chain, fixed_order_plan
 from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
 from when2ask_manip.skills.actor import ACTORS
-from when2ask_manip.skills.names import (
-    NAV_STOP_GATE,
-    NAV_STOP_GATES,
-    PICK_GRIP_GATE,
-    PICK_GRIP_GATES,
-)
 from when2ask_manip.specs import SPLIT_SIZES, write_json_atomic
 
 
@@ -34,15 +29,11 @@ def main() -> None:
     parser.add_argument("--checkpoint", action="append", default=[], metavar="SKILL=PATH",
                         help="learned: this file for that skill instead of the shipped one "
                              "(repeatable), e.g. navigate=runs/cand/skill_navigate.pt")
-    parser.add_argument("--nav-stop-gate", default=NAV_STOP_GATE, choices=NAV_STOP_GATES,
-                        help="learned Navigate: also stop where this rule holds (eval-skill "
-                             "--help says each)")
-    parser.add_argument("--pick-grip-gate", default=PICK_GRIP_GATE, choices=PICK_GRIP_GATES,
-                        help="learned Pick: also close the grip where this rule holds "
-                             "(eval-skill --help says each)")
+    add_skill_rules_arg(parser, gate_flags=True)
     parser.add_argument("--out", type=Path, default=None,
                         help="default: results/<actor>_chain.json")
     args = parser.parse_args()
+    nav_gate, pick_gate = skill_gates(args)
     checkpoints = {}
     for item in args.checkpoint:
         skill, sep, path = item.partition("=")
@@ -55,15 +46,16 @@ def main() -> None:
                          MediatorConfig(split=args.split, depth_size=args.depth_size),
                          actor=args.actor, checkpoints=checkpoints or None,
                          engine=EngineConfig(args.num_envs, args.workers, args.torch_threads),
-                         nav_stop_gate=args.nav_stop_gate, pick_grip_gate=args.pick_grip_gate)
+                         nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
     try:
         summary = evaluate_chain(env, n, args.seed)
     finally:
         env.close()
     summary = {"split": args.split, "actor": args.actor, "depth_size": args.depth_size,
                "checkpoints": {k: str(v) for k, v in checkpoints.items()},
-               "nav_stop_gate": args.nav_stop_gate if args.actor == "learned" else "none",
-               "pick_grip_gate": args.pick_grip_gate if args.actor == "learned" else "none",
+               "skill_rules": args.skill_rules if args.actor == "learned" else "scripted",
+               "nav_stop_gate": nav_gate if args.actor == "learned" else "none",
+               "pick_grip_gate": pick_gate if args.actor == "learned" else "none",
                **summary}
     write_json_atomic(out, summary)
     print(json.dumps({k: v for k, v in summary.items() if k != "per_episode"}, indent=1))

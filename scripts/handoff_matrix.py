@@ -11,12 +11,14 @@ from pathlib import Path
 from tqdm import tqdm
 
 from when2ask_manip.atomic import write_json_atomic, write_text_atomic
+from when2ask_manip.cli.args import add_skill_rules_arg, skill_gates
 from when2ask_manip.mediator.env import MediatorConfig
 from when2ask_manip.mediator.evaluate import evaluate_chain, fixed_order_plan
 from when2ask_manip.mediator.handoff import handoff_matrix, matrix_markdown
 from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
 from when2ask_manip.skills.actor import ACTORS, shipped_skill_checkpoint
 from when2ask_manip.skills.evaluate import evaluate_skill
+from when2ask_manip.skills.names import SKILL_RULE
 from when2ask_manip.skills.skill_env import SKILLS
 
 
@@ -37,17 +39,22 @@ def _cached(path: Path, make, episodes: int) -> dict:
 def _skill_report(args: argparse.Namespace, actor: str, skill: str) -> dict:
     who = "scripted" if actor == "scripted" else shipped_skill_checkpoint(skill)
     with tqdm(total=args.skill_episodes, desc=f"{actor} {skill}", unit="ep") as bar:
+        nav_gate, pick_gate = skill_gates(args)
         return evaluate_skill(skill, who, args.skill_episodes, args.seed,
                               threads=args.torch_threads, num_envs=args.num_envs,
-                              workers=args.workers, progress=lambda _: bar.update())
+                              workers=args.workers, progress=lambda _: bar.update(),
+                              nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
 
 
 def _chain_report(args: argparse.Namespace, actor: str) -> dict:
+    nav_gate, pick_gate = skill_gates(args)
     env = VecMediatorEnv(fixed_order_plan, MediatorConfig(
         split="test", depth_size=args.chain_depth_size), actor=actor,
-        engine=EngineConfig(args.num_envs, args.workers, args.torch_threads))
+        engine=EngineConfig(args.num_envs, args.workers, args.torch_threads),
+        nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
     try:
         return {"actor": actor, "depth_size": args.chain_depth_size,
+                "skill_rules": args.skill_rules if actor == "learned" else "scripted",
                 **evaluate_chain(env, args.chain_episodes, args.seed)}
     finally:
         env.close()
@@ -67,16 +74,20 @@ def main() -> None:
     parser.add_argument("--out-dir", type=Path, default=Path("results/handoff"))
     parser.add_argument("--skip-own-start", nargs="*", default=[], choices=SKILLS,
                         help="skills whose own-start evaluation is not run (their cells: n 0)")
+    add_skill_rules_arg(parser)
     args = parser.parse_args()
     matrices = {}
     for actor in args.actors:
-        reports = {skill: _cached(args.out_dir / f"{actor}_{skill}.json",
+        # the learned files of another regime than the default carry its name
+        tag = actor if actor == "scripted" or args.skill_rules == SKILL_RULE \
+            else f"{actor}_{args.skill_rules}"
+        reports = {skill: _cached(args.out_dir / f"{tag}_{skill}.json",
                                   lambda a=actor, k=skill: _skill_report(args, a, k),
                                   args.skill_episodes)
                    for skill in SKILLS if skill not in args.skip_own_start}
-        chain = _cached(args.out_dir / f"{actor}_chain.json",
+        chain = _cached(args.out_dir / f"{tag}_chain.json",
                         lambda a=actor: _chain_report(args, a), args.chain_episodes)
-        matrices[actor] = handoff_matrix(chain["per_episode"], reports)
+        matrices[tag] = handoff_matrix(chain["per_episode"], reports)
     write_json_atomic(args.out_dir / "matrix.json", matrices)
     markdown = matrix_markdown(matrices)
     write_text_atomic(args.out_dir / "matrix.md", markdown + "\n")

@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.cli.args import add_skill_rules_arg, skill_gates
 from when2ask_manip.mediator.baselines import HardCodedMediator
 from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
 from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
@@ -33,18 +34,21 @@ def main() -> None:
     parser.add_argument("--num-envs", type=int, default=8, help="envs of the search")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("results/handoff.mp4"))
+    add_skill_rules_arg(parser)
     args = parser.parse_args()
+    nav_gate, pick_gate = skill_gates(args)
     planner = Planner(PlannerConfig())
     left = HardCodedMediator()
     right = WhenToAskMediator(args.checkpoint or shipped_policy("when2ask", args.actor))
-    mediator = MediatorConfig(split="test", **mediator_sizes(right.meta))
+    mediator = MediatorConfig(split="test", ask_on_termination=True, **mediator_sizes(right.meta))
     if args.spec is not None:
         seed, spec = (args.spec if args.seed is None else args.seed), args.spec
     else:
         venv = VecMediatorEnv(planner.plan, mediator, actor=args.actor,
                               engine=EngineConfig(min(args.num_envs, args.search),
                                                   args.workers),
-                              plan_many=planner.plan_many)
+                              plan_many=planner.plan_many, nav_stop_gate=nav_gate,
+                              pick_grip_gate=pick_gate)
         try:
             runs = [evaluate(venv, p, args.search, 0)["episodes"] for p in (left, right)]
         finally:
@@ -55,10 +59,12 @@ def main() -> None:
                              "after a hand-off and When2Ask gets further; pass --spec to "
                              "render one anyway")
         seed, spec = found["seed"], found["spec_index"]
-    env = MediatorEnv(planner.plan, mediator, skills=make_actor(args.actor))
+    env = MediatorEnv(planner.plan, mediator, skills=make_actor(
+        args.actor, nav_stop_gate=nav_gate, pick_grip_gate=pick_gate))
     report = write_handoff_video(args.out, env, left, right, seed, spec, args.stride)
     env.close()
-    write_json_atomic(args.out.with_suffix(".json"), {**report, "actor": args.actor})
+    write_json_atomic(args.out.with_suffix(".json"), {**report, "actor": args.actor,
+                                                       "skill_rules": args.skill_rules})
     print(json.dumps({k: report[k] for k in ("video", "seed", "spec_index")}))
 
 

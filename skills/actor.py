@@ -10,7 +10,7 @@ from when2ask_manip.skills.base import Skill
 from when2ask_manip.skills.checkpoint import load_skill_policy
 from when2ask_manip.skills.experts import scripted_skill
 from when2ask_manip.skills.learned import LearnedSkill
-from when2ask_manip.skills.names import ACTORS
+from when2ask_manip.skills.names import ACTORS, NAV_STOP_GATE, PICK_GRIP_GATE
 from when2ask_manip.skills.policy import SkillPolicy
 from when2ask_manip.skills.skill_env import SKILLS, skill_of
 
@@ -22,16 +22,19 @@ def shipped_skill_checkpoint(skill: str) -> Path:
     return assets_dir() / "checkpoints" / f"skill_{skill}.pt"
 
 
-def make_actor(kind: str = "scripted", checkpoints: dict[str, Path] | None = None
+def make_actor(kind: str = "scripted", checkpoints: dict[str, Path] | None = None,
+               nav_stop_gate: str = NAV_STOP_GATE, pick_grip_gate: str = PICK_GRIP_GATE
                ) -> dict[Option, Skill]:
     """A Skill for every option: the scripted experts, or learned policies (the shipped
-    checkpoints unless `checkpoints` maps a skill name to another file)."""
+    checkpoints unless `checkpoints` maps a skill name to another file) with the given
+    gates (skills.learned.SkillStepper)."""
     if kind not in ACTORS:
         raise ValueError(f"actor={kind!r} is not allowed; use one of {ACTORS}")
     if kind == "scripted":
         return {o: scripted_skill(o) for o in Option}
     policies, _ = load_learned_policies(checkpoints)
-    return {o: LearnedSkill(policies[skill_of(o)], skill_of(o), o) for o in Option}
+    return {o: LearnedSkill(policies[skill_of(o)], skill_of(o), o, nav_stop_gate=nav_stop_gate,
+                            pick_grip_gate=pick_grip_gate) for o in Option}
 
 
 def load_learned_policies(checkpoints: dict[str, Path] | None = None

@@ -23,7 +23,8 @@ def test_demo_compares_methods_and_writes_table_and_video(tmp_path, capsys):
         report = json.loads((out / f"{method}.json").read_text())
         assert len(report["episodes"]) == 1 and report["actor"] == "scripted"
         assert report["summary"]["interactions"]["mean"] == report["episodes"][0]["interactions"]
-    assert (out / "table.csv").read_text().startswith("method,episodes,stage1,stage1_ci95_low")
+    assert (out / "table.csv").read_text().startswith(
+        "method,episodes,skill_rules,stage1,stage1_ci95_low")
     summary = json.loads((out / "results.json").read_text())
     frames = iio.imread(summary["video"]["path"], index=None)
     assert frames.shape[-1] == 3 and frames.shape[2] == 2 * 640  # two episodes side by side
@@ -48,6 +49,41 @@ def test_demo_defaults_to_the_learned_skills_and_their_asking_policy(tmp_path, c
     summary = json.loads((out / "results.json").read_text())
     assert summary["actor"] == "learned"
     assert iio.imread(summary["video"]["path"], index=None).shape[2] == 2 * 640
+
+
+@pytest.mark.parametrize("argv", [
+    ["demo"], ["evaluate"], ["eval-skill"], ["train-mediator"]])
+def test_every_learned_actor_command_takes_the_skill_regime(argv, capsys):
+    with pytest.raises(SystemExit):
+        main([*argv, "--help"])
+    assert "--skill-rules" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("script", ["eval_chain.py", "render_handoff.py", "handoff_matrix.py"])
+def test_every_learned_actor_script_takes_the_skill_regime(script):
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "scripts" / script
+    proc = subprocess.run([sys.executable, str(path), "--help"], capture_output=True, text=True)
+    assert proc.returncode == 0 and "--skill-rules" in proc.stdout
+
+
+def test_skill_regimes_name_their_gates_and_refuse_others():
+    from when2ask_manip.skills.names import skill_rule_gates
+
+    assert skill_rule_gates("gated") == ("halt", "auto")
+    assert skill_rule_gates("network") == ("none", "none")
+    with pytest.raises(ValueError, match="skill_rules='habitat'.*gated"):
+        skill_rule_gates("habitat")
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--actor", "scripted", "--episodes", "1"], "needs --actor learned"),
+    (["--task", "minigrid-simple-door-key"], "Pick&Place only"),
+])
+def test_the_oracle_refuses_the_scripted_actor_and_minigrid(argv, message, capsys):
+    assert main(["evaluate", "--method", "oracle", *argv]) == 2
+    assert message in capsys.readouterr().err
 
 
 def test_render_scene(tmp_path):
@@ -78,6 +114,7 @@ def test_argparse_rejects(argv):
     (["table", "x.json", "--csv", "t.txt"], "allowed: .csv"),
     (["plan", "--threads", "-2"], "argument --threads: -2 is not a positive int"),
     (["evaluate", "--method", "hardcoded", "--torch-threads", "0"], "--torch-threads: 0"),
+    (["evaluate", "--method", "onchange", "--skill-rules", "habitat"], "invalid choice"),
 ])
 def test_bad_values_and_output_paths_are_refused_before_any_work(argv, message, capsys):
     with pytest.raises(SystemExit) as err:

@@ -59,7 +59,8 @@ def test_table_reports_each_methods_p_value_against_hardcoded():
     rows = list(csv.DictReader(csv_text.splitlines()))
     assert rows[1]["method"] == "when2ask" and float(rows[1]["stage3"]) == 1.0
     assert float(rows[1]["stage3_p_vs_hardcoded"]) == 0.03125
-    assert (rows[1]["stage3_only_this"], rows[1]["stage3_only_hardcoded"]) == ("6", "0")
+    assert (rows[1]["stage3_only_this_vs_hardcoded"],
+            rows[1]["stage3_only_hardcoded"]) == ("6", "0")
     assert rows[0]["stage3_p_vs_hardcoded"] == "" and float(rows[0]["stage3_ci95_high"]) == 1.0
 
 
@@ -72,3 +73,36 @@ def test_rows_of_one_method_are_told_apart_by_their_checkpoint():
                {"method": "when2ask"}]
     assert row_labels(reports) == ["hardcoded", "when2ask (seed1)", "when2ask (seed2)",
                                    "when2ask (#4)"]
+
+
+def _report(method, stages, interactions=4):
+    from when2ask_manip.mediator.evaluate import summarize_episodes
+
+    eps = [{"seed": k, "spec_index": k, "stage1": s >= 1, "stage2": s >= 2, "stage3": s >= 3,
+            "interactions": interactions, "steps": 100, "llm_wall_s": 0.0}
+           for k, s in enumerate(stages)]
+    return {"method": method, "episodes": eps, "summary": summarize_episodes(eps),
+            "skill_rules": "network"}
+
+
+def test_best_of_counts_an_episode_any_baseline_solved_per_stage():
+    from when2ask_manip.mediator.results_table import best_of, results_table
+
+    hc, oc = _report("hardcoded", [3, 0, 1, 0]), _report("onchange", [0, 3, 2, 0])
+    row = best_of([hc, oc, _report("when2ask", [3, 3, 3, 3])])  # a learned method is no part
+    assert row["of"] == ["hardcoded", "onchange"]
+    assert [e["stage3"] for e in row["episodes"]] == [True, True, False, False]
+    assert [e["stage2"] for e in row["episodes"]] == [True, True, True, False]
+    assert best_of([hc]) is None  # one baseline: no union to take
+    md, _ = results_table([hc, oc])
+    assert "| best-of | 4 |" in md and "headroom row" in md and "Skill regime: network" in md
+    assert "Stage3 p vs onchange" in md  # OnChange is a reference beside Hard-coded
+
+
+def test_p_values_pair_only_the_episodes_both_ran():
+    """An oracle run of the first 3 episodes beside a 4-episode Hard-coded run: the paired
+    test uses the 3 shared episodes and says so."""
+    from when2ask_manip.mediator.results_table import results_table
+
+    md, _ = results_table([_report("hardcoded", [0, 0, 0, 3]), _report("oracle", [3, 3, 3])])
+    assert "(3 vs 0, 3 shared)" in md

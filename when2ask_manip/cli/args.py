@@ -57,10 +57,43 @@ def engine_config(args: argparse.Namespace):
                         torch_threads=args.torch_threads)
 
 
-def add_skill_rules_arg(p: argparse.ArgumentParser) -> None:
-    from when2ask_manip.skills.names import SKILL_RULE, SKILL_RULES
+SKILL_RULES_HELP = ("the learned skills' regime: gated (the shipped stop and grip gates beside "
+                    "the networks) or network (no gates: the skills end on their own outputs, "
+                    "as the paper's); default: {default}")
+
+
+def add_skill_rules_arg(p: argparse.ArgumentParser, gate_flags: bool = False) -> None:
+    """--skill-rules; with gate_flags also --nav-stop-gate and --pick-grip-gate, which
+    override the regime's gate of that skill (skill_gates)."""
+    from when2ask_manip.skills.names import (
+        NAV_STOP_GATES,
+        PICK_GRIP_GATES,
+        SKILL_RULE,
+        SKILL_RULES,
+    )
 
     p.add_argument("--skill-rules", default=SKILL_RULE, choices=tuple(SKILL_RULES),
-                   help="the learned skills' regime: gated (the shipped stop and grip gates "
-                        "beside the networks; default) or network (no gates: the skills end on "
-                        "their own outputs, as the paper's)")
+                   help=SKILL_RULES_HELP.format(default=SKILL_RULE))
+    if gate_flags:
+        p.add_argument("--nav-stop-gate", default=None, choices=NAV_STOP_GATES,
+                       help="learned navigate: also stop where this rule holds, instead of the "
+                            "regime's (in_hand: Navigate(table) with the apple in hand; halt: "
+                            "that, and where the sensed test holds with the base commanded "
+                            "still; sensed: wherever the sensed test holds; none: the "
+                            "network's stop output alone)")
+        p.add_argument("--pick-grip-gate", default=None, choices=PICK_GRIP_GATES,
+                       help="learned pick: also close the grip where this rule holds, instead "
+                            "of the regime's (hold: with the apple held, as Habitat masks the "
+                            "release; auto: that, and where the sensed apple is within the "
+                            "grasp radius; none: the network's grip output alone)")
+
+
+def skill_gates(args: argparse.Namespace) -> tuple[str, str]:
+    """(nav_stop_gate, pick_grip_gate): the --skill-rules regime's, each replaced by its
+    explicit flag where one was given."""
+    from when2ask_manip.skills.names import skill_rule_gates
+
+    nav, pick = skill_rule_gates(args.skill_rules)
+    nav = getattr(args, "nav_stop_gate", None) or nav
+    pick = getattr(args, "pick_grip_gate", None) or pick
+    return nav, pick

@@ -14,16 +14,14 @@ from when2ask_manip.cli.args import (
     nonneg_int,
     out_file,
     positive_int,
+    skill_gates,
 )
 from when2ask_manip.cli.planner import add_planner_args, planner_config
 from when2ask_manip.mediator.methods import METHODS
 from when2ask_manip.minigrid.names import TASK_NAMES
 from when2ask_manip.skills.names import (
     ACTORS,
-    NAV_STOP_GATE,
-    NAV_STOP_GATES,
-    PICK_GRIP_GATE,
-    PICK_GRIP_GATES,
+    SKILL_RULE,
     SKILLS,
     skill_rule_gates,
 )
@@ -33,8 +31,11 @@ def _demo(args: argparse.Namespace) -> int:
     from when2ask_manip.mediator.demo import DemoConfig, run_demo
 
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
+    print(f"skill regime: {args.skill_rules if args.actor == 'learned' else 'scripted'} "
+          f"(--skill-rules; the benchmark's default: {SKILL_RULE})")
     summary = run_demo(DemoConfig(episodes=args.episodes, seed=args.seed, out_dir=args.out_dir,
                                   methods=methods, actor=args.actor, video=not args.no_video,
+                                  skill_rules=args.skill_rules,
                                   num_envs=args.num_envs, workers=args.workers,
                                   torch_threads=args.torch_threads))
     print(summary["table"])
@@ -45,8 +46,10 @@ def _demo(args: argparse.Namespace) -> int:
     if summary["curves"]:
         print(f"training curves of the shipped asking policy: {summary['curves']}")
     if summary["video"]:
-        kind = "a hand-off failure" if summary["video"]["handoff_failure"] else \
-            "no hand-off failure found; episode 0"
+        v = summary["video"]
+        kind = (f"Hard-coded fails ({v['hardcoded_end']}) where When2Ask gets further"
+                if v["handoff_failure"] else
+                "no episode where Hard-coded fails and When2Ask gets further; episode 0")
         print(f"video:   {summary['video']['path']} ({kind})")
     return 0
 
@@ -205,6 +208,7 @@ def _eval_skill(args: argparse.Namespace) -> int:
         raise ValueError("--scripted and --random are exclusive: pick one actor")
     actor = ("scripted" if args.scripted else "random" if args.random
              else args.checkpoint or shipped_skill_checkpoint(args.skill))
+    nav_gate, pick_gate = skill_gates(args)
     log = JsonLines(episodes_log_path(args.out)) if args.out else None
     # delay: a bad input fails before the bar would show, and its error stays one line.
     with tqdm(total=args.episodes, desc=f"eval-skill {args.skill}", unit="ep", delay=2) as bar:
@@ -215,11 +219,11 @@ def _eval_skill(args: argparse.Namespace) -> int:
                                     num_envs=args.num_envs, workers=args.workers,
                                     progress=lambda record: (
                                         bar.update(), log is not None and log(record)),
-                                    nav_stop_gate=args.nav_stop_gate,
-                                    pick_grip_gate=args.pick_grip_gate)
+                                    nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
         finally:
             if log is not None:
                 log.close()
+    report["skill_rules"] = args.skill_rules
     lo, hi = report["ci95"]
     print(f"{args.skill} ({report['actor']}): success {report['success_rate']:.1%} "
           f"[{lo:.1%}, {hi:.1%}] over {report['n']} {args.split} episodes, "
@@ -241,9 +245,10 @@ def _evaluate_task(args: argparse.Namespace) -> int:
     from when2ask_manip.mediator.task_evaluate import evaluate_task
 
     task = MiniGridTask.from_name(args.task)
-    if args.method == "never":
-        raise ValueError("--method never is Pick&Place only; MiniGrid's methods are "
-                         "hardcoded, always, random and when2ask (the paper's Table 1)")
+    if args.method in ("never", "oracle"):
+        raise ValueError(f"--method {args.method} is Pick&Place only; MiniGrid's methods are "
+                         "hardcoded, always, random, onchange and when2ask (the paper's "
+                         "Table 1 and the event-triggered baseline)")
     if args.split != "test":
         raise ValueError(f"--split {args.split!r}: MiniGrid tasks evaluate on their 100 test "
                          "seeds only")
@@ -259,9 +264,11 @@ def _evaluate_task(args: argparse.Namespace) -> int:
                          f"its MiniGrid adapter); --backend {planner_cfg.backend!r} / --model "
                          f"{planner_cfg.model!r} are Pick&Place only")
     planner = grid_planner(task, tuned=planner_cfg.tuned, threads=args.torch_threads)
-    env = TaskMediatorEnv(task, planner, TaskMediatorConfig(penalty=args.penalty))
+    env = TaskMediatorEnv(task, planner, TaskMediatorConfig(
+        penalty=args.penalty, ask_on_termination=ask_on_termination_for(args)))
     report = evaluate_task(env, policy, args.episodes, args.seed)
     report["planner"] = planner.describe()
+    report["ask_on_termination"] = env.config.ask_on_termination
     s = report["summary"]
     print(f"{report['task']} {report['method']}: success {s['success']['mean']:.1%}  "
           f"interactions {s['interactions']['mean']:.2f}  steps {s['steps']['mean']:.1f}")
@@ -303,12 +310,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="reset seed of the first episode")
     demo.add_argument("--out-dir", type=Path, default=Path("results/demo"))
     demo.add_argument("--methods", default=",".join(METHODS),
-                      help="comma-separated subset of the five methods")
+                      help="comma-separated subset of the methods (hardcoded, always, random, "
+                           "onchange, never, when2ask)")
     demo.add_argument("--actor", default="learned", choices=ACTORS,
                       help="skills: the shipped learned checkpoints (default; they fail inside "
                       "options and at some hand-offs) or the scripted experts (they hand over "
                       "perfectly: a check of the machinery)")
     demo.add_argument("--no-video", action="store_true", help="skip the hand-off video")
+    add_skill_rules_arg(demo)
     add_engine_args(demo)
     demo.set_defaults(func=_demo)
 
@@ -377,16 +386,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     es.add_argument("--nav-handoff-prob", type=float, default=0.0,
                     help="navigate: share of episodes that start where the chain hands over "
                          "(after the scripted Pick or Place)")
-    es.add_argument("--nav-stop-gate", default=NAV_STOP_GATE, choices=NAV_STOP_GATES,
-                    help="learned navigate: also stop where this rule holds (in_hand: "
-                         "Navigate(table) with the apple in hand; halt: that, and where the "
-                         "sensed test holds with the base commanded still; sensed: wherever "
-                         "the sensed test holds; none: the network's stop output alone)")
-    es.add_argument("--pick-grip-gate", default=PICK_GRIP_GATE, choices=PICK_GRIP_GATES,
-                    help="learned pick: also close the grip where this rule holds (hold: with "
-                         "the apple held, as Habitat masks the release; auto: that, and where "
-                         "the sensed apple is within the grasp radius; none: the network's "
-                         "grip output alone)")
+    add_skill_rules_arg(es, gate_flags=True)
     es.set_defaults(func=_eval_skill)
 
     table = sub.add_parser("table", help="combine evaluate JSON files into the paper's Table 2")
