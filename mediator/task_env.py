@@ -142,8 +142,9 @@ class TaskMediatorEnv(gym.Env):
             plan = result.to_dict() if hasattr(result, "to_dict") else {"option": result.option}
             if result.option == self.option:  # eq. 1: the answer repeats the running option
                 reward -= self.config.penalty
-            if result.option != self.option or self._done_test:  # new, or ended and named
-                self._switch(result.option)  # again: it starts afresh
+            else:  # (an ended option named again goes on here: restarting MiniGrid's options
+                # at their end cut Hard-coded from 45 to 36 % in ColoredDoorKey, docs/headroom.md)
+                self._switch(result.option)
         obs, env_reward, terminated, truncated, info = self.env.step(self.skill.act(self.env))
         reward += float(env_reward)
         self.steps += 1
