@@ -16,7 +16,6 @@ from when2ask_manip.mediator.env import (
     ASK,
     OPTIONS,
     MediatorConfig,
-    MediatorCore,
     PlanFn,
     action_space,
     check_action,
@@ -24,85 +23,13 @@ from when2ask_manip.mediator.env import (
     split_plan_record,
     starts_option,
 )
+from when2ask_manip.mediator.slot import Reset, MediatorSlotFactory
 from when2ask_manip.options import Option
 from when2ask_manip.skills.actor import ACTORS, load_learned_policies
 from when2ask_manip.skills.checkpoint import check_render_size
-from when2ask_manip.skills.executor import ExternalSkill
-from when2ask_manip.skills.experts import scripted_skill
 from when2ask_manip.skills.learned import BatchedActor
 from when2ask_manip.skills.names import NAV_STOP_GATE, PICK_GRIP_GATE
 from when2ask_manip.worker_pool import WorkerError, WorkerPool
-
-Reset = tuple[int, dict | None]  # (reset seed, reset options) of one episode
-
-
-class MediatorSlot:
-    """The worker-side object of one env: a MediatorCore whose learned options are
-    ExternalSkill (actions from the main process), auto-reset to the episode it is given."""
-
-    def __init__(self, config: MediatorConfig, learned: frozenset[Option]) -> None:
-        skills = {o: ExternalSkill(o) if o in learned else scripted_skill(o) for o in OPTIONS}
-        self.core = MediatorCore(config, skills)
-        self.learned = learned
-
-    def reset(self, reset: Reset) -> tuple:
-        seed, options = reset
-        obs, info = self.core.reset(seed=seed, options=options)
-        return obs, info, info["facts"], self.core.actor_obs()
-
-    def decide(self, asked: bool, planned: Option | None, plan: dict | None,
-               next_reset: Reset | None) -> tuple[str, Any]:
-        """("done", transition) if the episode ended in Reset Arm, else ("obs", the
-        observation the new option's first action is computed from)."""
-        ended = self.core.decide(asked, planned, plan)
-        if ended is not None:
-            return "done", self._after(ended, next_reset)
-        return "obs", self.core.actor_obs()
-
-    def act(self, action: np.ndarray | None, next_reset: Reset | None) -> tuple:
-        return self._after(self.core.act(action), next_reset)
-
-    def snapshot(self) -> dict:
-        return self.core.get_state()
-
-    def restore(self, state: dict) -> tuple:
-        """(facts, actor obs) of the restored state."""
-        _, facts = self.core.set_state(state)
-        return facts, self.core.actor_obs()
-
-    def step(self, asked: bool, planned: Option | None, plan: dict | None,
-             action: np.ndarray | None, next_reset: Reset | None) -> tuple:
-        ended = self.core.decide(asked, planned, plan)
-        if ended is not None:
-            return self._after(ended, next_reset)
-        return self._after(self.core.act(action), next_reset)
-
-    def _after(self, transition: tuple, next_reset: Reset | None) -> tuple:
-        """(obs, reward, terminated, truncated, info, facts, actor obs, record, reset): at an
-        episode's end `record` describes it and `reset` is the next episode's (obs, info,
-        facts, actor obs). The actor obs is the latest full-size frame the skills read."""
-        obs, reward, terminated, truncated, info = transition
-        record = reset = None
-        if terminated or truncated:
-            record = self.core.record(info, terminated)
-            if next_reset is not None:
-                reset = self.reset(next_reset)
-        return (obs, reward, terminated, truncated, info, info["facts"],
-                self.core.actor_obs(), record, reset)
-
-    def close(self) -> None:
-        self.core.close()
-
-
-@dataclass(frozen=True)
-class _SlotFactory:
-    """Builds slot k in its worker (picklable: it crosses the process boundary)."""
-
-    config: MediatorConfig
-    learned: frozenset[Option]
-
-    def __call__(self, slot: int) -> MediatorSlot:
-        return MediatorSlot(self.config, self.learned)
 
 
 @dataclass
@@ -184,7 +111,7 @@ class VecMediatorEnv(EngineLanes, VecEnv):
             learned = frozenset(self.actor.options())
         self.learned = learned
         super().__init__(e.num_envs, observation_space(c), action_space(c))
-        self.pool = WorkerPool(_SlotFactory(c, learned), e.num_envs, e.workers,
+        self.pool = WorkerPool(MediatorSlotFactory(c, learned), e.num_envs, e.workers,
                                threads_per_worker=e.worker_threads)
         self._episodes = episodes if episodes is not None else _default_episodes(seed)
         self._next_index = 0
