@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import gzip
 import io
 import json
 from collections import Counter
@@ -24,15 +25,17 @@ TASK_SUMMARY_KEYS = ("success", "interactions", "steps", "llm_wall_s")  # MiniGr
 
 
 def load_report(path: Path) -> dict:
-    """One `evaluate --json` file, checked: a ValueError naming the file and what is wrong."""
+    """One `evaluate --json` file (or its gzip, `.json.gz`, as records ship), checked: a
+    ValueError naming the file and what is wrong."""
     path = Path(path)
     if path.is_dir():
         raise ValueError(f"{path} is a directory; give evaluate --json result files")
     if not path.is_file():
         raise FileNotFoundError(f"result file {path} does not exist")
     try:
-        report = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raw = gzip.decompress(path.read_bytes()) if path.suffix == ".gz" else path.read_bytes()
+        report = json.loads(raw)
+    except (json.JSONDecodeError, UnicodeDecodeError, gzip.BadGzipFile, EOFError) as err:
         raise ValueError(f"{path} is not JSON ({err})") from err
     if not isinstance(report, dict):
         raise ValueError(f"{path} holds a JSON {type(report).__name__}, not an evaluate report")
@@ -120,8 +123,13 @@ def results_table(reports: list[dict]) -> tuple[str, str]:
     for r, label in zip(reports, row_labels(reports), strict=True):
         s = r["summary"]
         headroom = r["method"] == "best-of"
-        row = [label, str(len(r["episodes"])), _rate(s, "stage1_success"),
-               _rate(s, "stage2_success"), _rate(s, "stage3_success"),
+        if s["stage1_success"]["mean"] == 0:  # nothing to rate: say so, not "0 %" as a result
+            stages = [f"no episode reached Stage1 (of {len(r['episodes'])}; upper 95 % "
+                      f"bound {100 * s['stage1_success']['ci95'][1]:.0f} %)", "–", "–"]
+        else:
+            stages = [_rate(s, k) for k in ("stage1_success", "stage2_success",
+                                            "stage3_success")]
+        row = [label, str(len(r["episodes"])), *stages,
                "–" if headroom else f"{s['interactions']['mean']:.2f}",
                "–" if headroom else f"{s['steps']['mean']:.0f}",
                "–" if headroom else f"{s['llm_wall_s']['mean']:.2f}"]

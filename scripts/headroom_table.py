@@ -15,6 +15,7 @@ from when2ask_manip.mediator.results_table import (
     load_report,
     matched,
     results_table,
+    row_labels,
 )
 
 
@@ -26,11 +27,11 @@ def headroom(reports: list[dict]) -> dict:
     if union is not None:
         rows.append(union)
     out = {}
-    for r in rows:
+    for r, label in zip(rows, row_labels(rows), strict=True):
         if r is hc:
             continue
         a, b = matched(r["episodes"], hc["episodes"])
-        out[r["method"]] = paired_difference(a, b)
+        out[label] = paired_difference(a, b)
     return out
 
 
@@ -77,7 +78,8 @@ def main() -> None:
         lo, hi = d["ci95"]
         lines.append(f"| {m} | {d['episodes']} | {100 * d['diff']:+.1f} points "
                      f"[{100 * lo:+.1f}, {100 * hi:+.1f}] | {d['only_a']} / {d['only_b']} |")
-    lines += ["", "How the episodes ended:", "", ends_table({r["method"]: r for r in reports})]
+    labelled = dict(zip(row_labels(reports), reports, strict=True))
+    lines += ["", "How the episodes ended:", "", ends_table(labelled)]
     oracle = next((r for r in reports if r["method"] == "oracle"), None)
     reach = None
     if oracle is not None:

@@ -106,3 +106,30 @@ def test_p_values_pair_only_the_episodes_both_ran():
 
     md, _ = results_table([_report("hardcoded", [0, 0, 0, 3]), _report("oracle", [3, 3, 3])])
     assert "(3 vs 0, 3 shared)" in md
+
+
+def test_a_row_without_any_stage1_says_so_instead_of_rating_it():
+    from when2ask_manip.mediator.results_table import results_table
+
+    md, _ = results_table([_report("hardcoded", [3, 1, 0]), _report("never", [0, 0, 0])])
+    never = next(line for line in md.splitlines() if line.startswith("| never |"))
+    assert "no episode reached Stage1 (of 3; upper 95 % bound" in never
+    assert "0.0 %" not in never
+    hardcoded = next(line for line in md.splitlines() if line.startswith("| hardcoded |"))
+    assert "66.7 %" in hardcoded  # a row with Stage1 episodes is rated as before
+
+
+def test_a_gzipped_report_loads_as_its_json_and_a_broken_one_is_named(tmp_path):
+    import gzip
+    import json
+
+    from when2ask_manip.mediator.results_table import load_report
+
+    report = _report("hardcoded", [3, 1, 0])
+    plain, packed, broken = (tmp_path / n for n in ("r.json", "r.json.gz", "b.json.gz"))
+    plain.write_text(json.dumps(report))
+    packed.write_bytes(gzip.compress(plain.read_bytes()))
+    broken.write_bytes(b"not gzip")
+    assert load_report(packed) == load_report(plain)
+    with pytest.raises(ValueError, match=r"b\.json\.gz is not JSON"):
+        load_report(broken)
