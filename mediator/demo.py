@@ -16,6 +16,7 @@ from when2ask_manip.mediator.evaluate import evaluate
 from when2ask_manip.mediator.handoff_video import pick_handoff_failure, write_handoff_video
 from when2ask_manip.mediator.methods import (
     ASK_ON_TERMINATION,
+    EXPERIMENT_SKILL_RULE,
     LEARNED,
     METHODS,
     make_policy,
@@ -25,7 +26,7 @@ from when2ask_manip.mediator.results_table import results_table
 from when2ask_manip.mediator.train import plot_curves
 from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
 from when2ask_manip.skills.actor import ACTORS, make_actor
-from when2ask_manip.skills.names import SKILL_RULE, skill_rule_gates
+from when2ask_manip.skills.names import skill_rule_gates
 
 
 @dataclass(frozen=True)
@@ -38,7 +39,7 @@ class DemoConfig:
     out_dir: Path = Path("results/demo")
     methods: tuple[str, ...] = METHODS  # which methods to compare
     actor: str = "learned"  # skills: the shipped learned checkpoints or the scripted experts
-    skill_rules: str = SKILL_RULE  # the learned skills' regime (skills.names.SKILL_RULES)
+    skill_rules: str = EXPERIMENT_SKILL_RULE  # the learned skills' regime (SKILL_RULES)
     video: bool = True  # render one Hard-coded vs When2Ask hand-off video
     num_envs: int = 8  # episodes run together by the rollout engine
     workers: int = 2  # its worker processes
@@ -80,7 +81,8 @@ def run_demo(config: DemoConfig) -> dict:
     rules = config.skill_rules if config.actor == "learned" else "scripted"
     for method in config.methods:
         never = method == "never"
-        policy = make_policy(method, config.seed, actor=config.actor)
+        policy = make_policy(method, config.seed, actor=config.actor,
+                             skill_rules=config.skill_rules)
         sizes = mediator_sizes(policy.meta) if method in LEARNED else {}
         env = VecMediatorEnv(None if never else planner.plan,
                              MediatorConfig(split="test", mode="options" if never else "ask",
@@ -103,7 +105,8 @@ def run_demo(config: DemoConfig) -> dict:
     (out / "table.csv").write_text(csv_text)
     results_png = out / "results.png"
     plot_results(reports, results_png)
-    meta = json.loads(shipped_policy("when2ask", config.actor).with_suffix(".json").read_text())
+    shipped = shipped_policy("when2ask", config.actor, config.skill_rules)
+    meta = json.loads(shipped.with_suffix(".json").read_text())
     curves = None
     if meta.get("curves"):  # the shipped policy's own training, not this run's episodes
         curves = out / "training_curves.png"
@@ -160,7 +163,7 @@ def _handoff_video(out: Path, reports: dict, config: DemoConfig, planner) -> dic
     chosen = pick_handoff_failure(reports["hardcoded"]["episodes"],
                                   reports["when2ask"]["episodes"])
     h = chosen or reports["hardcoded"]["episodes"][0]
-    when2ask = WhenToAskMediator(shipped_policy("when2ask", config.actor))
+    when2ask = WhenToAskMediator(shipped_policy("when2ask", config.actor, config.skill_rules))
     nav_gate, pick_gate = skill_rule_gates(config.skill_rules)
     env = MediatorEnv(planner.plan, MediatorConfig(split="test", ask_on_termination=True,
                                                    **mediator_sizes(when2ask.meta)),

@@ -25,6 +25,10 @@ HEADROOM = ("best-of", "oracle")
 # otherwise (MediatorConfig.ask_on_termination; the authors' code); a user's --policy too.
 # Hard-coded, Always and OnChange ask there by their own rule; Never does not ask.
 ASK_ON_TERMINATION = ("random", "when2ask")
+# The learned skills' regime of the mediator experiment (demo, evaluate, train-mediator): the
+# one with the largest oracle headroom over Hard-coded (best-of beside it), measured before any
+# When2Ask result (docs/headroom.md). The skills' own commands default to skills.names.SKILL_RULE.
+EXPERIMENT_SKILL_RULE = "network"
 LEARNED = ("when2ask", "never")  # the methods with a trained checkpoint
 # The shipped checkpoint of each learned method, per actor it was trained with (its JSON says
 # how it was trained).
@@ -34,6 +38,11 @@ SHIPPED_FILES = {
     ("never", "scripted"): "never_policy.pt",
     ("never", "learned"): "never_policy_learned.pt",
 }
+# A learned-actor policy trained in one skill regime, where it has its own file (the regime's
+# When2Ask, trained with asks at termination); the other regimes use
+# SHIPPED_FILES[method, "learned"] (for When2Ask: the policy both were trained from).
+REGIME_FILES = {("when2ask", "network"): "when2ask_asking_policy_learned_network.pt",
+                ("when2ask", "gated"): "when2ask_asking_policy_learned_gated.pt"}
 RUN_FILES = {"when2ask": "asking_policy.pt", "never": "never_policy.pt"}  # in a run's out dir
 RANDOM_ASK_PROB = 0.5  # the Random baseline's chance to ask at each step
 
@@ -43,22 +52,28 @@ def check_method(method: str) -> None:
         raise ValueError(f"method={method!r} is not allowed; use one of {METHODS}")
 
 
-def shipped_policy(method: str, actor: str = "scripted") -> Path:
+def shipped_policy(method: str, actor: str = "scripted", skill_rules: str | None = None) -> Path:
     """Where a learned method's checkpoint for `actor`'s skills ships:
-    assets/checkpoints/<SHIPPED_FILES[method, actor]>."""
-    from when2ask_manip.skills.names import ACTORS
+    assets/checkpoints/<REGIME_FILES[method, skill_rules]> for a learned actor whose regime has
+    its own, else <SHIPPED_FILES[method, actor]>."""
+    from when2ask_manip.skills.names import ACTORS, skill_rule_gates
 
     if method not in LEARNED:
         raise ValueError(f"method={method!r} has no checkpoint; the learned ones are {LEARNED}")
     if actor not in ACTORS:
         raise ValueError(f"actor={actor!r} is not allowed; use one of {ACTORS}")
-    return assets_dir() / "checkpoints" / SHIPPED_FILES[method, actor]
+    if skill_rules is not None:
+        skill_rule_gates(skill_rules)  # names the allowed regimes if this one is not
+    name = REGIME_FILES.get((method, skill_rules)) if actor == "learned" else None
+    return assets_dir() / "checkpoints" / (name or SHIPPED_FILES[method, actor])
 
 
 def make_policy(method: str, seed: int = 0, checkpoint: str | Path | None = None,
-                deterministic: bool = False, actor: str = "scripted") -> AskingPolicy:
+                deterministic: bool = False, actor: str = "scripted",
+                skill_rules: str | None = None) -> AskingPolicy:
     """The asking policy of a built-in method; the learned ones load `checkpoint` (default:
-    the file shipped for `actor`'s skills) and sample their actions unless `deterministic`."""
+    the file shipped for `actor`'s skills in `skill_rules`) and sample their actions unless
+    `deterministic`."""
     from when2ask_manip.mediator.baselines import (
         AlwaysMediator,
         HardCodedMediator,
@@ -72,7 +87,8 @@ def make_policy(method: str, seed: int = 0, checkpoint: str | Path | None = None
         return {"hardcoded": HardCodedMediator, "always": AlwaysMediator,
                 "onchange": OnChangeMediator,
                 "random": lambda: RandomMediator(RANDOM_ASK_PROB, seed)}[method]()
-    path = Path(checkpoint) if checkpoint is not None else shipped_policy(method, actor)
+    path = Path(checkpoint) if checkpoint is not None \
+        else shipped_policy(method, actor, skill_rules)
     if not path.is_file():
         raise ValueError(f"checkpoint {str(path)!r} does not exist; train one with "
                          f"when2ask-manip train-mediator --method {method}")

@@ -11,9 +11,9 @@ import numpy as np
 from tqdm import tqdm
 
 from when2ask_manip.atomic import save_figure_atomic, write_atomic
-from when2ask_manip.mediator.methods import LEARNED, RUN_FILES
+from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE, LEARNED, RUN_FILES
 from when2ask_manip.paths import git_sha
-from when2ask_manip.skills.names import ACTORS, SKILL_RULE, skill_rule_gates
+from when2ask_manip.skills.names import ACTORS, skill_rule_gates
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,7 @@ class TrainMediatorConfig:
     # inputs it lacks (e.g. the option status) start with zero weight
     ask_on_termination: bool = True  # ask whenever the running option's termination test
     # passes (the authors' code); the policy learns the asks in between (when2ask only)
-    skill_rules: str = SKILL_RULE  # the learned skills' regime: gated or network
+    skill_rules: str = EXPERIMENT_SKILL_RULE  # the learned skills' regime: gated or network
 
     def __post_init__(self) -> None:
         if self.method not in LEARNED:

@@ -39,7 +39,8 @@ def main() -> None:
     nav_gate, pick_gate = skill_gates(args)
     planner = Planner(PlannerConfig())
     left = HardCodedMediator()
-    right = WhenToAskMediator(args.checkpoint or shipped_policy("when2ask", args.actor))
+    right = WhenToAskMediator(args.checkpoint or shipped_policy("when2ask", args.actor,
+                                                                args.skill_rules))
     mediator = MediatorConfig(split="test", ask_on_termination=True, **mediator_sizes(right.meta))
     if args.spec is not None:
         seed, spec = (args.spec if args.seed is None else args.seed), args.spec

@@ -17,8 +17,15 @@ from when2ask_manip.mediator.train import TrainMediatorConfig
 
 def train_command(config: dict) -> str:
     """The train-mediator command line of a run_config.json (its non-default flags)."""
-    return "when2ask-manip train-mediator " + " ".join(
-        config_flags(TrainMediatorConfig, config, skip=("resume",)))
+    flags = config_flags(TrainMediatorConfig, config, skip=("resume",))
+    for flag in ("--skill-rules", "--ask-on-termination"):  # said even where they are the
+        if not any(f.startswith(flag) for f in flags):  # default: defaults move
+            value = config.get(flag[2:].replace("-", "_"))
+            if flag == "--skill-rules" and value is not None:
+                flags.append(f"{flag} {value}")
+            elif value is not None:
+                flags.append(flag if value else "--no-ask-on-termination")
+    return "when2ask-manip train-mediator " + " ".join(flags)
 
 
 def main() -> None:
@@ -33,20 +40,23 @@ def main() -> None:
     training = json.loads((args.run / "training.json").read_text())
     report = json.loads(args.report.read_text())
     source = args.run / RUN_FILES[config["method"]]
-    dest = shipped_policy(config["method"], config["actor"])
+    dest = shipped_policy(config["method"], config["actor"], config.get("skill_rules"))
     if report.get("checkpoint") and Path(report["checkpoint"]).resolve() != source.resolve():
         raise SystemExit(f"{args.report} evaluated {report['checkpoint']}, not {source}")
     write_atomic(dest, lambda tmp: shutil.copyfile(source, tmp), suffix=".pt")
     n = len(report["episodes"])
     write_json_atomic(dest.with_suffix(".json"), {
         "checkpoint": dest.name, "actor": config["actor"],
+        "skill_rules": config.get("skill_rules", "gated") if config["actor"] == "learned"
+        else "scripted", "ask_on_termination": config.get("ask_on_termination", False),
         "kind": "when2ask_asking_policy" + (" (the Never option policy: it picks options, "
                                             "no LLM)" if config["method"] == "never" else ""),
         "note": args.note, "training_command": train_command(config),
         "planner": "SmolLM2-135M-Instruct + the shipped LoRA adapter (score)",
         "steps": training["steps"], "wall_time_s": training["wall_time_s"],
         "seeds_trained": [config["seed"]], "git_sha": training["git_sha"],
-        f"test_{n}_episodes_sampled": report["summary"], "test_command": args.test_command,
+        f"test_{n}_episodes_{'argmax' if report['method'].endswith('(argmax)') else 'sampled'}":
+            report["summary"], "test_command": args.test_command,
         "curves": json.loads((args.run / "curves.json").read_text()),
     })
     print(f"wrote {dest} and {dest.with_suffix('.json')}")

@@ -45,7 +45,11 @@ def test_demo_defaults_to_the_learned_skills_and_their_asking_policy(tmp_path, c
     assert "| hardcoded |" in printed and "| when2ask |" in printed
     report = json.loads((out / "when2ask.json").read_text())
     assert report["actor"] == "learned" and len(report["episodes"]) == 1
-    assert report["checkpoint"].endswith("when2ask_asking_policy_learned.pt")
+    from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE, shipped_policy
+
+    shipped = shipped_policy("when2ask", "learned", EXPERIMENT_SKILL_RULE)
+    assert report["checkpoint"].endswith(shipped.name)
+    assert report["skill_rules"] == EXPERIMENT_SKILL_RULE
     summary = json.loads((out / "results.json").read_text())
     assert summary["actor"] == "learned"
     assert iio.imread(summary["video"]["path"], index=None).shape[2] == 2 * 640
@@ -57,6 +61,25 @@ def test_every_learned_actor_command_takes_the_skill_regime(argv, capsys):
     with pytest.raises(SystemExit):
         main([*argv, "--help"])
     assert "--skill-rules" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["demo"], "experiment"), (["evaluate"], "experiment"), (["eval-skill"], "skills")])
+def test_mediator_commands_default_to_the_experiment_regime(argv, expected, capsys):
+    from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE
+    from when2ask_manip.skills.names import SKILL_RULE
+
+    with pytest.raises(SystemExit):
+        main([*argv, "--help"])
+    default = EXPERIMENT_SKILL_RULE if expected == "experiment" else SKILL_RULE
+    assert f"default: {default}" in " ".join(capsys.readouterr().out.split())
+
+
+def test_train_mediator_defaults_to_the_experiment_regime():
+    from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE
+    from when2ask_manip.mediator.train import TrainMediatorConfig
+
+    assert TrainMediatorConfig().skill_rules == EXPERIMENT_SKILL_RULE
 
 
 @pytest.mark.parametrize("script", ["eval_chain.py", "render_handoff.py", "handoff_matrix.py"])

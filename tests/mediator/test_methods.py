@@ -44,6 +44,17 @@ def test_every_method_builds_and_the_learned_ones_ship():
         learned = json.loads(shipped_policy(method, "learned").with_suffix(".json").read_text())
         assert learned["actor"] == "learned" and shipped_policy(method, "learned") != \
             shipped_policy(method, "scripted")
+    # A regime with its own learned-actor policy ships it, trained in that regime.
+    for rules in ("network", "gated"):
+        own = shipped_policy("when2ask", "learned", rules)
+        assert own.is_file() and own != shipped_policy("when2ask", "learned")
+        assert json.loads(own.with_suffix(".json").read_text())["skill_rules"] == rules
+    assert shipped_policy("when2ask", "learned", "network") != \
+        shipped_policy("when2ask", "learned", "gated")
+    assert shipped_policy("never", "learned", "network") == shipped_policy("never", "learned")
+    assert shipped_policy("when2ask", "scripted", "network") == shipped_policy("when2ask")
+    with pytest.raises(ValueError, match="skill_rules='habitat' is not allowed"):
+        shipped_policy("when2ask", "learned", "habitat")
     with pytest.raises(ValueError, match="actor='oracle' is not allowed"):
         shipped_policy("when2ask", "oracle")
     with pytest.raises(ValueError, match="'oracle' is not allowed"):

@@ -62,9 +62,11 @@ SKILL_RULES_HELP = ("the learned skills' regime: gated (the shipped stop and gri
                     "as the paper's); default: {default}")
 
 
-def add_skill_rules_arg(p: argparse.ArgumentParser, gate_flags: bool = False) -> None:
-    """--skill-rules; with gate_flags also --nav-stop-gate and --pick-grip-gate, which
-    override the regime's gate of that skill (skill_gates)."""
+def add_skill_rules_arg(p: argparse.ArgumentParser, gate_flags: bool = False,
+                        default: str | None = None) -> None:
+    """--skill-rules (default: `default`, else skills.names.SKILL_RULE); with gate_flags also
+    --nav-stop-gate and --pick-grip-gate, which override the regime's gate of that skill
+    (skill_gates)."""
     from when2ask_manip.skills.names import (
         NAV_STOP_GATES,
         PICK_GRIP_GATES,
@@ -72,8 +74,9 @@ def add_skill_rules_arg(p: argparse.ArgumentParser, gate_flags: bool = False) ->
         SKILL_RULES,
     )
 
-    p.add_argument("--skill-rules", default=SKILL_RULE, choices=tuple(SKILL_RULES),
-                   help=SKILL_RULES_HELP.format(default=SKILL_RULE))
+    default = SKILL_RULE if default is None else default
+    p.add_argument("--skill-rules", default=default, choices=tuple(SKILL_RULES),
+                   help=SKILL_RULES_HELP.format(default=default))
     if gate_flags:
         p.add_argument("--nav-stop-gate", default=None, choices=NAV_STOP_GATES,
                        help="learned navigate: also stop where this rule holds, instead of the "

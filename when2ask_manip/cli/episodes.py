@@ -17,11 +17,10 @@ from when2ask_manip.cli.args import (
     skill_gates,
 )
 from when2ask_manip.cli.planner import add_planner_args, planner_config
-from when2ask_manip.mediator.methods import METHODS
+from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE, METHODS
 from when2ask_manip.minigrid.names import TASK_NAMES
 from when2ask_manip.skills.names import (
     ACTORS,
-    SKILL_RULE,
     SKILLS,
     skill_rule_gates,
 )
@@ -32,7 +31,8 @@ def _demo(args: argparse.Namespace) -> int:
 
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
     print(f"skill regime: {args.skill_rules if args.actor == 'learned' else 'scripted'} "
-          f"(--skill-rules; the benchmark's default: {SKILL_RULE})")
+          f"(--skill-rules; the mediator experiment's default, chosen by its headroom: "
+          f"{EXPERIMENT_SKILL_RULE}, docs/headroom.md)")
     summary = run_demo(DemoConfig(episodes=args.episodes, seed=args.seed, out_dir=args.out_dir,
                                   methods=methods, actor=args.actor, video=not args.no_video,
                                   skill_rules=args.skill_rules,
@@ -95,7 +95,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         policy = user_policy(args.policy, args.deterministic)
     else:
         policy = make_policy(args.method, args.seed, args.checkpoint, args.deterministic,
-                             actor=args.actor)
+                             actor=args.actor, skill_rules=args.skill_rules)
     never = args.method == "never"
     planner = None if never else Planner(planner_cfg)
     meta = getattr(policy, "meta", None)
@@ -317,7 +317,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                       "options and at some hand-offs) or the scripted experts (they hand over "
                       "perfectly: a check of the machinery)")
     demo.add_argument("--no-video", action="store_true", help="skip the hand-off video")
-    add_skill_rules_arg(demo)
+    add_skill_rules_arg(demo, default=EXPERIMENT_SKILL_RULE)
     add_engine_args(demo)
     demo.set_defaults(func=_demo)
 
@@ -357,7 +357,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                          "seeded sample")
     ev.add_argument("--actor", default="scripted", choices=ACTORS,
                     help="skills: scripted experts or the shipped learned checkpoints")
-    add_skill_rules_arg(ev)
+    add_skill_rules_arg(ev, default=EXPERIMENT_SKILL_RULE)
     ev.add_argument("--ask-on-termination", action=argparse.BooleanOptionalAction,
                     default=None, help="ask whenever the running option's termination test "
                     "passes, whatever the policy says (default: on for when2ask, random and "
