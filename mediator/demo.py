@@ -6,10 +6,11 @@ from __future__ import annotations
 import json
 import platform
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from when2ask_manip.atomic import save_figure_atomic, write_json_atomic
+from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
 from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
 from when2ask_manip.mediator.evaluate import evaluate
@@ -24,7 +25,7 @@ from when2ask_manip.mediator.methods import (
 )
 from when2ask_manip.mediator.results_table import results_table
 from when2ask_manip.mediator.train import plot_curves
-from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
+from when2ask_manip.mediator.vec_env import VecMediatorEnv
 from when2ask_manip.skills.actor import ACTORS, make_actor
 from when2ask_manip.skills.names import skill_rule_gates
 
@@ -41,9 +42,7 @@ class DemoConfig:
     actor: str = "learned"  # skills: the shipped learned checkpoints or the scripted experts
     skill_rules: str = EXPERIMENT_SKILL_RULE  # the learned skills' regime (SKILL_RULES)
     video: bool = True  # render one Hard-coded vs When2Ask hand-off video
-    num_envs: int = 8  # episodes run together by the rollout engine
-    workers: int = 2  # its worker processes
-    torch_threads: int = 2  # torch threads of this process
+    engine: EngineConfig = EngineConfig()  # the rollout engine (no more envs than episodes)
 
     def __post_init__(self) -> None:
         if isinstance(self.episodes, bool) or not isinstance(self.episodes, int) or \
@@ -55,11 +54,10 @@ class DemoConfig:
         if self.actor not in ACTORS:
             raise ValueError(f"actor={self.actor!r} is not allowed; use one of {ACTORS}")
         skill_rule_gates(self.skill_rules)
-        self.engine()
 
-    def engine(self) -> EngineConfig:
-        """No more envs than episodes."""
-        return EngineConfig(min(self.num_envs, self.episodes), self.workers, self.torch_threads)
+    def engine_for_episodes(self) -> EngineConfig:
+        """The engine with no more envs than episodes."""
+        return replace(self.engine, num_envs=min(self.engine.num_envs, self.episodes))
 
 
 def run_demo(config: DemoConfig) -> dict:
@@ -88,7 +86,7 @@ def run_demo(config: DemoConfig) -> dict:
                              MediatorConfig(split="test", mode="options" if never else "ask",
                                             ask_on_termination=method in ASK_ON_TERMINATION,
                                             **sizes),
-                             actor=config.actor, engine=config.engine(),
+                             actor=config.actor, engine=config.engine_for_episodes(),
                              plan_many=None if never else planner.plan_many,
                              nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
         try:

@@ -13,6 +13,7 @@ from when2ask_manip.mediator.baselines import AskingPolicy
 from when2ask_manip.mediator.env import MediatorEnv
 from when2ask_manip.mediator.vec_env import Reset, VecMediatorEnv
 from when2ask_manip.options import TASK_ORDER, Option
+from when2ask_manip.planner.vocabulary import correct_option
 from when2ask_manip.skills.chain import wilson_interval
 from when2ask_manip.specs import SPLIT_SIZES
 
@@ -93,6 +94,12 @@ class RulePlan:
 
     def to_dict(self) -> dict:
         return {"option": self.option.value, "latency_s": 0.0, "cache_hit": False}
+
+
+def rule_planner(facts: list[str], current: Option | None) -> RulePlan:
+    """The ground-truth rule in place of the LLM (benchmarks and tests of the engine: the
+    LLM's cost is the planner benchmark's; its cache makes repeated facts free anyway)."""
+    return RulePlan(correct_option(facts))
 
 
 def fixed_order_plan(facts: list[str], current: Option | None) -> RulePlan:

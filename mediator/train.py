@@ -11,6 +11,8 @@ import numpy as np
 from tqdm import tqdm
 
 from when2ask_manip.atomic import save_figure_atomic, write_atomic
+from when2ask_manip.config_args import config_from_dict
+from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE, LEARNED, RUN_FILES
 from when2ask_manip.paths import git_sha
 from when2ask_manip.skills.names import ACTORS, skill_rule_gates
@@ -23,9 +25,8 @@ class TrainMediatorConfig:
     seed: int = 0  # PPO and environment seed
     penalty: float = 0.1  # lambda of eq. 1
     total_steps: int = 20_000  # mediator steps
-    num_envs: int = 16  # mediator envs stepped together by the rollout engine
-    workers: int = 2  # worker processes holding them (0: in this process)
-    torch_threads: int = 2  # torch threads of the main process (learned skills, PPO)
+    # the rollout engine: 16 mediator envs, 2 workers, 2 torch threads here (learned skills, PPO)
+    engine: EngineConfig = EngineConfig(num_envs=16)
     n_steps: int = 128  # rollout length per env
     batch_size: int = 256  # PPO minibatch
     n_epochs: int = 4  # PPO passes per rollout (SB3's 10: updates were 80 % of a learned run)
@@ -52,13 +53,8 @@ class TrainMediatorConfig:
         if self.actor not in ACTORS:
             raise ValueError(f"actor={self.actor!r} is not allowed; use one of {ACTORS}")
         skill_rule_gates(self.skill_rules)
-        self.engine()  # names a bad num_envs, workers or threads
-
-    def engine(self):
-        from when2ask_manip.mediator.vec_env import EngineConfig
-
-        return EngineConfig(num_envs=self.num_envs, workers=self.workers,
-                            torch_threads=self.torch_threads)
+        if not isinstance(self.engine, EngineConfig):
+            raise ValueError(f"engine={self.engine!r} is not allowed; give an EngineConfig")
 
 
 def make_training_env(config: TrainMediatorConfig):
@@ -68,7 +64,7 @@ def make_training_env(config: TrainMediatorConfig):
     from when2ask_manip.planner import Planner, PlannerConfig
 
     never = config.method == "never"
-    planner = None if never else Planner(PlannerConfig(threads=config.torch_threads))
+    planner = None if never else Planner(PlannerConfig(threads=config.engine.torch_threads))
     mediator = MediatorConfig(penalty=config.penalty, split="train",
                               depth_size=config.depth_size, render_size=config.render_size,
                               mode="options" if never else "ask",
@@ -77,7 +73,7 @@ def make_training_env(config: TrainMediatorConfig):
     nav_gate, pick_gate = skill_rule_gates(config.skill_rules)
     # SB3 reseeds it with PPO's seed (episode k of env training: reset seed seed + k).
     return VecMediatorEnv(None if never else planner.plan, mediator, actor=config.actor,
-                          engine=config.engine(), seed=config.seed,
+                          engine=config.engine, seed=config.seed,
                           plan_many=None if never else planner.plan_many,
                           nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
 
@@ -247,7 +243,8 @@ def export_run(out_dir: str | Path, config: TrainMediatorConfig | None = None) -
 
     out = Path(out_dir)
     if config is None:
-        config = TrainMediatorConfig(**json.loads((out / "run_config.json").read_text()))
+        config = config_from_dict(TrainMediatorConfig,
+                                  json.loads((out / "run_config.json").read_text()))
     export_policy(PPO.load(out / "last.zip", device="cpu"), config, out)
     return out / RUN_FILES[config.method]
 

@@ -11,6 +11,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.engine_lanes import EngineLanes
 from when2ask_manip.mediator.env import (
     ASK,
@@ -30,27 +31,6 @@ from when2ask_manip.skills.checkpoint import check_render_size
 from when2ask_manip.skills.learned import BatchedActor
 from when2ask_manip.skills.names import NAV_STOP_GATE, PICK_GRIP_GATE
 from when2ask_manip.worker_pool import WorkerError, WorkerPool
-
-
-@dataclass
-class EngineConfig:
-    """How the rollout engine runs: envs, worker processes and threads."""
-
-    num_envs: int = 8  # mediator envs stepped together
-    workers: int = 2  # worker processes holding them (0: all in this process)
-    torch_threads: int = 2  # torch threads of the main process (the batched forwards)
-    worker_threads: int = 1  # BLAS / torch threads of each worker
-
-    def __post_init__(self) -> None:
-        for name, low in (("num_envs", 1), ("workers", 0), ("torch_threads", 1),
-                          ("worker_threads", 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ValueError(f"{name}={value!r} is not allowed; it must be an int >= {low}")
-
-    def to_dict(self) -> dict:
-        return {"num_envs": self.num_envs, "workers": self.workers,
-                "torch_threads": self.torch_threads, "worker_threads": self.worker_threads}
 
 
 @dataclass

@@ -5,10 +5,125 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import platform
+import time
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from when2ask_manip.atomic import write_json_atomic
-from when2ask_manip.mediator.bench import bench_rollout
+from when2ask_manip.mediator.env import MediatorConfig
+from when2ask_manip.mediator.evaluate import rule_planner
+
+
+class _EnvOnly:
+    """A worker slot that steps PickPlaceEnv with random actions (the engine's limit)."""
+
+    def __init__(self, depth_size: int, seed: int) -> None:
+        from when2ask_manip.env import PickPlaceEnv
+
+        self.env = PickPlaceEnv(split="train", depth_size=depth_size)
+        self.rng = np.random.default_rng(seed)
+        self.env.reset(seed=seed)
+
+    def run(self, steps: int) -> int:
+        for _ in range(steps):
+            _, _, term, trunc, _ = self.env.step(self.rng.uniform(-1, 1, 12))
+            if term or trunc:
+                self.env.reset(seed=int(self.rng.integers(2**31)))
+        return steps
+
+    def close(self) -> None:
+        self.env.close()
+
+
+@dataclass(frozen=True)
+class _EnvOnlyFactory:
+    depth_size: int
+
+    def __call__(self, slot: int) -> _EnvOnly:
+        return _EnvOnly(self.depth_size, slot)
+
+
+def _make_mediator_env(depth_size: int, rank: int):
+    def thunk():
+        import torch
+
+        from when2ask_manip.mediator.env import MediatorEnv
+        from when2ask_manip.skills.actor import make_actor
+
+        torch.set_num_threads(1)
+        env = MediatorEnv(rule_planner, MediatorConfig(split="train", depth_size=depth_size),
+                          skills=make_actor("learned"))
+        env.reset(seed=rank)
+        return env
+
+    return thunk
+
+
+def _rate(step, actions, seconds: float, warmup: int) -> float:
+    """Mediator (or env) steps per second over `seconds` after `warmup` calls."""
+    for _ in range(warmup):
+        step(actions())
+    n, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        n += step(actions())
+    return n / (time.perf_counter() - start)
+
+
+def bench_rollout(sizes: tuple[int, ...] = (2, 8, 16, 32), workers: int = 2,
+                  seconds: float = 30.0, depth_size: int = 64, torch_threads: int = 2,
+                  seed: int = 0) -> dict:
+    """Learned-actor mediator steps/s with random ask / keep actions: today's path
+    (MediatorEnv in SB3's SubprocVecEnv, one env per worker, its skill forward at batch 1
+    there) and the engine at each N; and PickPlaceEnv alone with random actions in the same
+    workers (the limit: what stepping and rendering cost without any policy)."""
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
+    from when2ask_manip.worker_pool import WorkerPool
+
+    rng = np.random.default_rng(seed)
+    out: dict = {"machine": platform.platform(), "cpus": os.cpu_count(), "workers": workers,
+                 "depth_size": depth_size, "seconds_per_figure": seconds,
+                 "torch_threads": torch_threads}
+
+    pool = WorkerPool(_EnvOnlyFactory(depth_size), workers, workers)
+    out["env_only_steps_per_s"] = _rate(
+        lambda n: sum(pool.call_all("run", n)), lambda: 20, seconds, 1)
+    pool.close()
+
+    base = SubprocVecEnv([_make_mediator_env(depth_size, k) for k in range(workers)])
+    base.reset()
+
+    def base_step(a):
+        base.step(a)
+        return workers
+
+    out["baseline_steps_per_s"] = _rate(base_step, lambda: rng.integers(0, 2, workers),
+                                        seconds, 5)
+    base.close()
+
+    out["engine"] = {}
+    for n in sizes:
+        venv = VecMediatorEnv(rule_planner, MediatorConfig(split="train", depth_size=depth_size),
+                              actor="learned", seed=seed,
+                              engine=EngineConfig(num_envs=n, workers=workers,
+                                                  torch_threads=torch_threads))
+        venv.reset()
+
+        def step(a, venv=venv, n=n):
+            venv.step(a)
+            return n
+
+        out["engine"][str(n)] = _rate(step, lambda n=n: rng.integers(0, 2, n), seconds, 5)
+        venv.close()
+    best = max(out["engine"].values())
+    out["best_ratio"] = best / out["baseline_steps_per_s"]
+    out["engine_vs_env_only"] = best / out["env_only_steps_per_s"]
+    return out
 
 
 def main() -> None:

@@ -6,8 +6,9 @@ import argparse
 import json
 from pathlib import Path
 
+from bench_skill import bench_collect  # the sibling script (scripts/ is on sys.path)
+
 from when2ask_manip.atomic import write_json_atomic
-from when2ask_manip.skills.bench import bench_collect
 
 
 def main() -> None:

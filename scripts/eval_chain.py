@@ -6,10 +6,15 @@ import argparse
 import json
 from pathlib import Path
 
-from when2ask_manip.cli.args import add_skill_rules_arg, skill_gates
+from when2ask_manip.cli.args import (
+    add_engine_args,
+    add_skill_rules_arg,
+    engine_config,
+    skill_gates,
+)
 from when2ask_manip.mediator.env import MediatorConfig
 from when2ask_manip.mediator.evaluate import evaluate_chain, fixed_order_plan
-from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
+from when2ask_manip.mediator.vec_env import VecMediatorEnv
 from when2ask_manip.skills.actor import ACTORS
 from when2ask_manip.specs import SPLIT_SIZES, write_json_atomic
 
@@ -23,9 +28,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="reset seed of the first episode")
     parser.add_argument("--depth-size", type=int, default=64,
                         help="rendered depth side (the learned skills block-average it)")
-    parser.add_argument("--num-envs", type=int, default=8)
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--torch-threads", type=int, default=2)
+    add_engine_args(parser)
     parser.add_argument("--checkpoint", action="append", default=[], metavar="SKILL=PATH",
                         help="learned: this file for that skill instead of the shipped one "
                              "(repeatable), e.g. navigate=runs/cand/skill_navigate.pt")
@@ -45,7 +48,7 @@ def main() -> None:
     env = VecMediatorEnv(fixed_order_plan,
                          MediatorConfig(split=args.split, depth_size=args.depth_size),
                          actor=args.actor, checkpoints=checkpoints or None,
-                         engine=EngineConfig(args.num_envs, args.workers, args.torch_threads),
+                         engine=engine_config(args),
                          nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
     try:
         summary = evaluate_chain(env, n, args.seed)

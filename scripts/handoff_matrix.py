@@ -11,11 +11,16 @@ from pathlib import Path
 from tqdm import tqdm
 
 from when2ask_manip.atomic import write_json_atomic, write_text_atomic
-from when2ask_manip.cli.args import add_skill_rules_arg, skill_gates
+from when2ask_manip.cli.args import (
+    add_engine_args,
+    add_skill_rules_arg,
+    engine_config,
+    skill_gates,
+)
 from when2ask_manip.mediator.env import MediatorConfig
 from when2ask_manip.mediator.evaluate import evaluate_chain, fixed_order_plan
 from when2ask_manip.mediator.handoff import handoff_matrix, matrix_markdown
-from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
+from when2ask_manip.mediator.vec_env import VecMediatorEnv
 from when2ask_manip.skills.actor import ACTORS, shipped_skill_checkpoint
 from when2ask_manip.skills.evaluate import evaluate_skill
 from when2ask_manip.skills.names import SKILL_RULE
@@ -50,7 +55,7 @@ def _chain_report(args: argparse.Namespace, actor: str) -> dict:
     nav_gate, pick_gate = skill_gates(args)
     env = VecMediatorEnv(fixed_order_plan, MediatorConfig(
         split="test", depth_size=args.chain_depth_size), actor=actor,
-        engine=EngineConfig(args.num_envs, args.workers, args.torch_threads),
+        engine=engine_config(args),
         nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
     try:
         return {"actor": actor, "depth_size": args.chain_depth_size,
@@ -68,9 +73,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="reset seed of the first episode")
     parser.add_argument("--chain-depth-size", type=int, default=64,
                         help="the chain's rendered depth side (as scripts/eval_chain.py)")
-    parser.add_argument("--num-envs", type=int, default=8)
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--torch-threads", type=int, default=2)
+    add_engine_args(parser)
     parser.add_argument("--out-dir", type=Path, default=Path("results/handoff"))
     parser.add_argument("--skip-own-start", nargs="*", default=[], choices=SKILLS,
                         help="skills whose own-start evaluation is not run (their cells: n 0)")

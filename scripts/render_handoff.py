@@ -7,17 +7,23 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
-from when2ask_manip.cli.args import add_skill_rules_arg, skill_gates
+from when2ask_manip.cli.args import (
+    add_engine_args,
+    add_skill_rules_arg,
+    engine_config,
+    skill_gates,
+)
 from when2ask_manip.mediator.baselines import HardCodedMediator
 from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
 from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
 from when2ask_manip.mediator.evaluate import evaluate
 from when2ask_manip.mediator.handoff_video import pick_handoff_failure, write_handoff_video
 from when2ask_manip.mediator.methods import shipped_policy
-from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
+from when2ask_manip.mediator.vec_env import VecMediatorEnv
 from when2ask_manip.planner import Planner, PlannerConfig
 from when2ask_manip.skills.actor import ACTORS, make_actor
 
@@ -31,8 +37,7 @@ def main() -> None:
     parser.add_argument("--checkpoint", type=Path, default=None,
                         help="asking policy (default: the one shipped for --actor)")
     parser.add_argument("--stride", type=int, default=2, help="record every n-th step")
-    parser.add_argument("--num-envs", type=int, default=8, help="envs of the search")
-    parser.add_argument("--workers", type=int, default=2)
+    add_engine_args(parser)  # the search's engine
     parser.add_argument("--out", type=Path, default=Path("results/handoff.mp4"))
     add_skill_rules_arg(parser)
     args = parser.parse_args()
@@ -46,8 +51,8 @@ def main() -> None:
         seed, spec = (args.spec if args.seed is None else args.seed), args.spec
     else:
         venv = VecMediatorEnv(planner.plan, mediator, actor=args.actor,
-                              engine=EngineConfig(min(args.num_envs, args.search),
-                                                  args.workers),
+                              engine=replace(engine_config(args),
+                                             num_envs=min(args.num_envs, args.search)),
                               plan_many=planner.plan_many, nav_stop_gate=nav_gate,
                               pick_grip_gate=pick_gate)
         try:

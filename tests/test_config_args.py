@@ -80,3 +80,67 @@ def test_every_planner_field_is_a_flag_of_plan_and_the_old_spellings_still_work(
                             "--timeout", "3"])
     cfg = config_from_args(PlannerConfig, args)
     assert (cfg.tuned, cfg.strict, cfg.cache_path, cfg.timeout_s) == (False, False, "c.json", 3.0)
+
+
+@dataclass(frozen=True)
+class Inner:
+    """A nested config."""
+
+    size: int = 4  # its size
+    rate: float = 0.1  # a name the outer config has too
+
+
+@dataclass(frozen=True)
+class Outer:
+    """A config holding another."""
+
+    rate: float = 0.5  # the outer rate
+    inner: Inner = Inner(size=8)  # the inner one
+
+
+def parse_outer(argv):
+    p = argparse.ArgumentParser()
+    add_config_args(p, Outer)
+    return config_from_args(Outer, p.parse_args(argv)), p
+
+
+def test_a_nested_config_gets_dotted_flags_and_its_flat_spelling_where_free():
+    assert parse_outer([])[0] == Outer()  # the outer default of the inner config, not Inner()
+    assert parse_outer(["--inner.size", "3"])[0].inner == Inner(size=3)
+    assert parse_outer(["--size", "3"])[0].inner == Inner(size=3)  # today's flat spelling
+    # A name the outer config has keeps its outer meaning; the inner one is only dotted.
+    config = parse_outer(["--rate", "0.2", "--inner.rate", "0.3"])[0]
+    assert (config.rate, config.inner.rate) == (0.2, 0.3)
+    assert "the inner one" not in parse_outer([])[1].format_help()  # flags, not the holder
+    assert "its size (default: 8)" in parse_outer([])[1].format_help()
+
+
+def test_nested_config_flags_round_trip_and_old_flat_dicts_still_read():
+    from dataclasses import asdict
+
+    from when2ask_manip.config_args import config_from_dict, nest_config
+
+    config = Outer(rate=0.25, inner=Inner(size=2, rate=0.7))
+    flags = config_flags(Outer, asdict(config))
+    assert flags == ["--rate 0.25", "--inner.size 2", "--inner.rate 0.7"]
+    assert parse_outer(" ".join(flags).split())[0] == config
+    # A dict written before `inner` was nested: its fields move in; the outer ones stay.
+    flat = {"rate": 0.25, "size": 2}
+    assert nest_config(Outer, flat) == {"rate": 0.25, "inner": {"size": 2}}
+    assert config_from_dict(Outer, flat) == Outer(rate=0.25, inner=Inner(size=2))
+    assert config_from_dict(Outer, asdict(config)) == config
+
+
+def test_train_mediator_reads_an_engine_from_its_dotted_and_its_old_flags():
+    from when2ask_manip.engine import EngineConfig
+    from when2ask_manip.mediator.train import TrainMediatorConfig
+
+    parser = build_parser()
+    for argv in (["--engine.num-envs", "4", "--engine.workers", "0"],
+                 ["--num-envs", "4", "--workers", "0"]):
+        args = parser.parse_args(["train-mediator", *argv])
+        config = config_from_args(TrainMediatorConfig, args)
+        assert config.engine == EngineConfig(num_envs=4, workers=0, torch_threads=2)
+    with pytest.raises(ValueError, match="num_envs=0 is not allowed"):
+        config_from_args(TrainMediatorConfig, parser.parse_args(["train-mediator",
+                                                                  "--num-envs", "0"]))

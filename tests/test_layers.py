@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-# Folder -> the package it installs as, lowest layer first.
+# Folder -> the package it installs as, lowest layer first; the command line (cli/) is the top
+# layer, the one place beside the scripts that wires all the others.
 LAYERS = [("when2ask_manip", "when2ask_manip"), ("skills", "when2ask_manip.skills"),
-          ("mediator", "when2ask_manip.mediator")]
-WIRING = ROOT / "when2ask_manip" / "cli"  # the command line: the one place that wires all layers
+          ("mediator", "when2ask_manip.mediator"), ("cli", "when2ask_manip.cli")]
 
 
 def imported_modules(path: Path) -> list[str]:
@@ -38,10 +38,8 @@ def layer_of(module: str) -> int | None:
 def test_no_module_imports_a_layer_above_its_own(folder, layer):
     upward = []
     for path in sorted((ROOT / folder).rglob("*.py")):
-        if WIRING in path.parents:
-            continue
         for name in imported_modules(path):
-            if name.split(".")[0] in ("skills", "mediator"):
+            if name.split(".")[0] in ("skills", "mediator", "cli"):
                 upward.append(f"{path.relative_to(ROOT)} imports {name} (not installed: use "
                               f"when2ask_manip.{name})")
             above = layer_of(name)
@@ -55,6 +53,14 @@ def test_the_layer_test_sees_an_upward_import(tmp_path):
     bad.write_text("def f():\n    from when2ask_manip.mediator.env import MediatorEnv\n")
     assert [layer_of(n) for n in imported_modules(bad)] == [2, 2]
     assert layer_of("when2ask_manip.options") == 0 and layer_of("numpy") is None
+    assert layer_of("when2ask_manip.cli.args") == 3
+
+
+def test_the_core_folder_holds_only_the_core():
+    """Each layer is a top-level folder: none sits inside the core package's folder."""
+    inside = [f.name for f in (ROOT / "when2ask_manip").iterdir()
+              if f.name in {folder for folder, _ in LAYERS}]
+    assert not inside, f"when2ask_manip/ holds the layer folders {inside}"
 
 
 # The mediator's task-generic modules: they take the task as an argument and import nothing

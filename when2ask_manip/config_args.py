@@ -1,4 +1,8 @@
-"""Frozen config dataclasses <-> argparse: one kebab-case flag per field, its doc as help."""
+"""Frozen config dataclasses <-> argparse: one kebab-case flag per field, its doc as help.
+
+A field whose type is itself a config dataclass (a nested config, e.g. a run's `engine`) gets
+dotted flags, one per field of it (`--engine.num-envs`), each also under its flat spelling
+(`--num-envs`) where no other field has that name: the spelling the commands had before."""
 
 from __future__ import annotations
 
@@ -6,8 +10,9 @@ import argparse
 import ast
 import inspect
 import shlex
+import typing
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import MISSING, fields
+from dataclasses import MISSING, fields, is_dataclass
 from typing import Any
 
 _SCALARS = {"int": int, "float": float, "str": str}
@@ -61,6 +66,19 @@ def _converter(kind: str):
     return convert
 
 
+def nested_configs(cls: type) -> dict[str, type]:
+    """{field name: config dataclass} of the fields of `cls` that are themselves configs."""
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in fields(cls)
+            if isinstance(hints.get(f.name), type) and is_dataclass(hints[f.name])}
+
+
+def _default(f) -> Any:
+    if f.default is not MISSING:
+        return f.default
+    return f.default_factory() if f.default_factory is not MISSING else None
+
+
 def config_fields(cls: type, only: Iterable[str] | None = None,
                   exclude: Iterable[str] = ()) -> list:
     """The dataclass fields that become flags."""
@@ -85,19 +103,26 @@ def add_config_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup, c
     for flag, target in aliases.items():
         if isinstance(target, str):
             extra.setdefault(target, []).append(flag)
+    nested = nested_configs(cls)
+    taken = {f.name for f in fields(cls)}
     for f in config_fields(cls, only, exclude):
-        flag = "--" + f.name.replace("_", "-")
-        default = defaults.get(f.name, None if f.default is MISSING else f.default)
-        kind = str(f.type)
-        doc = docs.get(f.name, "").replace("%", "%%")  # argparse formats help with %
-        if kind == "bool":
-            parser.add_argument(flag, *extra.get(f.name, ()), dest=f.name,
-                                action=argparse.BooleanOptionalAction, default=default, help=doc)
-        else:
-            parser.add_argument(flag, *extra.get(f.name, ()), dest=f.name,
-                                type=types.get(f.name) or _converter(kind), default=default,
-                                choices=choices.get(f.name),
-                                help=f"{doc} (default: {default})")
+        if f.name in nested:  # its fields as dotted flags (flat alias where no clash)
+            sub, sub_default = nested[f.name], _default(f)
+            sub_docs = _field_docs(sub)
+            for g in fields(sub):
+                dest = f"{f.name}.{g.name}"
+                if dest in exclude or (only is not None and dest not in only
+                                       and f.name not in only):
+                    continue
+                flat = [] if g.name in taken else ["--" + g.name.replace("_", "-")]
+                taken.add(g.name)
+                _add_flag(parser, ["--" + dest.replace("_", "-"), *flat, *extra.get(dest, ())],
+                          dest, str(g.type), defaults.get(dest, getattr(sub_default, g.name)),
+                          sub_docs.get(g.name, ""), types.get(dest), choices.get(dest))
+            continue
+        _add_flag(parser, ["--" + f.name.replace("_", "-"), *extra.get(f.name, ())], f.name,
+                  str(f.type), defaults.get(f.name, _default(f)), docs.get(f.name, ""),
+                  types.get(f.name), choices.get(f.name))
     for flag, target in aliases.items():
         if not isinstance(target, str):
             name, value = target
@@ -106,22 +131,76 @@ def add_config_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup, c
                                      f"{name.replace('_', '-')}")
 
 
+def _add_flag(parser, flags: list[str], dest: str, kind: str, default: Any, doc: str,
+              kind_type: Any, choices: Sequence[Any] | None) -> None:
+    doc = doc.replace("%", "%%")  # argparse formats help with %
+    if kind == "bool":
+        parser.add_argument(*flags, dest=dest, action=argparse.BooleanOptionalAction,
+                            default=default, help=doc)
+    else:
+        parser.add_argument(*flags, dest=dest, type=kind_type or _converter(kind),
+                            default=default, choices=choices, help=f"{doc} (default: {default})")
+
+
 def config_from_args(cls: type, args: argparse.Namespace, **overrides: Any) -> Any:
-    """`cls` from the parsed flags of its fields (fields without a flag keep their default)."""
-    values = {f.name: getattr(args, f.name) for f in fields(cls) if hasattr(args, f.name)}
+    """`cls` from the parsed flags of its fields (fields without a flag keep their default;
+    a nested config is built from its dotted flags)."""
+    nested, values = nested_configs(cls), {}
+    for f in fields(cls):
+        if f.name in nested:
+            parts = {g.name: getattr(args, f"{f.name}.{g.name}") for g in fields(nested[f.name])
+                     if hasattr(args, f"{f.name}.{g.name}")}
+            if parts:
+                values[f.name] = nested[f.name](**{**_default(f).__dict__, **parts})
+        elif hasattr(args, f.name):
+            values[f.name] = getattr(args, f.name)
     return cls(**{**values, **overrides})
 
 
-def config_flags(cls: type, config: Mapping[str, Any], skip: Iterable[str] = ()) -> list[str]:
-    """The flags that give `config` (a dict of `cls`'s fields) back through add_config_args:
-    the non-default fields, booleans as `--x` / `--no-x`; `skip` names fields to leave out."""
-    defaults, skip = cls(), set(skip)
-    flags = []
+def nest_config(cls: type, config: Mapping[str, Any]) -> dict[str, Any]:
+    """A config dict of `cls` with its nested configs as dicts, from either form: nested
+    (as `dataclasses.asdict` writes it) or flat (a run written before the field was nested:
+    its keys that name a nested config's fields move into it)."""
+    nested, out = nested_configs(cls), dict(config)
+    own = {f.name for f in fields(cls)}
+    for name, sub in nested.items():
+        part = dict(out.get(name) or {})
+        for g in fields(sub):
+            if g.name in out and g.name not in own:
+                part.setdefault(g.name, out.pop(g.name))
+        out[name] = part
+    return out
+
+
+def config_from_dict(cls: type, config: Mapping[str, Any]) -> Any:
+    """`cls` from a config dict in either form nest_config reads."""
+    values = nest_config(cls, config)
     for f in fields(cls):
-        value = config.get(f.name, getattr(defaults, f.name))
-        if f.name in skip or value == getattr(defaults, f.name):
+        sub = nested_configs(cls).get(f.name)
+        if sub is not None:
+            values[f.name] = sub(**{**_default(f).__dict__, **values[f.name]})
+    return cls(**values)
+
+
+def config_flags(cls: type, config: Mapping[str, Any], skip: Iterable[str] = ()) -> list[str]:
+    """The flags that give `config` (a dict of `cls`'s fields, nested or flat: nest_config)
+    back through add_config_args: the non-default fields, booleans as `--x` / `--no-x`, a
+    nested config's as dotted flags; `skip` names fields (dotted for nested ones) to leave out."""
+    defaults, skip, config = cls(), set(skip), nest_config(cls, config)
+    nested, items = nested_configs(cls), []
+    for f in fields(cls):
+        if f.name in nested:
+            sub_default, given = getattr(defaults, f.name), config[f.name]
+            items += [(f"{f.name}.{g.name}", given.get(g.name, getattr(sub_default, g.name)),
+                       getattr(sub_default, g.name)) for g in fields(nested[f.name])]
+        else:
+            items.append((f.name, config.get(f.name, getattr(defaults, f.name)),
+                          getattr(defaults, f.name)))
+    flags = []
+    for name, value, default in items:
+        if name in skip or value == default:
             continue
-        flag = f.name.replace("_", "-")
+        flag = name.replace("_", "-")
         if isinstance(value, bool):
             flags.append(f"--{flag}" if value else f"--no-{flag}")
         else:

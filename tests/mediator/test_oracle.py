@@ -11,9 +11,8 @@ import pytest
 
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.mediator.baselines import HardCodedMediator, OnChangeMediator
-from when2ask_manip.mediator.bench import rule_planner
 from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv, starts_option
-from when2ask_manip.mediator.evaluate import episode_schedule, run_episode
+from when2ask_manip.mediator.evaluate import episode_schedule, rule_planner, run_episode
 from when2ask_manip.mediator.oracle import OracleSearch, stage_reached
 from when2ask_manip.mediator.task_env import ASK, NOT_ASK
 from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv

@@ -10,11 +10,14 @@ import torch
 
 from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
 from when2ask_manip.mediator.methods import shipped_policy
+from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.train import TrainMediatorConfig, train_mediator
+
+ONE_ENV = EngineConfig(num_envs=1, workers=0)
 
 
 def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
-    config = TrainMediatorConfig(total_steps=128, num_envs=1, workers=0, n_steps=64, batch_size=32,
+    config = TrainMediatorConfig(total_steps=128, engine=ONE_ENV, n_steps=64, batch_size=32,
                                  depth_size=32, out_dir=str(tmp_path), checkpoint_every=64)
     meta = train_mediator(config)
     assert meta["steps"] >= 128 and (tmp_path / "last.zip").is_file()
@@ -36,7 +39,7 @@ def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
 def test_never_baseline_trains_and_loads(tmp_path):
     from when2ask_manip.mediator.checkpoint import NeverMediator
 
-    config = TrainMediatorConfig(total_steps=64, num_envs=1, workers=0, n_steps=64, batch_size=32,
+    config = TrainMediatorConfig(total_steps=64, engine=ONE_ENV, n_steps=64, batch_size=32,
                                  depth_size=32, out_dir=str(tmp_path), method="never")
     train_mediator(config)
     never = NeverMediator(tmp_path / "never_policy.pt")
@@ -67,7 +70,7 @@ def test_a_run_killed_in_a_rollout_resumes_without_losing_or_repeating_updates(t
     training.json covers both segments."""
     from stable_baselines3 import PPO
 
-    base = dict(total_steps=192, num_envs=1, workers=0, n_steps=64, batch_size=32, n_epochs=2,
+    base = dict(total_steps=192, engine=ONE_ENV, n_steps=64, batch_size=32, n_epochs=2,
                 depth_size=32, checkpoint_every=64)
     whole = train_mediator(TrainMediatorConfig(**base, out_dir=str(tmp_path / "whole")))
     assert (whole["steps"], whole["updates"]) == (192, 3 * 2)  # rollouts x epochs (SB3 counts)
@@ -147,8 +150,10 @@ def test_the_shipped_training_command_parses_back_to_the_run_config():
     spec.loader.exec_module(module)
     config = TrainMediatorConfig(actor="learned", penalty=0.03, option_status=True,
                                  init_from="runs/a/asking_policy.pt", depth_size=32,
-                                 render_size=64, total_steps=262144)
+                                 render_size=64, total_steps=262144,
+                                 engine=EngineConfig(num_envs=32, workers=1))
     command = module.train_command(asdict(config))
+    assert "--engine.num-envs 32 --engine.workers 1" in command
     assert command.startswith("when2ask-manip train-mediator ") and "--option-status" in command
     parser = argparse.ArgumentParser()
     add_config_args(parser, TrainMediatorConfig)

@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 
 from when2ask_manip.mediator.baselines import HardCodedMediator, RandomMediator
-from when2ask_manip.mediator.bench import rule_planner
 from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
-from when2ask_manip.mediator.evaluate import episode_schedule, evaluate
+from when2ask_manip.mediator.evaluate import episode_schedule, evaluate, rule_planner
 from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
 from when2ask_manip.skills.actor import make_actor
 from when2ask_manip.worker_pool import WorkerError

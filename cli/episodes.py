@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
 from pathlib import Path
 
 from when2ask_manip.cli.args import (
@@ -35,9 +36,7 @@ def _demo(args: argparse.Namespace) -> int:
           f"{EXPERIMENT_SKILL_RULE}, docs/headroom.md)")
     summary = run_demo(DemoConfig(episodes=args.episodes, seed=args.seed, out_dir=args.out_dir,
                                   methods=methods, actor=args.actor, video=not args.no_video,
-                                  skill_rules=args.skill_rules,
-                                  num_envs=args.num_envs, workers=args.workers,
-                                  torch_threads=args.torch_threads))
+                                  skill_rules=args.skill_rules, engine=engine_config(args)))
     print(summary["table"])
     print(f"planner warm-up (its first query, not in LLM s/episode): "
           f"{summary['planner_warmup_s']:.1f} s")
@@ -85,7 +84,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         return _evaluate_task(args)
     engine = engine_config(args)  # a bad --num-envs fails here, before anything loads
     schedule = episode_schedule(args.episodes, args.seed, args.split)
-    engine.num_envs = min(engine.num_envs, args.episodes)  # no env without an episode
+    engine = replace(engine, num_envs=min(engine.num_envs, args.episodes))  # no idle env
     planner_cfg = planner_config(args)
     nav_gate, pick_gate = skill_rule_gates(args.skill_rules)
     ask_on_termination = ask_on_termination_for(args)

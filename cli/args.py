@@ -39,22 +39,27 @@ def out_file(*suffixes: str):
     return parse
 
 
-def add_engine_args(p: argparse.ArgumentParser, num_envs: int = 8) -> None:
-    g = p.add_argument_group("rollout engine")
-    g.add_argument("--num-envs", type=positive_int, default=num_envs,
-                   help=f"envs stepped together, the learned skills batched over them "
-                        f"({num_envs})")
-    g.add_argument("--workers", type=nonneg_int, default=2,
-                   help="worker processes holding the envs (2 for 2 cores; 0: in this process)")
-    g.add_argument("--torch-threads", type=positive_int, default=2,
-                   help="torch threads of the main process (the batched forwards)")
+ENGINE_FLAGS = ("num_envs", "workers", "torch_threads")  # EngineConfig's fields a command sets
+
+
+def add_engine_args(p: argparse.ArgumentParser, num_envs: int | None = None) -> None:
+    """--num-envs, --workers, --torch-threads: generated from EngineConfig (its defaults and
+    docs; `num_envs` overrides that default), checked as they parse."""
+    from when2ask_manip.config_args import add_config_args
+    from when2ask_manip.engine import EngineConfig
+
+    add_config_args(p.add_argument_group("rollout engine"), EngineConfig, only=ENGINE_FLAGS,
+                    defaults={} if num_envs is None else {"num_envs": num_envs},
+                    types={"num_envs": positive_int, "workers": nonneg_int,
+                           "torch_threads": positive_int})
 
 
 def engine_config(args: argparse.Namespace):
-    from when2ask_manip.mediator.vec_env import EngineConfig
+    """The EngineConfig of add_engine_args's flags."""
+    from when2ask_manip.config_args import config_from_args
+    from when2ask_manip.engine import EngineConfig
 
-    return EngineConfig(num_envs=args.num_envs, workers=args.workers,
-                        torch_threads=args.torch_threads)
+    return config_from_args(EngineConfig, args)
 
 
 SKILL_RULES_HELP = ("the learned skills' regime: gated (the shipped stop and grip gates beside "
