@@ -57,7 +57,8 @@ def skill_payload(policy: SkillPolicy, skill: str, config: dict, step: int, git_
         state[k] = v
     # The rendered depth side it was trained on (its policy block-averages it to input_size):
     # the render size is the checkpoint's to state, not its host's to guess.
-    depth_size = int(config.get("depth_size", policy.kwargs["input_size"]))
+    # (config: a TrainSkillConfig dict, its env nested, or an older flat one)
+    depth_size = int(config.get("env", config).get("depth_size", policy.kwargs["input_size"]))
     return {"format_version": FORMAT_VERSION, "kind": KIND, "skill": skill,
             "depth_size": depth_size,
             "model_kwargs": dict(policy.kwargs), "state_dict": state, "weights": weights,
@@ -95,7 +96,8 @@ def skill_depth_size(payload: dict) -> int:
     training config)."""
     if "depth_size" in payload:
         return int(payload["depth_size"])
-    return int(payload.get("config", {}).get("depth_size", payload["model_kwargs"]["input_size"]))
+    config = payload.get("config", {})
+    return int(config.get("env", config).get("depth_size", payload["model_kwargs"]["input_size"]))
 
 
 def check_render_size(render: int, payload: dict, path: object = "the checkpoint") -> None:

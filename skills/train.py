@@ -40,13 +40,14 @@ from when2ask_manip.skills.train_eval import test_due, test_now
 class TrainSkillConfig:
     """One training run of one skill."""
 
-    skill: str = "pick"  # navigate, pick or place
+    # the skill's training environment (SkillEnvConfig: the skill, its rendered depth side,
+    # start distribution, rewards, DAgger labels), on the training specs
+    env: SkillEnvConfig = SkillEnvConfig()
     out_dir: str = "runs/skill"  # last.pt, metrics.json, TensorBoard logs
     seed: int = 0  # environment and torch seed
     num_envs: int = 4  # vectorised environments
     subprocess: bool = True  # run the environments in subprocesses
     engine_workers: int = 0  # > 0: collect on the rollout engine's pool, this many processes
-    depth_size: int = 128  # rendered depth side (pooled to input_size by the policy)
     input_size: int = 32  # policy depth input side (32: ~3.5x the training rate of 64 on CPU)
     base_planes: int = 32  # ResNet18 width (Habitat: 32)
     hidden_size: int = 512  # LSTM width
@@ -60,11 +61,6 @@ class TrainSkillConfig:
     bc_batch_columns: int = 8  # sequences per behaviour-cloning minibatch
     polish_updates: int = 0  # BC steps on all DAgger data after the last round, lr cosine to 0
     stop_weight: float = 20.0  # Navigate: loss weight of the rare "stop" labels
-    stop_label_fraction: float = 0.0  # Navigate: label "stop" within this share of the success box
-    stop_label_in_hand: bool = False  # Navigate(table) with the apple in hand: label "stop" at once
-    pick_teacher: str = "phased"  # Pick's DAgger labels: phased (the scripted expert) or funnel
-    nav_handoff_prob: float = 0.0  # Navigate: share of starts where the chain hands over
-    nav_handoff_targets: str = "both"  # those starts: "both" targets, or "sink" (after Pick)
     rollout_steps: int = 64  # sequence length (per env) of collection and BPTT
     ppo_steps: int = 20_000  # env steps of PPO after the warm start
     ppo_lr: float = 1e-4  # Adam learning rate of PPO
@@ -82,7 +78,11 @@ class TrainSkillConfig:
     resume: bool = False  # continue from out_dir/last.pt
 
     def __post_init__(self) -> None:
-        self.env_config()  # the skill env's own checks name a bad skill, label or start setting
+        if not isinstance(self.env, SkillEnvConfig):
+            raise ValueError(f"env={self.env!r} is not allowed; give a SkillEnvConfig")
+        if self.env.split != "train":  # models are chosen on the training specs only
+            raise ValueError(f"env.split={self.env.split!r} is not allowed: a skill trains on "
+                             "the training specs (eval-skill --split test evaluates it)")
         for f in fields(self):
             v = getattr(self, f.name)
             if f.type in ("int", "float") and not isinstance(v, bool) and v < 0:
@@ -102,14 +102,15 @@ class TrainSkillConfig:
             raise ValueError(f"depth_size={self.depth_size} must be a multiple of "
                              f"input_size={self.input_size}")
 
-    def env_config(self) -> SkillEnvConfig:
-        """The training environment's config (the training specs)."""
-        return SkillEnvConfig(skill=self.skill, depth_size=self.depth_size,
-                              stop_label_fraction=self.stop_label_fraction,
-                              stop_label_in_hand=self.stop_label_in_hand,
-                              pick_teacher=self.pick_teacher,
-                              nav_handoff_prob=self.nav_handoff_prob,
-                              nav_handoff_targets=self.nav_handoff_targets)
+    @property
+    def skill(self) -> str:
+        """The skill trained (env.skill)."""
+        return self.env.skill
+
+    @property
+    def depth_size(self) -> int:
+        """The rendered depth side (env.depth_size), pooled to input_size by the policy."""
+        return self.env.depth_size
 
 
 _ARCH_FLAGS = ("input_size", "base_planes", "hidden_size", "fine_scale")  # policy kwargs = flags
@@ -240,9 +241,9 @@ def _vec_env(cfg: TrainSkillConfig, seed: int):
     """The training envs: on the engine's worker pool (depth pooled in the workers) when
     engine_workers > 0, else gymnasium's vector env. Both give the same episodes."""
     if cfg.engine_workers > 0:
-        return PoolSkillVecEnv(cfg.env_config(), cfg.num_envs, cfg.input_size,
+        return PoolSkillVecEnv(cfg.env, cfg.num_envs, cfg.input_size,
                                workers=cfg.engine_workers, seed=seed)
-    return make_vec_env(cfg.env_config(), cfg.num_envs, seed=seed, subprocess=cfg.subprocess)
+    return make_vec_env(cfg.env, cfg.num_envs, seed=seed, subprocess=cfg.subprocess)
 
 
 def train_skill(cfg: TrainSkillConfig) -> dict:

@@ -134,12 +134,15 @@ def add_config_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup, c
 def _add_flag(parser, flags: list[str], dest: str, kind: str, default: Any, doc: str,
               kind_type: Any, choices: Sequence[Any] | None) -> None:
     doc = doc.replace("%", "%%")  # argparse formats help with %
+    # A dotted dest would show as ENV.SKILL; the field's own name reads better.
+    metavar = dest.rsplit(".", 1)[-1].upper() if "." in dest and choices is None else None
     if kind == "bool":
         parser.add_argument(*flags, dest=dest, action=argparse.BooleanOptionalAction,
                             default=default, help=doc)
     else:
         parser.add_argument(*flags, dest=dest, type=kind_type or _converter(kind),
-                            default=default, choices=choices, help=f"{doc} (default: {default})")
+                            default=default, choices=choices, metavar=metavar,
+                            help=f"{doc} (default: {default})")
 
 
 def config_from_args(cls: type, args: argparse.Namespace, **overrides: Any) -> Any:

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import torch
 
+from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
 from when2ask_manip.mediator.methods import shipped_policy
-from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.train import TrainMediatorConfig, train_mediator
 
 ONE_ENV = EngineConfig(num_envs=1, workers=0)

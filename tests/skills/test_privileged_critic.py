@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 
+from when2ask_manip.config_args import config_from_dict
 from when2ask_manip.skills.checkpoint import build_policy
 from when2ask_manip.skills.ppo import PPOConfig, explained_variance, ppo_update
 from when2ask_manip.skills.privileged_critic import (
@@ -126,7 +127,7 @@ def test_training_with_the_critic_resumes_it(tmp_path):
               depth_size=64, base_planes=8, hidden_size=32, warm_start_steps=0,
               rollout_steps=32, ppo_steps=256, threads=2, privileged_critic=True,
               critic_warmup_steps=128)  # a rollout: 32 steps x 2 envs
-    train_skill(TrainSkillConfig(**kw))
+    train_skill(config_from_dict(TrainSkillConfig, kw))  # flat: the env's fields move in
     run = tmp_path / "run"
     saved = torch.load(run / "last.pt", weights_only=True)
     history = json.loads((run / "metrics.json").read_text())["history"]
@@ -134,7 +135,7 @@ def test_training_with_the_critic_resumes_it(tmp_path):
     assert "policy_loss" not in history[0] and "policy_loss" in history[2]
     critic = PrivilegedCritic(**saved["critic"]["kwargs"])
     critic.load_state_dict(saved["critic"]["state_dict"])
-    train_skill(TrainSkillConfig(**{**kw, "ppo_steps": 320, "resume": True}))
+    train_skill(config_from_dict(TrainSkillConfig, {**kw, "ppo_steps": 320, "resume": True}))
     resumed = torch.load(run / "last.pt", weights_only=True)["critic"]
     moved = [k for k, v in critic.state_dict().items()
              if not torch.equal(v, resumed["state_dict"][k])]

@@ -8,12 +8,14 @@ import numpy as np
 import pytest
 import torch
 
+from when2ask_manip.config_args import config_from_dict
 from when2ask_manip.skills.checkpoint import (
     build_policy,
     load_skill_policy,
     save_skill,
     skill_payload,
 )
+from when2ask_manip.skills.skill_env import SkillEnvConfig
 from when2ask_manip.skills.train import TrainSkillConfig, load_dagger_data, train_skill
 
 
@@ -21,7 +23,9 @@ def _config(tmp_path, **kw) -> TrainSkillConfig:
     base = dict(skill="place", out_dir=str(tmp_path / "run"), num_envs=2, subprocess=False,
                 depth_size=64, base_planes=8, hidden_size=32, warm_start_steps=128,
                 dagger_rounds=2, bc_updates=2, rollout_steps=32, ppo_steps=128, threads=2)
-    return TrainSkillConfig(**{**base, **kw})
+    # Flat keyword arguments, as a run config written before the env was nested: the skill
+    # env's fields move into TrainSkillConfig.env.
+    return config_from_dict(TrainSkillConfig, {**base, **kw})
 
 
 def test_train_writes_and_resumes(tmp_path):
@@ -85,13 +89,15 @@ def test_resume_with_more_dagger_rounds_extends_the_warm_start(tmp_path):
 
 def test_bad_config_is_named(tmp_path):
     with pytest.raises(ValueError, match="skill='jump'"):
-        TrainSkillConfig(skill="jump")
+        config_from_dict(TrainSkillConfig, {"skill": "jump"})
     with pytest.raises(ValueError, match="depth_size=100"):
-        TrainSkillConfig(depth_size=100)
+        config_from_dict(TrainSkillConfig, {"depth_size": 100})
     with pytest.raises(ValueError, match="polish_updates=10 needs DAgger data"):
         TrainSkillConfig(warm_start_steps=0, polish_updates=10)
     with pytest.raises(ValueError, match="pick_teacher='oracle'"):
-        TrainSkillConfig(pick_teacher="oracle")
+        config_from_dict(TrainSkillConfig, {"pick_teacher": "oracle"})
+    with pytest.raises(ValueError, match="env.split='test' is not allowed"):
+        TrainSkillConfig(env=SkillEnvConfig(split="test"))
 
 
 def test_polish_runs_after_the_rounds_and_resumes(tmp_path):
@@ -247,12 +253,17 @@ def test_the_shipped_skill_training_command_parses_back_to_the_run_config():
     spec = importlib.util.spec_from_file_location("ship_skill", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    config = TrainSkillConfig(skill="navigate", stop_label_in_hand=True, stop_label_fraction=0.8,
-                              nav_handoff_prob=0.5, nav_handoff_targets="sink",
+    config = TrainSkillConfig(env=SkillEnvConfig(skill="navigate", stop_label_in_hand=True,
+                                                 stop_label_fraction=0.8, nav_handoff_prob=0.5,
+                                                 nav_handoff_targets="sink", start_back=0.3),
                               privileged_critic=True, critic_warmup_steps=1024,
                               ppo_log_std=-3.0)
     command = module._train_command(asdict(config))
-    assert "--stop-label-in-hand" in command and "True" not in command, command
+    assert "--env.stop-label-in-hand" in command and "True" not in command, command
+    assert "--env.start-back 0.3" in command  # a skill-env field train-skill could not set
+    # A shipped skill's JSON records the flat spellings of before; they still parse.
+    old = module._train_command({**asdict(config)["env"], "privileged_critic": True})
+    assert "--env.skill navigate" in old
     parser = argparse.ArgumentParser()
     add_config_args(parser, TrainSkillConfig)
     parsed = config_from_args(TrainSkillConfig, parser.parse_args(shlex.split(command)[2:]))
