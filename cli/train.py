@@ -31,9 +31,9 @@ def add_train_parser(sub: argparse._SubParsersAction, command: str,
                      with_flags: bool) -> argparse.ArgumentParser:
     module, cls_name, _, help_text = TRAIN_COMMANDS[command]
     p = sub.add_parser(command, help=help_text, description=help_text)
-    if with_flags:  # a run trains on the training specs: its env's split is no flag
-        add_config_args(p, getattr(importlib.import_module(module), cls_name),
-                        exclude=("env.split",))
+    if with_flags:  # the fields the run decides itself (its module's DERIVED) are no flags
+        mod = importlib.import_module(module)
+        add_config_args(p, getattr(mod, cls_name), exclude=getattr(mod, "DERIVED", ()))
     p.set_defaults(func=_run)
     return p
 

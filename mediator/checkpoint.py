@@ -68,12 +68,19 @@ def load_asking_policy(path: Path):
     return policy, payload
 
 
+def _mediator_config(payload: dict) -> dict:
+    """The MediatorConfig dict a policy was trained in: nested in its run's config, or (older
+    files) its run's config itself, flat."""
+    config = payload.get("config", {})
+    return config.get("mediator", config)
+
+
 def mediator_sizes(payload: dict) -> dict[str, int | bool]:
     """The MediatorConfig observation fields a policy was trained with: its frames' side, the
     render the skills read (0: the same) and whether it reads the option's status."""
     shapes = payload["observation_shapes"]
     return {"depth_size": int(shapes["depth"][1]),
-            "render_size": int(payload.get("config", {}).get("render_size", 0)),
+            "render_size": int(_mediator_config(payload).get("render_size", 0)),
             "option_status": "status" in shapes}
 
 

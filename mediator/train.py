@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -13,9 +13,14 @@ from tqdm import tqdm
 from when2ask_manip.atomic import save_figure_atomic, write_atomic
 from when2ask_manip.config_args import config_from_dict
 from when2ask_manip.engine import EngineConfig
+from when2ask_manip.mediator.env import MediatorConfig
 from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE, LEARNED, RUN_FILES
 from when2ask_manip.paths import git_sha
 from when2ask_manip.skills.names import ACTORS, skill_rule_gates
+
+# TrainMediatorConfig's fields that no flag sets: the run's own choices (the training specs,
+# the MDP's mode, which its method decides).
+DERIVED = ("mediator.split", "mediator.mode")
 
 
 @dataclass(frozen=True)
@@ -23,7 +28,6 @@ class TrainMediatorConfig:
     """One training run of the asking policy."""
 
     seed: int = 0  # PPO and environment seed
-    penalty: float = 0.1  # lambda of eq. 1
     total_steps: int = 20_000  # mediator steps
     # the rollout engine: 16 mediator envs, 2 workers, 2 torch threads here (learned skills, PPO)
     engine: EngineConfig = EngineConfig(num_envs=16)
@@ -32,20 +36,18 @@ class TrainMediatorConfig:
     n_epochs: int = 4  # PPO passes per rollout (SB3's 10: updates were 80 % of a learned run)
     lr: float = 3e-4  # Adam learning rate
     ent_coef: float = 0.01  # entropy bonus
-    depth_size: int = 64  # depth frames of the asking policy
-    render_size: int = 0  # rendered depth the skills read (0: depth_size; a multiple of it)
     out_dir: str = "runs/mediator"  # checkpoints, TensorBoard logs, curves
     checkpoint_every: int = 4096  # steps between atomic checkpoints
     resume: bool = False  # continue from out_dir/last.zip
     method: str = "when2ask"  # when2ask: learn when to ask the LLM; never: pick options, no LLM
     actor: str = "scripted"  # skills: scripted experts or the shipped learned checkpoints
-    option_status: bool = False  # the policy also reads the option's termination test and
-    # elapsed share of its time limit (MediatorConfig.option_status)
     init_from: str = ""  # start from this policy's weights (asking_policy.pt or a PPO .zip);
     # inputs it lacks (e.g. the option status) start with zero weight
-    ask_on_termination: bool = True  # ask whenever the running option's termination test
-    # passes (the authors' code); the policy learns the asks in between (when2ask only)
     skill_rules: str = EXPERIMENT_SKILL_RULE  # the learned skills' regime: gated or network
+    # the mediator MDP it trains in (eq. 1's penalty, the asking policy's frames and the
+    # render the skills read, the option status, asks at termination: on, as the authors'
+    # code), on the training specs; its mode follows `method` (DERIVED)
+    mediator: MediatorConfig = MediatorConfig(ask_on_termination=True)
 
     def __post_init__(self) -> None:
         if self.method not in LEARNED:
@@ -55,21 +57,26 @@ class TrainMediatorConfig:
         skill_rule_gates(self.skill_rules)
         if not isinstance(self.engine, EngineConfig):
             raise ValueError(f"engine={self.engine!r} is not allowed; give an EngineConfig")
+        if not isinstance(self.mediator, MediatorConfig):
+            raise ValueError(f"mediator={self.mediator!r} is not allowed; give a MediatorConfig")
+        if self.mediator.split != "train":  # models are chosen on the training specs only
+            raise ValueError(f"mediator.split={self.mediator.split!r} is not allowed: the "
+                             "asking policy trains on the training specs")
+        # The MDP's mode follows the method (Never picks options, no LLM, so it never asks).
+        never = self.method == "never"
+        object.__setattr__(self, "mediator", replace(
+            self.mediator, mode="options" if never else "ask",
+            ask_on_termination=self.mediator.ask_on_termination and not never))
 
 
 def make_training_env(config: TrainMediatorConfig):
     """The rollout engine on the training specs, one planner in this process."""
-    from when2ask_manip.mediator.env import MediatorConfig
     from when2ask_manip.mediator.vec_env import VecMediatorEnv
     from when2ask_manip.planner import Planner, PlannerConfig
 
     never = config.method == "never"
     planner = None if never else Planner(PlannerConfig(threads=config.engine.torch_threads))
-    mediator = MediatorConfig(penalty=config.penalty, split="train",
-                              depth_size=config.depth_size, render_size=config.render_size,
-                              mode="options" if never else "ask",
-                              option_status=config.option_status,
-                              ask_on_termination=config.ask_on_termination and not never)
+    mediator = config.mediator
     nav_gate, pick_gate = skill_rule_gates(config.skill_rules)
     # SB3 reseeds it with PPO's seed (episode k of env training: reset seed seed + k).
     return VecMediatorEnv(None if never else planner.plan, mediator, actor=config.actor,

@@ -10,21 +10,27 @@ import shutil
 from pathlib import Path
 
 from when2ask_manip.atomic import write_atomic, write_json_atomic
-from when2ask_manip.config_args import config_flags
+from when2ask_manip.config_args import config_flags, nest_config
 from when2ask_manip.mediator.methods import RUN_FILES, shipped_policy
-from when2ask_manip.mediator.train import TrainMediatorConfig
+from when2ask_manip.mediator.train import DERIVED, TrainMediatorConfig
 
 
 def train_command(config: dict) -> str:
-    """The train-mediator command line of a run_config.json (its non-default flags)."""
-    flags = config_flags(TrainMediatorConfig, config, skip=("resume",))
-    for flag in ("--skill-rules", "--ask-on-termination"):  # said even where they are the
-        if not any(f.startswith(flag) for f in flags):  # default: defaults move
-            value = config.get(flag[2:].replace("-", "_"))
-            if flag == "--skill-rules" and value is not None:
-                flags.append(f"{flag} {value}")
-            elif value is not None:
-                flags.append(flag if value else "--no-ask-on-termination")
+    """The train-mediator command line of a run_config.json (its non-default flags; either
+    config form: nest_config)."""
+    flags = config_flags(TrainMediatorConfig, config, skip=("resume", *DERIVED))
+    config = nest_config(TrainMediatorConfig, config)
+    # Said even where they are the default: defaults move.
+    said = {"skill_rules": config.get("skill_rules"),
+            "mediator.ask_on_termination": config["mediator"].get("ask_on_termination")}
+    for name, value in said.items():
+        flag = name.replace("_", "-")
+        if value is None or any(f.startswith((f"--{flag}", f"--no-{flag}")) for f in flags):
+            continue
+        if isinstance(value, bool):
+            flags.append(f"--{flag}" if value else f"--no-{flag}")
+        else:
+            flags.append(f"--{flag} {value}")
     return "when2ask-manip train-mediator " + " ".join(flags)
 
 
@@ -36,7 +42,8 @@ def main() -> None:
     parser.add_argument("--test-command", required=True, help="the command that wrote it")
     parser.add_argument("--note", default="", help="one line on what the run was")
     args = parser.parse_args()
-    config = json.loads((args.run / "run_config.json").read_text())
+    config = nest_config(TrainMediatorConfig,
+                         json.loads((args.run / "run_config.json").read_text()))
     training = json.loads((args.run / "training.json").read_text())
     report = json.loads(args.report.read_text())
     source = args.run / RUN_FILES[config["method"]]
@@ -48,7 +55,8 @@ def main() -> None:
     write_json_atomic(dest.with_suffix(".json"), {
         "checkpoint": dest.name, "actor": config["actor"],
         "skill_rules": config.get("skill_rules", "gated") if config["actor"] == "learned"
-        else "scripted", "ask_on_termination": config.get("ask_on_termination", False),
+        else "scripted",
+        "ask_on_termination": config["mediator"].get("ask_on_termination", False),
         "kind": "when2ask_asking_policy" + (" (the Never option policy: it picks options, "
                                             "no LLM)" if config["method"] == "never" else ""),
         "note": args.note, "training_command": train_command(config),

@@ -15,10 +15,10 @@ from when2ask_manip.skills.evaluate import evaluate_skill
 
 
 def _train_command(config: dict) -> str:
-    from when2ask_manip.skills.train import TrainSkillConfig
+    from when2ask_manip.skills.train import DERIVED, TrainSkillConfig
 
     # subprocess and resume say how the run was executed, not what it trained
-    flags = config_flags(TrainSkillConfig, config, skip=("subprocess", "resume"))
+    flags = config_flags(TrainSkillConfig, config, skip=("subprocess", "resume", *DERIVED))
     return "python scripts/train_skill.py " + " ".join(flags)
 
 

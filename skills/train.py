@@ -35,6 +35,9 @@ from when2ask_manip.skills.rollout import Collector, Rollout, make_vec_env
 from when2ask_manip.skills.skill_env import NAV_STOP_DIM, SkillEnvConfig
 from when2ask_manip.skills.train_eval import test_due, test_now
 
+# TrainSkillConfig's fields that no flag sets: a skill trains on the training specs.
+DERIVED = ("env.split",)
+
 
 @dataclass(frozen=True)
 class TrainSkillConfig:

@@ -167,7 +167,8 @@ def nest_config(cls: type, config: Mapping[str, Any]) -> dict[str, Any]:
     nested, out = nested_configs(cls), dict(config)
     own = {f.name for f in fields(cls)}
     for name, sub in nested.items():
-        part = dict(out.get(name) or {})
+        part = out.get(name) or {}
+        part = dict(part.__dict__ if is_dataclass(part) else part)
         for g in fields(sub):
             if g.name in out and g.name not in own:
                 part.setdefault(g.name, out.pop(g.name))

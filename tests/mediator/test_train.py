@@ -10,15 +10,17 @@ import torch
 
 from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
+from when2ask_manip.mediator.env import MediatorConfig
 from when2ask_manip.mediator.methods import shipped_policy
 from when2ask_manip.mediator.train import TrainMediatorConfig, train_mediator
 
 ONE_ENV = EngineConfig(num_envs=1, workers=0)
+SMALL = MediatorConfig(depth_size=32, ask_on_termination=True)  # 32-pixel frames
 
 
 def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
     config = TrainMediatorConfig(total_steps=128, engine=ONE_ENV, n_steps=64, batch_size=32,
-                                 depth_size=32, out_dir=str(tmp_path), checkpoint_every=64)
+                                 mediator=SMALL, out_dir=str(tmp_path), checkpoint_every=64)
     meta = train_mediator(config)
     assert meta["steps"] >= 128 and (tmp_path / "last.zip").is_file()
     resumed = train_mediator(TrainMediatorConfig(**{**config.__dict__, "total_steps": 192,
@@ -40,7 +42,8 @@ def test_never_baseline_trains_and_loads(tmp_path):
     from when2ask_manip.mediator.checkpoint import NeverMediator
 
     config = TrainMediatorConfig(total_steps=64, engine=ONE_ENV, n_steps=64, batch_size=32,
-                                 depth_size=32, out_dir=str(tmp_path), method="never")
+                                 mediator=SMALL, out_dir=str(tmp_path), method="never")
+    assert (config.mediator.mode, config.mediator.ask_on_termination) == ("options", False)
     train_mediator(config)
     never = NeverMediator(tmp_path / "never_policy.pt")
     obs = {"depth": np.zeros((5, 32, 32), np.float32), "sensors": np.zeros(120, np.float32),
@@ -71,7 +74,7 @@ def test_a_run_killed_in_a_rollout_resumes_without_losing_or_repeating_updates(t
     from stable_baselines3 import PPO
 
     base = dict(total_steps=192, engine=ONE_ENV, n_steps=64, batch_size=32, n_epochs=2,
-                depth_size=32, checkpoint_every=64)
+                mediator=SMALL, checkpoint_every=64)
     whole = train_mediator(TrainMediatorConfig(**base, out_dir=str(tmp_path / "whole")))
     assert (whole["steps"], whole["updates"]) == (192, 3 * 2)  # rollouts x epochs (SB3 counts)
     real_train, calls = PPO.train, []
@@ -148,14 +151,28 @@ def test_the_shipped_training_command_parses_back_to_the_run_config():
     spec = importlib.util.spec_from_file_location("ship_mediator", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    config = TrainMediatorConfig(actor="learned", penalty=0.03, option_status=True,
-                                 init_from="runs/a/asking_policy.pt", depth_size=32,
-                                 render_size=64, total_steps=262144,
-                                 engine=EngineConfig(num_envs=32, workers=1))
+    from when2ask_manip.mediator.train import DERIVED
+
+    config = TrainMediatorConfig(
+        actor="learned", init_from="runs/a/asking_policy.pt", total_steps=262144,
+        mediator=MediatorConfig(penalty=0.03, option_status=True, depth_size=32,
+                                render_size=64, ask_on_termination=True),
+        engine=EngineConfig(num_envs=32, workers=1))
     command = module.train_command(asdict(config))
     assert "--engine.num-envs 32 --engine.workers 1" in command
-    assert command.startswith("when2ask-manip train-mediator ") and "--option-status" in command
+    assert command.startswith("when2ask-manip train-mediator ")
+    assert "--mediator.option-status" in command and "--mediator.penalty 0.03" in command
     parser = argparse.ArgumentParser()
-    add_config_args(parser, TrainMediatorConfig)
+    add_config_args(parser, TrainMediatorConfig, exclude=DERIVED)
     parsed = config_from_args(TrainMediatorConfig, parser.parse_args(shlex.split(command)[2:]))
     assert parsed == config
+    # A run config written before the nesting (flat, as the shipped JSONs' runs) gives the
+    # same command, and its flat flags parse to the same config.
+    flat = {**{k: v for k, v in asdict(config).items() if k not in ("engine", "mediator")},
+            **asdict(config)["engine"], **asdict(config)["mediator"]}
+    assert module.train_command(flat) == command
+    old = ("--actor learned --penalty 0.03 --option-status --depth-size 32 --render-size 64 "
+           "--num-envs 32 --workers 1 --total-steps 262144 --init-from runs/a/asking_policy.pt")
+    assert config_from_args(TrainMediatorConfig, parser.parse_args(old.split())) == config
+    never = TrainMediatorConfig(method="never")  # its mode follows the method, in the command too
+    assert "mode" not in module.train_command(asdict(never))
