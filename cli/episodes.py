@@ -238,6 +238,7 @@ def _eval_skill(args: argparse.Namespace) -> int:
 def _evaluate_task(args: argparse.Namespace) -> int:
     """evaluate --task minigrid-...: the same methods and JSON schema on a MiniGrid room."""
     from when2ask_manip.atomic import write_json_atomic
+    from when2ask_manip.mediator.grid_table import METHOD_ORDER as GRID_METHODS
     from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner, shipped_grid_policy
     from when2ask_manip.mediator.methods import make_policy, user_policy
     from when2ask_manip.mediator.task_env import TaskMediatorConfig, TaskMediatorEnv
@@ -246,8 +247,8 @@ def _evaluate_task(args: argparse.Namespace) -> int:
     task = MiniGridTask.from_name(args.task)
     if args.method in ("never", "oracle"):
         raise ValueError(f"--method {args.method} is Pick&Place only; MiniGrid's methods are "
-                         "hardcoded, always, random, onchange and when2ask (the paper's "
-                         "Table 1 and the event-triggered baseline)")
+                         f"{', '.join(GRID_METHODS)} (the paper's Table 1 and the rule "
+                         "baselines)")
     if args.split != "test":
         raise ValueError(f"--split {args.split!r}: MiniGrid tasks evaluate on their 100 test "
                          "seeds only")

@@ -1,8 +1,10 @@
-"""Asking policies behind one interface: Hard-coded, Always, Random (and the learned one)."""
+"""Asking policies behind one interface: the rule baselines (Hard-coded, Always, Random,
+OnChange) and their registry, RULES (the learned ones load in mediator/checkpoint.py)."""
 
 from __future__ import annotations
 
 import abc
+from collections.abc import Callable
 
 import numpy as np
 
@@ -97,3 +99,15 @@ class OnChangeMediator(AskingPolicy):
             self._asked_at[slot] = facts
             return ASK
         return NOT_ASK
+
+
+RANDOM_ASK_PROB = 0.5  # the Random baseline's chance to ask at each step
+# The rule baselines by method name, in Table 2's order: (seed) -> a fresh policy. A new
+# baseline is its class above and one line here: the method registry (evaluate, the demo, both
+# tasks), the best-of row and the MiniGrid table take their methods from this dict.
+RULES: dict[str, Callable[[int], AskingPolicy]] = {
+    "hardcoded": lambda seed: HardCodedMediator(),
+    "always": lambda seed: AlwaysMediator(),
+    "random": lambda seed: RandomMediator(RANDOM_ASK_PROB, seed),
+    "onchange": lambda seed: OnChangeMediator(),
+}

@@ -7,6 +7,7 @@ from collections import defaultdict
 
 import numpy as np
 
+from when2ask_manip.mediator.methods import BASELINES
 from when2ask_manip.skills.chain import wilson_interval
 
 # Table 1 of the paper (Vicuna planners; 5 training seeds x 100 test episodes):
@@ -23,7 +24,7 @@ PAPER_TABLE1 = {
     "moving-obstacle": {"hardcoded": (2.29, 82.36, 0.43), "always": (39.49, 39.49, 0.94),
                         "random": (20.70, 44.90, 0.93), "when2ask": (6.94, 48.63, 0.92)},
 }
-METHOD_ORDER = ("hardcoded", "always", "random", "onchange", "when2ask")
+METHOD_ORDER = (*BASELINES, "when2ask")  # MiniGrid's methods: no Never (no option policy)
 
 
 def grid_table(reports: list[dict]) -> str:

@@ -10,14 +10,15 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from when2ask_manip.mediator.baselines import RULES
 from when2ask_manip.paths import assets_dir
 
-if TYPE_CHECKING:  # the policies import torch and the env: only when one is made
+if TYPE_CHECKING:  # the learned policies import torch and SB3: only when one is made
     from when2ask_manip.mediator.baselines import AskingPolicy
 
 # Table 2's rows: the paper's methods and OnChange (ask at termination and when the facts change)
-METHODS = ("hardcoded", "always", "random", "onchange", "never", "when2ask")
-BASELINES = ("hardcoded", "always", "random", "onchange")  # rules, no training, no checkpoint
+BASELINES = tuple(RULES)  # rules, no training, no checkpoint (mediator/baselines.py: RULES)
+METHODS = (*BASELINES, "never", "when2ask")
 # The headroom rows: best-of (an episode solved by any baseline, from their reports) and
 # oracle (privileged lookahead, mediator/oracle.py); evaluate runs the oracle.
 HEADROOM = ("best-of", "oracle")
@@ -44,7 +45,6 @@ SHIPPED_FILES = {
 REGIME_FILES = {("when2ask", "network"): "when2ask_asking_policy_learned_network.pt",
                 ("when2ask", "gated"): "when2ask_asking_policy_learned_gated.pt"}
 RUN_FILES = {"when2ask": "asking_policy.pt", "never": "never_policy.pt"}  # in a run's out dir
-RANDOM_ASK_PROB = 0.5  # the Random baseline's chance to ask at each step
 
 
 def check_method(method: str) -> None:
@@ -74,19 +74,11 @@ def make_policy(method: str, seed: int = 0, checkpoint: str | Path | None = None
     """The asking policy of a built-in method; the learned ones load `checkpoint` (default:
     the file shipped for `actor`'s skills in `skill_rules`) and sample their actions unless
     `deterministic`."""
-    from when2ask_manip.mediator.baselines import (
-        AlwaysMediator,
-        HardCodedMediator,
-        OnChangeMediator,
-        RandomMediator,
-    )
     from when2ask_manip.mediator.checkpoint import NeverMediator, WhenToAskMediator
 
     check_method(method)
-    if method not in LEARNED:
-        return {"hardcoded": HardCodedMediator, "always": AlwaysMediator,
-                "onchange": OnChangeMediator,
-                "random": lambda: RandomMediator(RANDOM_ASK_PROB, seed)}[method]()
+    if method in RULES:
+        return RULES[method](seed)
     path = Path(checkpoint) if checkpoint is not None \
         else shipped_policy(method, actor, skill_rules)
     if not path.is_file():

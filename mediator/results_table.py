@@ -9,14 +9,16 @@ import json
 from collections import Counter
 from pathlib import Path
 
+from when2ask_manip.mediator.methods import BASELINES
 from when2ask_manip.mediator.paired_test import paired_test
 
 # The paired test compares each method with these, on Stage3: Hard-coded (the paper's
 # reference) and OnChange (the cheap rule a learned policy must beat).
 REFERENCES = ("hardcoded", "onchange")
 REFERENCE = REFERENCES[0]
-# The baselines whose union is the best-of headroom row (rules, no lookahead, no training).
-BEST_OF_METHODS = ("hardcoded", "always", "random", "onchange")
+# The baselines whose union is the best-of headroom row: every rule baseline (no lookahead,
+# no training).
+BEST_OF_METHODS = BASELINES
 
 
 SUMMARY_KEYS = ("stage1_success", "stage2_success", "stage3_success", "interactions", "steps",

@@ -44,7 +44,7 @@ def test_evaluate_task_json_and_table1(tmp_path, capsys):
 def test_evaluate_task_refuses_never_by_name(capsys):
     assert main(["evaluate", "--task", "minigrid-key-in-box", "--method", "never",
                  "--episodes", "1"]) == 2
-    assert "hardcoded, always, random, onchange and when2ask" in capsys.readouterr().err
+    assert "hardcoded, always, random, onchange, when2ask" in capsys.readouterr().err
 
 
 def test_evaluate_task_refuses_a_remote_planner_by_name(capsys):

@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from when2ask_manip.cli import main
+from when2ask_manip.cli import build_parser, main
 from when2ask_manip.mediator.baselines import HardCodedMediator
 from when2ask_manip.mediator.checkpoint import SB3Mediator
 from when2ask_manip.mediator.env import MediatorConfig, observation_space
@@ -133,3 +133,22 @@ def test_an_sb3_zip_is_an_asking_policy(tmp_path):
     with pytest.raises(ValueError, match="takes Discrete\\(2\\)"):
         user_policy(str(tmp_path / "opt.zip"))
     assert HardCodedMediator().name == "hardcoded"
+
+
+def test_every_rule_baseline_reaches_every_consumer_from_its_one_registry_line():
+    """A new baseline is its class and one line in baselines.RULES: the method registry, the
+    CLI, the demo, the best-of row and the MiniGrid table all read their methods from it."""
+    from when2ask_manip.mediator.baselines import RULES, AskingPolicy
+    from when2ask_manip.mediator.demo import DemoConfig
+    from when2ask_manip.mediator.grid_table import METHOD_ORDER
+    from when2ask_manip.mediator.methods import BASELINES, METHODS, make_policy
+    from when2ask_manip.mediator.results_table import BEST_OF_METHODS
+
+    assert BASELINES == tuple(RULES) == BEST_OF_METHODS == METHOD_ORDER[:len(RULES)]
+    assert METHODS == (*RULES, "never", "when2ask") and DemoConfig().methods == METHODS
+    parser = build_parser()
+    for name, factory in RULES.items():
+        assert parser.parse_args(["evaluate", "--method", name]).method == name
+        policy = make_policy(name, seed=3)
+        assert isinstance(policy, AskingPolicy) and policy.name == name
+        assert type(factory(3)) is type(policy)
