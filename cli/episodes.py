@@ -70,7 +70,7 @@ def _render_scene(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from when2ask_manip.atomic import JsonLines, episodes_log_path, write_json_atomic
+    from when2ask_manip.atomic import JsonLines, episodes_log_path
     from when2ask_manip.mediator.checkpoint import mediator_sizes
     from when2ask_manip.mediator.env import MediatorConfig
     from when2ask_manip.mediator.evaluate import episode_schedule, evaluate
@@ -125,12 +125,25 @@ def _evaluate(args: argparse.Namespace) -> int:
         "model": planner.model_name, "interactions": planner.interactions,
         "cache_hits": planner.cache_hits}
     s = report["summary"]
-    print(f"{report['method']}: Stage1 {s['stage1_success']['mean']:.1%}  Stage2 "
-          f"{s['stage2_success']['mean']:.1%}  Stage3 {s['stage3_success']['mean']:.1%}  "
-          f"interactions {s['interactions']['mean']:.2f}  steps {s['steps']['mean']:.0f}")
+    return _report_out(args, report, log, f"steps {s['steps']['mean']:.0f}")
+
+
+def _report_out(args: argparse.Namespace, report: dict, log, tail: str) -> int:
+    """Prints an evaluate report's success (Pick&Place: its three stages; a MiniGrid room:
+    the task's) and interactions, then `tail`, and writes it to --json atomically (beside its
+    per-episode log, where it has one)."""
+    from when2ask_manip.atomic import write_json_atomic
+
+    s = report["summary"]
+    if "task" in report:
+        rates = f"{report['task']} {report['method']}: success {s['success']['mean']:.1%}"
+    else:
+        rates = (f"{report['method']}: Stage1 {s['stage1_success']['mean']:.1%}  Stage2 "
+                 f"{s['stage2_success']['mean']:.1%}  Stage3 {s['stage3_success']['mean']:.1%}")
+    print(f"{rates}  interactions {s['interactions']['mean']:.2f}  {tail}")
     if args.json:
         write_json_atomic(args.json, report)
-        print(f"wrote {args.json} (episodes as they finished: {log.path})")
+        print(f"wrote {args.json}" + (f" (episodes as they finished: {log.path})" if log else ""))
     return 0
 
 
@@ -147,7 +160,7 @@ def ask_on_termination_for(args: argparse.Namespace) -> bool:
 
 def _evaluate_oracle(args, engine, schedule, planner_cfg, nav_gate: str, pick_gate: str) -> int:
     """evaluate --method oracle: the privileged-lookahead headroom row (mediator/oracle.py)."""
-    from when2ask_manip.atomic import JsonLines, episodes_log_path, write_json_atomic
+    from when2ask_manip.atomic import JsonLines, episodes_log_path
     from when2ask_manip.mediator.env import MediatorConfig
     from when2ask_manip.mediator.evaluate import summarize_episodes
     from when2ask_manip.mediator.oracle import CHECK_EVERY, evaluate_oracle
@@ -185,15 +198,9 @@ def _evaluate_oracle(args, engine, schedule, planner_cfg, nav_gate: str, pick_ga
                          "rollout_steps": sum(r["oracle_rollout_steps"] for r in records)},
               "planner": {"model": planner.model_name, "interactions": planner.interactions,
                           "cache_hits": planner.cache_hits}}
-    s = report["summary"]
-    print(f"oracle: Stage1 {s['stage1_success']['mean']:.1%}  Stage2 "
-          f"{s['stage2_success']['mean']:.1%}  Stage3 {s['stage3_success']['mean']:.1%}  "
-          f"interactions {s['interactions']['mean']:.2f}  ({report['oracle']['rollouts']} "
-          f"rollouts, {report['oracle']['rollout_steps']} steps, {wall:.0f} s)")
-    if args.json:
-        write_json_atomic(args.json, report)
-        print(f"wrote {args.json} (episodes as they finished: {log.path})")
-    return 0
+    oracle = report["oracle"]
+    return _report_out(args, report, log, f"({oracle['rollouts']} rollouts, "
+                                           f"{oracle['rollout_steps']} steps, {wall:.0f} s)")
 
 
 def _eval_skill(args: argparse.Namespace) -> int:
@@ -237,7 +244,6 @@ def _eval_skill(args: argparse.Namespace) -> int:
 
 def _evaluate_task(args: argparse.Namespace) -> int:
     """evaluate --task minigrid-...: the same methods and JSON schema on a MiniGrid room."""
-    from when2ask_manip.atomic import write_json_atomic
     from when2ask_manip.mediator.grid_table import METHOD_ORDER as GRID_METHODS
     from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner, shipped_grid_policy
     from when2ask_manip.mediator.methods import make_policy, user_policy
@@ -269,13 +275,7 @@ def _evaluate_task(args: argparse.Namespace) -> int:
     report = evaluate_task(env, policy, args.episodes, args.seed)
     report["planner"] = planner.describe()
     report["ask_on_termination"] = env.config.ask_on_termination
-    s = report["summary"]
-    print(f"{report['task']} {report['method']}: success {s['success']['mean']:.1%}  "
-          f"interactions {s['interactions']['mean']:.2f}  steps {s['steps']['mean']:.1f}")
-    if args.json:
-        write_json_atomic(args.json, report)
-        print(f"wrote {args.json}")
-    return 0
+    return _report_out(args, report, None, f"steps {report['summary']['steps']['mean']:.1f}")
 
 
 def _table(args: argparse.Namespace) -> int:
