@@ -11,6 +11,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.mediator.asks import AskHistogram, goal_distance
 from when2ask_manip.mediator.task_env import ASK, NOT_ASK
@@ -21,6 +22,7 @@ from when2ask_manip.skills.chain import episode_end
 from when2ask_manip.skills.executor import OptionExecutor, Segment
 from when2ask_manip.skills.experts import scripted_skill
 from when2ask_manip.skills.termination import option_succeeded
+from when2ask_manip.specs import SPLIT_SIZES
 from when2ask_manip.task import SENSOR_DIM
 
 OPTIONS = list(Option)
@@ -47,14 +49,16 @@ def split_plan_record(result: Any) -> tuple[dict | None, dict | None]:
 class MediatorConfig:
     """The mediator MDP's knobs."""
 
-    penalty: float = 0.1  # lambda of eq. 1: cost of an ask that returns the current option
-    frames: int = 5  # stacked consecutive observations (the paper's five)
-    depth_size: int = 64  # side of the head depth frames the asking policy sees
+    penalty: float = setting(0.1, low=0)  # lambda of eq. 1: cost of an ask that returns the
+    # current option
+    frames: int = setting(5, low=1)  # stacked consecutive observations (the paper's five)
+    depth_size: int = setting(64, low=1)  # side of the head depth frames the asking policy sees
     render_size: int = 0  # side of the rendered depth the skills read (0: depth_size); the
     # asking policy's frames are block-averaged from it
-    split: str = "train"  # episode specs
-    max_episode_steps: int = 1500  # PickPlaceEnv horizon
-    mode: str = "ask"  # "ask": {keep, ask the planner}; "options": pick the option, no LLM (Never)
+    split: str = setting("train", choices=tuple(SPLIT_SIZES))  # episode specs
+    max_episode_steps: int = setting(1500, low=1)  # PickPlaceEnv horizon
+    mode: str = setting("ask", choices=MODES)  # "ask": {keep, ask the planner}; "options":
+    # pick the option, no LLM (Never)
     option_status: bool = False  # add obs["status"]: the running option's termination test
     # (1 if it passed on the last step) and its steps as a fraction of its time limit
     ask_on_termination: bool = False  # ask whenever the running option's termination test
@@ -62,18 +66,9 @@ class MediatorConfig:
     # its plan finishes and learns the asks in between)
 
     def __post_init__(self) -> None:
-        for name in ("option_status", "ask_on_termination"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name}={getattr(self, name)!r} is not allowed; use True "
-                                 "or False")
-        for name in ("frames", "depth_size", "max_episode_steps"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-                raise ValueError(f"{name}={value!r} is not allowed; it must be a positive int")
-        if self.mode not in MODES:
-            raise ValueError(f"mode={self.mode!r} is not allowed; use one of {MODES}")
+        check_fields(self)
         r = self.render_size
-        if isinstance(r, bool) or not isinstance(r, int) or r < 0 or r % self.depth_size:
+        if r < 0 or r % self.depth_size:
             raise ValueError(f"render_size={r!r} is not allowed; use 0 (render at depth_size) "
                              f"or a multiple of depth_size={self.depth_size}")
 

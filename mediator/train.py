@@ -11,12 +11,12 @@ import numpy as np
 from tqdm import tqdm
 
 from when2ask_manip.atomic import save_figure_atomic, write_atomic
-from when2ask_manip.config_args import config_from_dict
+from when2ask_manip.config_args import check_fields, config_from_dict, setting
 from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.env import MediatorConfig
 from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE, LEARNED, RUN_FILES
 from when2ask_manip.paths import git_sha
-from when2ask_manip.skills.names import ACTORS, skill_rule_gates
+from when2ask_manip.skills.names import ACTORS, SKILL_RULES, skill_rule_gates
 
 # TrainMediatorConfig's fields that no flag sets: the run's own choices (the training specs,
 # the MDP's mode, which its method decides).
@@ -31,6 +31,10 @@ class TrainMediatorConfig:
     total_steps: int = 20_000  # mediator steps
     # the rollout engine: 16 mediator envs, 2 workers, 2 torch threads here (learned skills, PPO)
     engine: EngineConfig = EngineConfig(num_envs=16)
+    # the mediator MDP it trains in (eq. 1's penalty, the asking policy's frames and the
+    # render the skills read, the option status, asks at termination: on, as the authors'
+    # code), on the training specs; its mode follows `method` (DERIVED)
+    mediator: MediatorConfig = MediatorConfig(ask_on_termination=True)
     n_steps: int = 128  # rollout length per env
     batch_size: int = 256  # PPO minibatch
     n_epochs: int = 4  # PPO passes per rollout (SB3's 10: updates were 80 % of a learned run)
@@ -39,26 +43,17 @@ class TrainMediatorConfig:
     out_dir: str = "runs/mediator"  # checkpoints, TensorBoard logs, curves
     checkpoint_every: int = 4096  # steps between atomic checkpoints
     resume: bool = False  # continue from out_dir/last.zip
-    method: str = "when2ask"  # when2ask: learn when to ask the LLM; never: pick options, no LLM
-    actor: str = "scripted"  # skills: scripted experts or the shipped learned checkpoints
+    # when2ask: learn when to ask the LLM; never: pick options, no LLM
+    method: str = setting("when2ask", choices=LEARNED)
+    # skills: the scripted experts or the shipped learned checkpoints
+    actor: str = setting("scripted", choices=ACTORS)
+    # the learned skills' regime: gated or network
+    skill_rules: str = setting(EXPERIMENT_SKILL_RULE, choices=tuple(SKILL_RULES))
     init_from: str = ""  # start from this policy's weights (asking_policy.pt or a PPO .zip);
     # inputs it lacks (e.g. the option status) start with zero weight
-    skill_rules: str = EXPERIMENT_SKILL_RULE  # the learned skills' regime: gated or network
-    # the mediator MDP it trains in (eq. 1's penalty, the asking policy's frames and the
-    # render the skills read, the option status, asks at termination: on, as the authors'
-    # code), on the training specs; its mode follows `method` (DERIVED)
-    mediator: MediatorConfig = MediatorConfig(ask_on_termination=True)
 
     def __post_init__(self) -> None:
-        if self.method not in LEARNED:
-            raise ValueError(f"method={self.method!r} is not allowed; use one of {LEARNED}")
-        if self.actor not in ACTORS:
-            raise ValueError(f"actor={self.actor!r} is not allowed; use one of {ACTORS}")
-        skill_rule_gates(self.skill_rules)
-        if not isinstance(self.engine, EngineConfig):
-            raise ValueError(f"engine={self.engine!r} is not allowed; give an EngineConfig")
-        if not isinstance(self.mediator, MediatorConfig):
-            raise ValueError(f"mediator={self.mediator!r} is not allowed; give a MediatorConfig")
+        check_fields(self)
         if self.mediator.split != "train":  # models are chosen on the training specs only
             raise ValueError(f"mediator.split={self.mediator.split!r} is not allowed: the "
                              "asking policy trains on the training specs")

@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.floorplan import GeodesicField
 from when2ask_manip.options import Option
@@ -22,6 +23,7 @@ from when2ask_manip.skills.termination import (
     is_option_done,
     navigate_succeeded,
 )
+from when2ask_manip.specs import SPLIT_SIZES
 from when2ask_manip.task import SENSOR_DIM, PrivilegedState
 
 PICK_TEACHERS = ("phased", "funnel")  # see PickExpert
@@ -76,47 +78,41 @@ def _wrap(a: float) -> float:
 class SkillEnvConfig:
     """The knobs of one skill's training environment."""
 
-    skill: str = "pick"  # navigate, pick or place
-    split: str = "train"  # episode specs: train for training, test for evaluation
-    depth_size: int = 128  # rendered head depth side; the policy pools it to its input size
-    start_back: float = 0.2  # m, Pick/Place start: up to this far back from the approach pose
-    start_lateral: float = 0.2  # m, Pick/Place start: up to this far to either side of it
-    start_yaw_noise: float = 0.3  # rad, Pick/Place start: heading offset either way
-    nav_holding_prob: float = 0.2  # Navigate: chance of the "other" holding state for a target
+    skill: str = setting("pick", choices=SKILLS)  # navigate, pick or place
+    # episode specs: train for training, test for evaluation
+    split: str = setting("train", choices=tuple(SPLIT_SIZES))
+    depth_size: int = setting(128, low=1)  # rendered head depth side; the policy pools it to
+    # its input size
+    start_back: float = setting(0.2, low=0)  # m, Pick/Place start: up to this far back from
+    # the approach pose
+    start_lateral: float = setting(0.2, low=0)  # m, Pick/Place start: up to this far to either
+    # side of it
+    start_yaw_noise: float = setting(0.3, low=0)  # rad, Pick/Place start: heading offset, ±
+    # Navigate: chance of the "other" holding state for a target
+    nav_holding_prob: float = setting(0.2, low=0, high=1)
     # Navigate: chance to start where the chain hands over (Navigate(sink) after Pick; and
     # Navigate(table) after Place, where the apple is already in the basin, so that its sensed
     # success test, which looks for the apple, cannot pass: a start for learning not to stop)
-    nav_handoff_prob: float = 0.0
+    nav_handoff_prob: float = setting(0.0, low=0, high=1)
     # Which Navigate targets those starts serve: "both", or "sink" (only Navigate(sink) after
     # Pick, the hand-off the chain makes; the after-Place start taught Navigate(table) not to
     # stop at the table, 82.5 -> 67.0 % from its own starts, docs/skills_paper_level.md)
-    nav_handoff_targets: str = "both"
+    nav_handoff_targets: str = setting("both", choices=NAV_HANDOFF_TARGETS)
     slack_penalty: float = 0.002  # per step
-    success_bonus: float = 2.5
+    success_bonus: float = 2.5  # on reaching the sub-goal
     event_bonus: float = 1.0  # grasp (Pick) or release into the basin (Place)
     failure_penalty: float = 1.0  # dropping the apple, a wrong stop, the apple on the floor
-    stop_label_fraction: float = 0.0  # Navigate: DAgger labels stop inside this share of the box
+    # Navigate: DAgger labels stop inside this share of the box (0: the expert's own stop)
+    stop_label_fraction: float = setting(0.0, low=0, high=1)
     # Navigate(table) with the apple in hand: label "stop" at once. Its sensed target, the apple,
     # is then near and ahead wherever the robot is, and no sensor says where the table is: the
     # expert's drive to the table cannot be followed from what the policy senses.
     stop_label_in_hand: bool = False
-    pick_teacher: str = "phased"  # Pick's DAgger labels: "phased" (the expert) or "funnel"
+    # Pick's DAgger labels: "phased" (the expert) or "funnel"
+    pick_teacher: str = setting("phased", choices=PICK_TEACHERS)
 
     def __post_init__(self) -> None:
-        if self.skill not in SKILLS:
-            raise ValueError(f"skill={self.skill!r} is not allowed; use one of {SKILLS}")
-        if not 0.0 <= self.stop_label_fraction <= 1.0:
-            raise ValueError(f"stop_label_fraction={self.stop_label_fraction!r} is not allowed; "
-                             "it must be in [0, 1] (0: the expert's own stop)")
-        if not 0.0 <= self.nav_handoff_prob <= 1.0:
-            raise ValueError(f"nav_handoff_prob={self.nav_handoff_prob!r} is not allowed; "
-                             "it must be in [0, 1]")
-        if self.nav_handoff_targets not in NAV_HANDOFF_TARGETS:
-            raise ValueError(f"nav_handoff_targets={self.nav_handoff_targets!r} is not allowed; "
-                             f"use one of {NAV_HANDOFF_TARGETS}")
-        if self.pick_teacher not in PICK_TEACHERS:
-            raise ValueError(f"pick_teacher={self.pick_teacher!r} is not allowed; use one of "
-                             f"{PICK_TEACHERS}")
+        check_fields(self)
 
 
 class SkillEnv(gym.Env):

@@ -13,6 +13,7 @@ import numpy as np
 import torch
 
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.config_args import check_fields
 from when2ask_manip.paths import git_sha
 from when2ask_manip.skills.checkpoint import (
     build_policy,
@@ -81,8 +82,7 @@ class TrainSkillConfig:
     resume: bool = False  # continue from out_dir/last.pt
 
     def __post_init__(self) -> None:
-        if not isinstance(self.env, SkillEnvConfig):
-            raise ValueError(f"env={self.env!r} is not allowed; give a SkillEnvConfig")
+        check_fields(self)  # types (and the env's own checks ran as it was made)
         if self.env.split != "train":  # models are chosen on the training specs only
             raise ValueError(f"env.split={self.env.split!r} is not allowed: a skill trains on "
                              "the training specs (eval-skill --split test evaluates it)")

@@ -11,8 +11,10 @@ from when2ask_manip.cli import build_parser
 from when2ask_manip.config_args import (
     _field_docs,
     add_config_args,
+    check_fields,
     config_flags,
     config_from_args,
+    setting,
 )
 from when2ask_manip.planner import PlannerConfig
 
@@ -144,3 +146,85 @@ def test_train_mediator_reads_an_engine_from_its_dotted_and_its_old_flags():
     with pytest.raises(ValueError, match="num_envs=0 is not allowed"):
         config_from_args(TrainMediatorConfig, parser.parse_args(["train-mediator",
                                                                   "--num-envs", "0"]))
+
+
+@dataclass(frozen=True)
+class Checked:
+    """A config whose fields say what they may be."""
+
+    count: int = setting(2, low=1)  # at least one
+    share: float = setting(0.5, low=0, high=1)  # a share
+    kind: str = setting("a", choices=("a", "b"))  # one of two
+    limit: int | None = None  # none, or an int
+    sizes: tuple[int, ...] = (1, 2)  # not a scalar: only its annotation's origin is checked
+    inner: Inner = Inner()  # a nested config
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"count": 0}, "count=0 is not allowed; it must be an int >= 1"),
+    ({"count": True}, "count=True is not allowed; it must be an int"),
+    ({"count": 1.5}, "count=1.5 is not allowed; it must be an int"),
+    ({"share": 1.5}, "share=1.5 is not allowed; it must be a number in [0, 1]"),
+    ({"kind": "c"}, "kind='c' is not allowed; use one of ('a', 'b')"),
+    ({"limit": "x"}, "limit='x' is not allowed; it must be an int"),
+    ({"inner": 3}, "inner=3 is not allowed; it must be of type Inner"),
+])
+def test_check_fields_names_the_field_the_value_and_what_is_allowed(kwargs, message):
+    with pytest.raises(ValueError) as err:
+        Checked(**kwargs)
+    assert str(err.value) == message
+    assert Checked(count=1, share=1, limit=None) == Checked(count=1, share=1.0)  # ints are numbers
+
+
+def test_a_settings_choices_become_its_flags_choices(capsys):
+    p = argparse.ArgumentParser()
+    add_config_args(p, Checked, exclude=("inner.size", "inner.rate"))
+    assert p.parse_args(["--kind", "b"]).kind == "b"
+    with pytest.raises(SystemExit):
+        p.parse_args(["--kind", "c"])
+    assert "invalid choice: 'c'" in capsys.readouterr().err
+
+
+SHIPPED_COMMANDS = ("never_policy_learned", "when2ask_asking_policy_learned",
+                    "when2ask_asking_policy_learned_gated",
+                    "when2ask_asking_policy_learned_network", "skill_navigate", "skill_pick",
+                    "skill_place")
+
+
+@pytest.mark.parametrize("name", SHIPPED_COMMANDS)
+def test_a_shipped_checkpoints_training_command_still_parses(name):
+    """The commands the shipped JSONs record use the flat spellings of before the configs
+    were nested; they still give a valid run config. (The two scripted asking policies'
+    commands predate the engine: their --n-envs was never a train-mediator flag.)"""
+    import json
+    import shlex
+    from dataclasses import asdict
+
+    from when2ask_manip.mediator.train import DERIVED as MEDIATOR_DERIVED
+    from when2ask_manip.mediator.train import TrainMediatorConfig
+    from when2ask_manip.paths import assets_dir
+    from when2ask_manip.skills.train import DERIVED as SKILL_DERIVED
+    from when2ask_manip.skills.train import TrainSkillConfig
+
+    command = json.loads((assets_dir() / "checkpoints" / f"{name}.json").read_text())[
+        "training_command"]
+    argv = shlex.split(command)
+    argv = argv[2:] if argv[0] == "python" else argv[1:]
+    command_name = "train-skill" if name.startswith("skill_") else "train-mediator"
+    if argv[0] != command_name:
+        argv = [command_name, *argv]
+    args = build_parser().parse_args(argv)
+    args.init_from = ""  # the run's source checkpoint need not be on this machine
+    cls = TrainSkillConfig if command_name == "train-skill" else TrainMediatorConfig
+    config = config_from_args(cls, args)
+    # Written back in today's (dotted) spelling, the command gives the same config again.
+    derived = (SKILL_DERIVED if cls is TrainSkillConfig else MEDIATOR_DERIVED)
+    again = shlex.split(" ".join(config_flags(cls, asdict(config), skip=derived)))
+    assert config_from_args(cls, build_parser().parse_args([command_name, *again])) == config
+    stated = {a.lstrip("-").replace("-", "_") for a in argv if a.startswith("--")}
+    if "depth_size" in stated:  # a flat spelling that now sets a nested config's field
+        nested = config.mediator if cls is TrainMediatorConfig else config.env
+        assert nested.depth_size == int(argv[argv.index("--depth-size") + 1])

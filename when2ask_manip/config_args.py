@@ -10,9 +10,10 @@ import argparse
 import ast
 import inspect
 import shlex
+import types
 import typing
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import MISSING, fields, is_dataclass
+from dataclasses import MISSING, field, fields, is_dataclass
 from typing import Any
 
 _SCALARS = {"int": int, "float": float, "str": str}
@@ -64,6 +65,49 @@ def _converter(kind: str):
 
     convert.__name__ = base.__name__  # argparse names the type in its error message
     return convert
+
+
+def setting(default: Any, *, low: float | None = None, high: float | None = None,
+            choices: Sequence[Any] | None = None) -> Any:
+    """A config field with what its values may be, checked by check_fields (and `choices`
+    offered by its flag): `low` / `high` bound a number (inclusive), `choices` lists the
+    allowed values."""
+    meta = {k: v for k, v in (("low", low), ("high", high), ("choices", choices))
+            if v is not None}
+    return field(default=default, metadata=meta)
+
+
+def check_fields(config: Any) -> None:
+    """Checks every field of a config dataclass against its annotation (int, float, str,
+    bool, their `| None` forms; a nested config's type) and its setting() bounds and choices:
+    a ValueError naming the field, the value and what is allowed."""
+    hints = typing.get_type_hints(type(config))
+    for f in fields(config):
+        value, kind, meta = getattr(config, f.name), hints[f.name], f.metadata
+        union = typing.get_origin(kind) in (typing.Union, types.UnionType)
+        args = typing.get_args(kind) if union else ()
+        if value is None and type(None) in args:
+            continue
+        base = next((a for a in args if a is not type(None)), kind) if union else kind
+        ok = {bool: lambda v: isinstance(v, bool),
+              int: lambda v: isinstance(v, int) and not isinstance(v, bool),
+              float: lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
+              str: lambda v: isinstance(v, str)}.get(base)
+        what = {bool: "True or False", int: "an int", float: "a number", str: "a string"}
+        if ok is not None and not ok(value):
+            raise ValueError(f"{f.name}={value!r} is not allowed; it must be {what[base]}")
+        if isinstance(base, type) and is_dataclass(base) and not isinstance(value, base):
+            raise ValueError(f"{f.name}={value!r} is not allowed; it must be of type "
+                             f"{base.__name__}")
+        if "choices" in meta and value not in meta["choices"]:
+            raise ValueError(f"{f.name}={value!r} is not allowed; use one of "
+                             f"{tuple(meta['choices'])}")
+        low, high = meta.get("low"), meta.get("high")
+        if (low is not None and value < low) or (high is not None and value > high):
+            bound = (f"in [{low}, {high}]" if low is not None and high is not None
+                     else f">= {low}" if low is not None else f"<= {high}")
+            raise ValueError(f"{f.name}={value!r} is not allowed; it must be "
+                             f"{what.get(base, 'a value')} {bound}")
 
 
 def nested_configs(cls: type) -> dict[str, type]:
@@ -118,11 +162,12 @@ def add_config_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup, c
                 taken.add(g.name)
                 _add_flag(parser, ["--" + dest.replace("_", "-"), *flat, *extra.get(dest, ())],
                           dest, str(g.type), defaults.get(dest, getattr(sub_default, g.name)),
-                          sub_docs.get(g.name, ""), types.get(dest), choices.get(dest))
+                          sub_docs.get(g.name, ""), types.get(dest),
+                          choices.get(dest, g.metadata.get("choices")))
             continue
         _add_flag(parser, ["--" + f.name.replace("_", "-"), *extra.get(f.name, ())], f.name,
                   str(f.type), defaults.get(f.name, _default(f)), docs.get(f.name, ""),
-                  types.get(f.name), choices.get(f.name))
+                  types.get(f.name), choices.get(f.name, f.metadata.get("choices")))
     for flag, target in aliases.items():
         if not isinstance(target, str):
             name, value = target
