@@ -11,7 +11,7 @@ from when2ask_manip.atomic import save_figure_atomic, write_json_atomic, write_t
 from when2ask_manip.mediator.grid_table import METHOD_ORDER, grid_table
 from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner, shipped_grid_policy
 from when2ask_manip.mediator.methods import ASK_ON_TERMINATION, make_policy
-from when2ask_manip.mediator.task_env import TaskMediatorConfig, TaskMediatorEnv
+from when2ask_manip.mediator.task_env import TaskMediatorEnv
 from when2ask_manip.mediator.task_evaluate import evaluate_task
 from when2ask_manip.mediator.task_train import TrainTaskConfig, train_task_mediator
 from when2ask_manip.minigrid.names import ROOMS
@@ -51,8 +51,8 @@ def run_table1(config: Table1Config, log=print) -> str:
                     continue
                 checkpoint = run / "asking_policy.pt" if method == "when2ask" else None
                 policy = make_policy(method, seed, checkpoint)
-                env = TaskMediatorEnv(task, planner, TaskMediatorConfig(
-                    penalty=train.penalty, ask_on_termination=method in ASK_ON_TERMINATION))
+                env = TaskMediatorEnv(task, planner, replace(
+                    train.mediator, ask_on_termination=method in ASK_ON_TERMINATION))
                 report = evaluate_task(env, policy, config.episodes, seed, progress=False)
                 report["planner"] = planner.describe()
                 report["ask_on_termination"] = env.config.ask_on_termination

@@ -13,6 +13,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from when2ask_manip.config_args import check_fields, setting
+
 NOT_ASK, ASK = 0, 1
 # A planner maps (facts, current option, the options it may answer) to a result with .option
 # (and .to_dict() for the record): planner.choice_planner.ChoicePlanner, or a rule.
@@ -72,18 +74,16 @@ class MediatorTask(abc.ABC):
 class TaskMediatorConfig:
     """The task mediator MDP's knobs."""
 
-    penalty: float = 0.1  # lambda of eq. 1: cost of an ask that returns the current option
-    frames: int = 5  # stacked consecutive frames (the paper's five)
+    penalty: float = setting(0.1, low=0)  # lambda of eq. 1: cost of an ask that returns the
+    # current option
+    frames: int = setting(5, low=1)  # stacked consecutive frames (the paper's five)
     option_status: bool = True  # obs["status"]: the option's termination test passed on the
     # last step, and its steps as a share of its time limit
     ask_on_termination: bool = False  # ask whenever the running option's termination test
     # passed on the last step, whatever the policy says (the authors' code)
 
     def __post_init__(self) -> None:
-        if isinstance(self.frames, bool) or not isinstance(self.frames, int) or self.frames < 1:
-            raise ValueError(f"frames={self.frames!r} is not allowed; it must be an int >= 1")
-        if not isinstance(self.penalty, (int, float)) or self.penalty < 0:
-            raise ValueError(f"penalty={self.penalty!r} is not allowed; it must be >= 0")
+        check_fields(self)
 
 
 class TaskMediatorEnv(gym.Env):

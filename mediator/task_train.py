@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.mediator.task_env import MediatorTask, TaskMediatorConfig, TaskMediatorEnv
 from when2ask_manip.mediator.train import ppo_loop
 
@@ -19,27 +20,23 @@ class TrainTaskConfig:
 
     task: str = "minigrid-colored-door-key"  # evaluate --task name
     seed: int = 0  # PPO and environment seed
-    penalty: float = 0.1  # lambda of eq. 1
-    total_steps: int = 50_000  # mediator steps
-    num_envs: int = 8  # envs stepped together (in this process)
-    n_steps: int = 128  # rollout length per env
-    batch_size: int = 256  # PPO minibatch
-    n_epochs: int = 4  # PPO passes per rollout
+    # the task mediator MDP it trains in (eq. 1's penalty, the frames, the option status, asks
+    # at termination: on, as the authors' code; the policy learns the asks in between)
+    mediator: TaskMediatorConfig = TaskMediatorConfig(ask_on_termination=True)
+    total_steps: int = setting(50_000, low=1)  # mediator steps
+    num_envs: int = setting(8, low=1)  # envs stepped together (in this process)
+    n_steps: int = setting(128, low=1)  # rollout length per env
+    batch_size: int = setting(256, low=1)  # PPO minibatch
+    n_epochs: int = setting(4, low=1)  # PPO passes per rollout
     lr: float = 3e-4  # Adam learning rate
     ent_coef: float = 0.01  # entropy bonus
     out_dir: str = "runs/minigrid"  # checkpoints, TensorBoard logs, curves
-    checkpoint_every: int = 8192  # steps between atomic checkpoints
+    checkpoint_every: int = setting(8192, low=1)  # steps between atomic checkpoints
     resume: bool = False  # continue from out_dir/last.zip
-    torch_threads: int = 1  # torch threads (PPO and the planner)
-    ask_on_termination: bool = True  # ask whenever the running option's termination test
-    # passes (the authors' code); the policy learns the asks in between
+    torch_threads: int = setting(1, low=1)  # torch threads (PPO and the planner)
 
     def __post_init__(self) -> None:
-        for name in ("total_steps", "num_envs", "n_steps", "batch_size", "n_epochs",
-                     "checkpoint_every", "torch_threads"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-                raise ValueError(f"{name}={value!r} is not allowed; it must be a positive int")
+        check_fields(self)
 
 
 def make_task_env(task: MediatorTask, planner, config: TrainTaskConfig):
@@ -48,9 +45,7 @@ def make_task_env(task: MediatorTask, planner, config: TrainTaskConfig):
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    mediator = TaskMediatorConfig(penalty=config.penalty,
-                                  ask_on_termination=config.ask_on_termination)
-    return DummyVecEnv([lambda: Monitor(TaskMediatorEnv(task, planner, mediator))
+    return DummyVecEnv([lambda: Monitor(TaskMediatorEnv(task, planner, config.mediator))
                         for _ in range(config.num_envs)])
 
 
