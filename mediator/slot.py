@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -72,13 +71,3 @@ class MediatorSlot:
     def close(self) -> None:
         self.core.close()
 
-
-@dataclass(frozen=True)
-class MediatorSlotFactory:
-    """Builds slot k in its worker (picklable: it crosses the process boundary)."""
-
-    config: MediatorConfig
-    learned: frozenset[Option]
-
-    def __call__(self, slot: int) -> MediatorSlot:
-        return MediatorSlot(self.config, self.learned)

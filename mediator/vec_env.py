@@ -24,13 +24,13 @@ from when2ask_manip.mediator.env import (
     split_plan_record,
     starts_option,
 )
-from when2ask_manip.mediator.slot import MediatorSlotFactory, Reset
+from when2ask_manip.mediator.slot import MediatorSlot, Reset
 from when2ask_manip.options import Option
 from when2ask_manip.skills.actor import ACTORS, load_learned_policies
 from when2ask_manip.skills.checkpoint import check_render_size
 from when2ask_manip.skills.learned import BatchedActor
 from when2ask_manip.skills.names import NAV_STOP_GATE, PICK_GRIP_GATE
-from when2ask_manip.worker_pool import WorkerError, WorkerPool
+from when2ask_manip.worker_pool import SlotFactory, WorkerError, WorkerPool
 
 
 @dataclass
@@ -91,7 +91,7 @@ class VecMediatorEnv(EngineLanes, VecEnv):
             learned = frozenset(self.actor.options())
         self.learned = learned
         super().__init__(e.num_envs, observation_space(c), action_space(c))
-        self.pool = WorkerPool(MediatorSlotFactory(c, learned), e.num_envs, e.workers,
+        self.pool = WorkerPool(SlotFactory(MediatorSlot, (c, learned)), e.num_envs, e.workers,
                                threads_per_worker=e.worker_threads)
         self._episodes = episodes if episodes is not None else _default_episodes(seed)
         self._next_index = 0

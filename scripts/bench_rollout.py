@@ -8,7 +8,6 @@ import json
 import os
 import platform
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -37,14 +36,6 @@ class _EnvOnly:
 
     def close(self) -> None:
         self.env.close()
-
-
-@dataclass(frozen=True)
-class _EnvOnlyFactory:
-    depth_size: int
-
-    def __call__(self, slot: int) -> _EnvOnly:
-        return _EnvOnly(self.depth_size, slot)
 
 
 def _make_mediator_env(depth_size: int, rank: int):
@@ -83,14 +74,14 @@ def bench_rollout(sizes: tuple[int, ...] = (2, 8, 16, 32), workers: int = 2,
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
-    from when2ask_manip.worker_pool import WorkerPool
+    from when2ask_manip.worker_pool import SlotFactory, WorkerPool
 
     rng = np.random.default_rng(seed)
     out: dict = {"machine": platform.platform(), "cpus": os.cpu_count(), "workers": workers,
                  "depth_size": depth_size, "seconds_per_figure": seconds,
                  "torch_threads": torch_threads}
 
-    pool = WorkerPool(_EnvOnlyFactory(depth_size), workers, workers)
+    pool = WorkerPool(SlotFactory(_EnvOnly, (depth_size,), pass_slot=True), workers, workers)
     out["env_only_steps_per_s"] = _rate(
         lambda n: sum(pool.call_all("run", n)), lambda: 20, seconds, 1)
     pool.close()

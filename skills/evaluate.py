@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +16,7 @@ from when2ask_manip.skills.checkpoint import check_render_size, load_skill_polic
 from when2ask_manip.skills.learned import SkillStepper
 from when2ask_manip.skills.names import NAV_STOP_GATE, PICK_GRIP_GATE
 from when2ask_manip.skills.skill_env import SKILL_ACTION_INDEX, SkillEnv, SkillEnvConfig
-from when2ask_manip.worker_pool import WorkerError, WorkerPool
+from when2ask_manip.worker_pool import SlotFactory, WorkerError, WorkerPool
 
 
 class SkillSlot:
@@ -36,14 +35,6 @@ class SkillSlot:
 
     def close(self) -> None:
         self.env.close()
-
-
-@dataclass(frozen=True)
-class _SkillSlotFactory:
-    config: SkillEnvConfig
-
-    def __call__(self, slot: int) -> SkillSlot:
-        return SkillSlot(self.config)
 
 
 def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
@@ -84,7 +75,7 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
     config = SkillEnvConfig(skill=skill, split=split, depth_size=render,
                             nav_handoff_prob=nav_handoff_prob)
     n = min(num_envs, episodes)
-    pool = WorkerPool(_SkillSlotFactory(config), n, workers)
+    pool = WorkerPool(SlotFactory(SkillSlot, (config,)), n, workers)
     t0 = time.perf_counter()
     try:
         records = _run(pool, n, stepper, actor, len(SKILL_ACTION_INDEX[skill]), episodes, seed,

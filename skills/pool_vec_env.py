@@ -4,13 +4,12 @@ where it is rendered, and the slice of gymnasium's vector API that the skill Col
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
 from when2ask_manip.skills.rollout import env_seeds, pool_depth
 from when2ask_manip.skills.skill_env import SkillEnv, SkillEnvConfig
-from when2ask_manip.worker_pool import WorkerPool
+from when2ask_manip.worker_pool import SlotFactory, WorkerPool
 
 
 class AutoResetSkillEnv:
@@ -47,17 +46,6 @@ class AutoResetSkillEnv:
         self.env.close()
 
 
-@dataclass(frozen=True)
-class _Factory:
-    """Picklable slot factory (the forkserver pickles it into each worker)."""
-
-    config: SkillEnvConfig
-    input_size: int
-
-    def __call__(self, slot: int) -> AutoResetSkillEnv:
-        return AutoResetSkillEnv(self.config, self.input_size)
-
-
 class PoolSkillVecEnv:
     """`num_envs` skill envs in `workers` processes (0: in this process), stepped together.
 
@@ -71,7 +59,8 @@ class PoolSkillVecEnv:
             raise ValueError(f"depth_size={config.depth_size} must be a multiple of "
                              f"input_size={input_size}")
         self.num_envs = num_envs
-        self.pool = WorkerPool(_Factory(config, input_size), num_envs, workers)
+        self.pool = WorkerPool(SlotFactory(AutoResetSkillEnv, (config, input_size)), num_envs,
+                               workers)
         if seed is not None:
             self.reset(seed=env_seeds(seed, num_envs))
 

@@ -6,6 +6,7 @@ import multiprocessing as mp
 import os
 import traceback
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 # Threads of each worker's numerical libraries: a worker steps physics and renders; its BLAS
@@ -63,6 +64,20 @@ def _serve(conn, factory: Callable[[int], Any], slots: list[int], threads: int) 
             conn.send(("error", (s, f"{type(err).__name__}: {err}\n{traceback.format_exc()}")))
             continue
         conn.send(("ok", out))
+
+
+@dataclass(frozen=True)
+class SlotFactory:
+    """The one slot factory: builds slot k in its worker as `cls(*args)`, or `cls(*args, k)`
+    with `pass_slot`. Picklable when `cls` (a module-level class) and `args` are: the
+    forkserver pickles it into each worker."""
+
+    cls: type
+    args: tuple = ()
+    pass_slot: bool = False
+
+    def __call__(self, slot: int) -> Any:
+        return self.cls(*self.args, slot) if self.pass_slot else self.cls(*self.args)
 
 
 class WorkerPool:
