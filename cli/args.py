@@ -43,15 +43,14 @@ ENGINE_FLAGS = ("num_envs", "workers", "torch_threads")  # EngineConfig's fields
 
 
 def add_engine_args(p: argparse.ArgumentParser, num_envs: int | None = None) -> None:
-    """--num-envs, --workers, --torch-threads: generated from EngineConfig (its defaults and
-    docs; `num_envs` overrides that default), checked as they parse."""
+    """--num-envs, --workers, --torch-threads: generated from EngineConfig (its defaults,
+    docs and bounds, checked as they parse; `num_envs` overrides that default)."""
     from when2ask_manip.config_args import add_config_args
     from when2ask_manip.engine import EngineConfig
 
     add_config_args(p.add_argument_group("rollout engine"), EngineConfig, only=ENGINE_FLAGS,
                     defaults={} if num_envs is None else {"num_envs": num_envs},
-                    types={"num_envs": positive_int, "workers": nonneg_int,
-                           "torch_threads": positive_int})
+                    check_bounds=True)
 
 
 def engine_config(args: argparse.Namespace):

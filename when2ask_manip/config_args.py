@@ -77,6 +77,13 @@ def setting(default: Any, *, low: float | None = None, high: float | None = None
     return field(default=default, metadata=meta)
 
 
+def _bound_text(low: float | None, high: float | None) -> str:
+    """A setting()'s bounds in words: "in [0, 1]", ">= 1" or "<= 5"."""
+    if low is not None and high is not None:
+        return f"in [{low}, {high}]"
+    return f">= {low}" if low is not None else f"<= {high}"
+
+
 def check_fields(config: Any) -> None:
     """Checks every field of a config dataclass against its annotation (int, float, str,
     bool, their `| None` forms; a nested config's type) and its setting() bounds and choices:
@@ -104,10 +111,8 @@ def check_fields(config: Any) -> None:
                              f"{tuple(meta['choices'])}")
         low, high = meta.get("low"), meta.get("high")
         if (low is not None and value < low) or (high is not None and value > high):
-            bound = (f"in [{low}, {high}]" if low is not None and high is not None
-                     else f">= {low}" if low is not None else f"<= {high}")
             raise ValueError(f"{f.name}={value!r} is not allowed; it must be "
-                             f"{what.get(base, 'a value')} {bound}")
+                             f"{what.get(base, 'a value')} {_bound_text(low, high)}")
 
 
 def nested_configs(cls: type) -> dict[str, type]:
@@ -135,12 +140,14 @@ def add_config_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup, c
                     choices: Mapping[str, Sequence[Any]] | None = None,
                     aliases: Mapping[str, str | tuple[str, bool]] | None = None,
                     defaults: Mapping[str, Any] | None = None,
-                    types: Mapping[str, Any] | None = None) -> None:
+                    types: Mapping[str, Any] | None = None,
+                    check_bounds: bool = False) -> None:
     """One flag per field of `cls` (`only` / `exclude` pick them): `--field-name`, booleans as
     `--x/--no-x`. `choices` restricts a field's values; `aliases` adds an older spelling, either
     another flag for a field ("--cache": "cache_path") or a switch that sets a boolean field
     ("--untuned": ("tuned", False)); `defaults` overrides the dataclass's default and `types`
-    the argparse type (e.g. a checked positive int)."""
+    the argparse type (e.g. a checked positive int); `check_bounds` makes each flag refuse a
+    value outside its setting()'s bounds as it parses (else the config refuses it when made)."""
     docs, choices, aliases = _field_docs(cls), choices or {}, aliases or {}
     defaults, types = defaults or {}, types or {}
     extra: dict[str, list[str]] = {}
@@ -163,11 +170,13 @@ def add_config_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup, c
                 _add_flag(parser, ["--" + dest.replace("_", "-"), *flat, *extra.get(dest, ())],
                           dest, str(g.type), defaults.get(dest, getattr(sub_default, g.name)),
                           sub_docs.get(g.name, ""), types.get(dest),
-                          choices.get(dest, g.metadata.get("choices")))
+                          choices.get(dest, g.metadata.get("choices")),
+                          g.metadata if check_bounds else None)
             continue
         _add_flag(parser, ["--" + f.name.replace("_", "-"), *extra.get(f.name, ())], f.name,
                   str(f.type), defaults.get(f.name, _default(f)), docs.get(f.name, ""),
-                  types.get(f.name), choices.get(f.name, f.metadata.get("choices")))
+                  types.get(f.name), choices.get(f.name, f.metadata.get("choices")),
+                  f.metadata if check_bounds else None)
     for flag, target in aliases.items():
         if not isinstance(target, str):
             name, value = target
@@ -176,8 +185,26 @@ def add_config_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup, c
                                      f"{name.replace('_', '-')}")
 
 
+def _bounded(convert, low: float | None, high: float | None):
+    """`convert` that also refuses a value outside a setting()'s bounds, as the flag parses
+    (the message argparse prints after the flag's name)."""
+    def parse(text: str):
+        value = convert(text)
+        if value is not None and ((low is not None and value < low)
+                                  or (high is not None and value > high)):
+            if low == 1 and high is None and isinstance(value, int):
+                raise argparse.ArgumentTypeError(f"{value} is not a positive int")
+            what = "an int" if isinstance(value, int) else "a number"
+            raise argparse.ArgumentTypeError(f"{value} is not allowed; it must be {what} "
+                                             f"{_bound_text(low, high)}")
+        return value
+
+    parse.__name__ = getattr(convert, "__name__", "value")
+    return parse
+
+
 def _add_flag(parser, flags: list[str], dest: str, kind: str, default: Any, doc: str,
-              kind_type: Any, choices: Sequence[Any] | None) -> None:
+              kind_type: Any, choices: Sequence[Any] | None, meta=None) -> None:
     doc = doc.replace("%", "%%")  # argparse formats help with %
     # A dotted dest would show as ENV.SKILL; the field's own name reads better.
     metavar = dest.rsplit(".", 1)[-1].upper() if "." in dest and choices is None else None
@@ -185,6 +212,9 @@ def _add_flag(parser, flags: list[str], dest: str, kind: str, default: Any, doc:
         parser.add_argument(*flags, dest=dest, action=argparse.BooleanOptionalAction,
                             default=default, help=doc)
     else:
+        meta = meta or {}
+        if kind_type is None and ("low" in meta or "high" in meta):
+            kind_type = _bounded(_converter(kind), meta.get("low"), meta.get("high"))
         parser.add_argument(*flags, dest=dest, type=kind_type or _converter(kind),
                             default=default, choices=choices, metavar=metavar,
                             help=f"{doc} (default: {default})")
