@@ -23,6 +23,8 @@ from when2ask_manip.minigrid.names import TASK_NAMES
 from when2ask_manip.skills.names import (
     ACTORS,
     SKILLS,
+    regime_label,
+    skill_rule_definitions,
     skill_rule_gates,
 )
 
@@ -31,7 +33,7 @@ def _demo(args: argparse.Namespace) -> int:
     from when2ask_manip.mediator.demo import DemoConfig, run_demo
 
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
-    print(f"skill regime: {args.skill_rules if args.actor == 'learned' else 'scripted'} "
+    print(f"skill regime: {regime_label(args.actor, args.skill_rules)} "
           f"(--skill-rules; the mediator experiment's default, chosen by its headroom: "
           f"{EXPERIMENT_SKILL_RULE}, docs/headroom.md)")
     summary = run_demo(DemoConfig(episodes=args.episodes, seed=args.seed, out_dir=args.out_dir,
@@ -102,7 +104,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     env = VecMediatorEnv(None if never else planner.plan,
                          MediatorConfig(split=args.split, penalty=args.penalty,
                                         mode="options" if never else "ask",
-                                        ask_on_termination=ask_on_termination, **sizes),
+                                        ask_on_termination=ask_on_termination,
+                                        skill_definitions=skill_rule_definitions(
+                                            args.skill_rules), **sizes),
                          actor=args.actor, engine=engine,
                          plan_many=None if never else planner.plan_many,
                          nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
@@ -118,7 +122,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.policy is not None:
         report["policy"] = args.policy
     report["actor"] = args.actor
-    report["skill_rules"] = args.skill_rules if args.actor == "learned" else "scripted"
+    report["skill_rules"] = regime_label(args.actor, args.skill_rules)
     report["ask_on_termination"] = ask_on_termination
     report["depth_size"] = env.config.depth_size
     report["planner"] = None if never else {
@@ -171,7 +175,9 @@ def _evaluate_oracle(args, engine, schedule, planner_cfg, nav_gate: str, pick_ga
         raise ValueError("--method oracle needs --actor learned: the scripted experts hand "
                          "over perfectly, so there is nothing to look ahead for")
     planner = Planner(planner_cfg)
-    env = VecMediatorEnv(planner.plan, MediatorConfig(split=args.split, penalty=args.penalty),
+    env = VecMediatorEnv(planner.plan, MediatorConfig(
+        split=args.split, penalty=args.penalty,
+        skill_definitions=skill_rule_definitions(args.skill_rules)),
                          actor="learned", engine=engine, plan_many=planner.plan_many,
                          nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
     log = JsonLines(episodes_log_path(args.json)) if args.json else None
@@ -212,8 +218,9 @@ def _eval_skill(args: argparse.Namespace) -> int:
 
     if args.scripted and args.random:
         raise ValueError("--scripted and --random are exclusive: pick one actor")
+    definitions = skill_rule_definitions(args.skill_rules)
     actor = ("scripted" if args.scripted else "random" if args.random
-             else args.checkpoint or shipped_skill_checkpoint(args.skill))
+             else args.checkpoint or shipped_skill_checkpoint(args.skill, definitions))
     nav_gate, pick_gate = skill_gates(args)
     log = JsonLines(episodes_log_path(args.out)) if args.out else None
     # delay: a bad input fails before the bar would show, and its error stays one line.
@@ -225,7 +232,8 @@ def _eval_skill(args: argparse.Namespace) -> int:
                                     num_envs=args.num_envs, workers=args.workers,
                                     progress=lambda record: (
                                         bar.update(), log is not None and log(record)),
-                                    nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
+                                    nav_stop_gate=nav_gate, pick_grip_gate=pick_gate,
+                                    definitions=definitions)
         finally:
             if log is not None:
                 log.close()

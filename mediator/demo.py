@@ -27,7 +27,7 @@ from when2ask_manip.mediator.results_table import results_table
 from when2ask_manip.mediator.train import plot_curves
 from when2ask_manip.mediator.vec_env import VecMediatorEnv
 from when2ask_manip.skills.actor import ACTORS, make_actor
-from when2ask_manip.skills.names import skill_rule_gates
+from when2ask_manip.skills.names import regime_label, skill_rule_definitions, skill_rule_gates
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,8 @@ def run_demo(config: DemoConfig) -> dict:
     reports: dict[str, dict] = {}
     start = time.perf_counter()
     nav_gate, pick_gate = skill_rule_gates(config.skill_rules)
-    rules = config.skill_rules if config.actor == "learned" else "scripted"
+    rules = regime_label(config.actor, config.skill_rules)
+    definitions = skill_rule_definitions(config.skill_rules)
     for method in config.methods:
         never = method == "never"
         policy = make_policy(method, config.seed, actor=config.actor,
@@ -85,7 +86,7 @@ def run_demo(config: DemoConfig) -> dict:
         env = VecMediatorEnv(None if never else planner.plan,
                              MediatorConfig(split="test", mode="options" if never else "ask",
                                             ask_on_termination=method in ASK_ON_TERMINATION,
-                                            **sizes),
+                                            skill_definitions=definitions, **sizes),
                              actor=config.actor, engine=config.engine_for_episodes(),
                              plan_many=None if never else planner.plan_many,
                              nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
@@ -163,10 +164,12 @@ def _handoff_video(out: Path, reports: dict, config: DemoConfig, planner) -> dic
     h = chosen or reports["hardcoded"]["episodes"][0]
     when2ask = WhenToAskMediator(shipped_policy("when2ask", config.actor, config.skill_rules))
     nav_gate, pick_gate = skill_rule_gates(config.skill_rules)
+    definitions = skill_rule_definitions(config.skill_rules)
     env = MediatorEnv(planner.plan, MediatorConfig(split="test", ask_on_termination=True,
+                                                   skill_definitions=definitions,
                                                    **mediator_sizes(when2ask.meta)),
                       skills=make_actor(config.actor, nav_stop_gate=nav_gate,
-                                        pick_grip_gate=pick_gate))
+                                        pick_grip_gate=pick_gate, definitions=definitions))
     label = f"hardcoded ({h['end']})"
     info = write_handoff_video(out / "handoff.mp4", env, make_policy("hardcoded"), when2ask,
                                h["seed"], h["spec_index"], left_title=label)

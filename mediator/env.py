@@ -21,6 +21,7 @@ from when2ask_manip.skills.base import Skill
 from when2ask_manip.skills.chain import episode_end
 from when2ask_manip.skills.executor import OptionExecutor, Segment
 from when2ask_manip.skills.experts import scripted_skill
+from when2ask_manip.skills.skill_env import SKILL_DEFINITIONS
 from when2ask_manip.skills.termination import option_succeeded
 from when2ask_manip.specs import SPLIT_SIZES
 from when2ask_manip.task import SENSOR_DIM
@@ -64,6 +65,9 @@ class MediatorConfig:
     ask_on_termination: bool = False  # ask whenever the running option's termination test
     # passed on the last step, whatever the policy says (the authors' code: When2Ask asks when
     # its plan finishes and learns the asks in between)
+    # whose definitions the skills follow (the scripted experts and Navigate's recorded
+    # success): "benchmark" or "habitat" (skills/skill_env.py; set by --skill-rules)
+    skill_definitions: str = setting("benchmark", choices=SKILL_DEFINITIONS)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -94,6 +98,7 @@ class MediatorCore:
         self.env = PickPlaceEnv(split=c.split, depth_size=c.render,
                                 max_episode_steps=c.max_episode_steps)
         self.executor = OptionExecutor(self.env, skills, on_step, keep_frames=c.frames)
+        self._nav_success = "habitat" if c.skill_definitions == "habitat" else "sensed"
         self._pending: Segment | None = None
 
     @property
@@ -193,7 +198,7 @@ class MediatorCore:
             # stopped near and facing its target; Place: the apple placed, Stage3)?
             self.trace[-1]["success"] = option_succeeded(
                 self.option, self.env.privileged_state(), self.executor.obs["sensors"],
-                bool(out.info["stop"]))
+                bool(out.info["stop"]), self._nav_success)
         return self._finish(seg.reward + out.reward, out.info, out.ended, out.done)
 
     def record(self, info: dict, terminated: bool) -> dict:
@@ -304,7 +309,7 @@ class MediatorEnv(gym.Env):
         if planner is None and c.mode == "ask":
             raise ValueError("mode 'ask' needs a planner; only mode 'options' runs without one")
         self.planner = planner
-        self.skills = skills or {o: scripted_skill(o) for o in OPTIONS}
+        self.skills = skills or {o: scripted_skill(o, c.skill_definitions) for o in OPTIONS}
         self.core = MediatorCore(c, self.skills, on_step=self._on_step)
         self.env = self.core.env
         self.observation_space = observation_space(c)

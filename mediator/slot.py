@@ -19,7 +19,8 @@ class MediatorSlot:
     ExternalSkill (actions from the main process), auto-reset to the episode it is given."""
 
     def __init__(self, config: MediatorConfig, learned: frozenset[Option]) -> None:
-        skills = {o: ExternalSkill(o) if o in learned else scripted_skill(o) for o in OPTIONS}
+        skills = {o: ExternalSkill(o) if o in learned
+                  else scripted_skill(o, config.skill_definitions) for o in OPTIONS}
         self.core = MediatorCore(config, skills)
         self.learned = learned
 

@@ -16,11 +16,16 @@ from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.env import MediatorConfig
 from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE, LEARNED, RUN_FILES
 from when2ask_manip.paths import git_sha
-from when2ask_manip.skills.names import ACTORS, SKILL_RULES, skill_rule_gates
+from when2ask_manip.skills.names import (
+    ACTORS,
+    SKILL_RULES,
+    skill_rule_definitions,
+    skill_rule_gates,
+)
 
 # TrainMediatorConfig's fields that no flag sets: the run's own choices (the training specs,
 # the MDP's mode, which its method decides).
-DERIVED = ("mediator.split", "mediator.mode")
+DERIVED = ("mediator.split", "mediator.mode", "mediator.skill_definitions")
 
 
 @dataclass(frozen=True)
@@ -33,7 +38,8 @@ class TrainMediatorConfig:
     engine: EngineConfig = EngineConfig(num_envs=16)
     # the mediator MDP it trains in (eq. 1's penalty, the asking policy's frames and the
     # render the skills read, the option status, asks at termination: on, as the authors'
-    # code), on the training specs; its mode follows `method` (DERIVED)
+    # code), on the training specs; its mode follows `method`, its skill definitions
+    # `skill_rules` (DERIVED)
     mediator: MediatorConfig = MediatorConfig(ask_on_termination=True)
     n_steps: int = 128  # rollout length per env
     batch_size: int = 256  # PPO minibatch
@@ -47,7 +53,7 @@ class TrainMediatorConfig:
     method: str = setting("when2ask", choices=LEARNED)
     # skills: the scripted experts or the shipped learned checkpoints
     actor: str = setting("scripted", choices=ACTORS)
-    # the learned skills' regime: gated or network
+    # the skills' regime (SKILL_RULES: gated, network or habitat)
     skill_rules: str = setting(EXPERIMENT_SKILL_RULE, choices=tuple(SKILL_RULES))
     init_from: str = ""  # start from this policy's weights (asking_policy.pt or a PPO .zip);
     # inputs it lacks (e.g. the option status) start with zero weight
@@ -59,9 +65,11 @@ class TrainMediatorConfig:
                              "asking policy trains on the training specs")
         # The MDP's mode follows the method (Never picks options, no LLM, so it never asks).
         never = self.method == "never"
+        # The skills' definitions follow the regime (habitat: habitat-lab's).
         object.__setattr__(self, "mediator", replace(
             self.mediator, mode="options" if never else "ask",
-            ask_on_termination=self.mediator.ask_on_termination and not never))
+            ask_on_termination=self.mediator.ask_on_termination and not never,
+            skill_definitions=skill_rule_definitions(self.skill_rules)))
 
 
 def make_training_env(config: TrainMediatorConfig):

@@ -84,7 +84,8 @@ class VecMediatorEnv(EngineLanes, VecEnv):
         self.actor: BatchedActor | None = None
         learned: frozenset[Option] = frozenset()
         if actor == "learned":
-            policies, self.skill_payloads = load_learned_policies(checkpoints)
+            policies, self.skill_payloads = load_learned_policies(checkpoints,
+                                                                  c.skill_definitions)
             check_depth_sizes(c.render, self.skill_payloads)
             self.actor = BatchedActor(policies, e.num_envs, nav_stop_gate=nav_stop_gate,
                                       pick_grip_gate=pick_grip_gate)

@@ -16,6 +16,7 @@ from when2ask_manip.mediator.env import MediatorConfig
 from when2ask_manip.mediator.evaluate import evaluate_chain, fixed_order_plan
 from when2ask_manip.mediator.vec_env import VecMediatorEnv
 from when2ask_manip.skills.actor import ACTORS
+from when2ask_manip.skills.names import regime_label, skill_rule_definitions
 from when2ask_manip.specs import SPLIT_SIZES, write_json_atomic
 
 
@@ -46,7 +47,9 @@ def main() -> None:
     n = args.episodes or SPLIT_SIZES[args.split]
     out = args.out or Path(f"results/{args.actor}_chain.json")
     env = VecMediatorEnv(fixed_order_plan,
-                         MediatorConfig(split=args.split, depth_size=args.depth_size),
+                         MediatorConfig(split=args.split, depth_size=args.depth_size,
+                                        skill_definitions=skill_rule_definitions(
+                                            args.skill_rules)),
                          actor=args.actor, checkpoints=checkpoints or None,
                          engine=engine_config(args),
                          nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
@@ -56,7 +59,7 @@ def main() -> None:
         env.close()
     summary = {"split": args.split, "actor": args.actor, "depth_size": args.depth_size,
                "checkpoints": {k: str(v) for k, v in checkpoints.items()},
-               "skill_rules": args.skill_rules if args.actor == "learned" else "scripted",
+               "skill_rules": regime_label(args.actor, args.skill_rules),
                "nav_stop_gate": nav_gate if args.actor == "learned" else "none",
                "pick_grip_gate": pick_gate if args.actor == "learned" else "none",
                **summary}

@@ -23,7 +23,7 @@ from when2ask_manip.mediator.handoff import handoff_matrix, matrix_markdown
 from when2ask_manip.mediator.vec_env import VecMediatorEnv
 from when2ask_manip.skills.actor import ACTORS, shipped_skill_checkpoint
 from when2ask_manip.skills.evaluate import evaluate_skill
-from when2ask_manip.skills.names import SKILL_RULE
+from when2ask_manip.skills.names import SKILL_RULE, regime_label, skill_rule_definitions
 from when2ask_manip.skills.skill_env import SKILLS
 
 
@@ -42,24 +42,27 @@ def _cached(path: Path, make, episodes: int) -> dict:
 
 
 def _skill_report(args: argparse.Namespace, actor: str, skill: str) -> dict:
-    who = "scripted" if actor == "scripted" else shipped_skill_checkpoint(skill)
+    definitions = skill_rule_definitions(args.skill_rules)
+    who = "scripted" if actor == "scripted" else shipped_skill_checkpoint(skill, definitions)
     with tqdm(total=args.skill_episodes, desc=f"{actor} {skill}", unit="ep") as bar:
         nav_gate, pick_gate = skill_gates(args)
         return evaluate_skill(skill, who, args.skill_episodes, args.seed,
                               threads=args.torch_threads, num_envs=args.num_envs,
                               workers=args.workers, progress=lambda _: bar.update(),
-                              nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
+                              nav_stop_gate=nav_gate, pick_grip_gate=pick_gate,
+                              definitions=definitions)
 
 
 def _chain_report(args: argparse.Namespace, actor: str) -> dict:
     nav_gate, pick_gate = skill_gates(args)
     env = VecMediatorEnv(fixed_order_plan, MediatorConfig(
-        split="test", depth_size=args.chain_depth_size), actor=actor,
+        split="test", depth_size=args.chain_depth_size,
+        skill_definitions=skill_rule_definitions(args.skill_rules)), actor=actor,
         engine=engine_config(args),
         nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
     try:
         return {"actor": actor, "depth_size": args.chain_depth_size,
-                "skill_rules": args.skill_rules if actor == "learned" else "scripted",
+                "skill_rules": regime_label(actor, args.skill_rules),
                 **evaluate_chain(env, args.chain_episodes, args.seed)}
     finally:
         env.close()
@@ -81,9 +84,10 @@ def main() -> None:
     args = parser.parse_args()
     matrices = {}
     for actor in args.actors:
-        # the learned files of another regime than the default carry its name
-        tag = actor if actor == "scripted" or args.skill_rules == SKILL_RULE \
-            else f"{actor}_{args.skill_rules}"
+        # the files of another regime than the default carry its name (the scripted
+        # experts' where their definitions differ)
+        label = regime_label(actor, args.skill_rules)
+        tag = actor if label in ("scripted", SKILL_RULE) else f"{actor}_{args.skill_rules}"
         reports = {skill: _cached(args.out_dir / f"{tag}_{skill}.json",
                                   lambda a=actor, k=skill: _skill_report(args, a, k),
                                   args.skill_episodes)

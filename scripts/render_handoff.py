@@ -26,6 +26,7 @@ from when2ask_manip.mediator.methods import shipped_policy
 from when2ask_manip.mediator.vec_env import VecMediatorEnv
 from when2ask_manip.planner import Planner, PlannerConfig
 from when2ask_manip.skills.actor import ACTORS, make_actor
+from when2ask_manip.skills.names import skill_rule_definitions
 
 
 def main() -> None:
@@ -46,7 +47,9 @@ def main() -> None:
     left = HardCodedMediator()
     right = WhenToAskMediator(args.checkpoint or shipped_policy("when2ask", args.actor,
                                                                 args.skill_rules))
-    mediator = MediatorConfig(split="test", ask_on_termination=True, **mediator_sizes(right.meta))
+    definitions = skill_rule_definitions(args.skill_rules)
+    mediator = MediatorConfig(split="test", ask_on_termination=True,
+                              skill_definitions=definitions, **mediator_sizes(right.meta))
     if args.spec is not None:
         seed, spec = (args.spec if args.seed is None else args.seed), args.spec
     else:
@@ -66,7 +69,8 @@ def main() -> None:
                              "render one anyway")
         seed, spec = found["seed"], found["spec_index"]
     env = MediatorEnv(planner.plan, mediator, skills=make_actor(
-        args.actor, nav_stop_gate=nav_gate, pick_grip_gate=pick_gate))
+        args.actor, nav_stop_gate=nav_gate, pick_grip_gate=pick_gate,
+        definitions=definitions))
     report = write_handoff_video(args.out, env, left, right, seed, spec, args.stride)
     env.close()
     write_json_atomic(args.out.with_suffix(".json"), {**report, "actor": args.actor,

@@ -13,7 +13,7 @@ from when2ask_manip.checkpoint_io import read_checkpoint
 from when2ask_manip.options import Option
 from when2ask_manip.skills.learned import LearnedSkill
 from when2ask_manip.skills.policy import SkillPolicy
-from when2ask_manip.skills.skill_env import SKILL_ACTION_INDEX, SKILL_OPTIONS
+from when2ask_manip.skills.skill_env import SKILL_OPTIONS, skill_action_index
 from when2ask_manip.task import SENSOR_DIM
 
 FORMAT_VERSION = 1
@@ -29,9 +29,10 @@ def observation_space(input_size: int) -> gym.spaces.Dict:
     })
 
 
-def build_policy(skill: str, **model_kwargs) -> SkillPolicy:
+def build_policy(skill: str, definitions: str = "benchmark", **model_kwargs) -> SkillPolicy:
+    """A fresh skill network (its action size from the skill's definitions, unless given)."""
     kwargs = {"input_size": 32, **model_kwargs}
-    kwargs.setdefault("action_dim", len(SKILL_ACTION_INDEX[skill]))
+    kwargs.setdefault("action_dim", len(skill_action_index(skill, definitions=definitions)))
     return SkillPolicy(observation_space(kwargs["input_size"]), **kwargs)
 
 

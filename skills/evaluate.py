@@ -15,7 +15,7 @@ from when2ask_manip.skills.chain import wilson_interval
 from when2ask_manip.skills.checkpoint import check_render_size, load_skill_policy, skill_depth_size
 from when2ask_manip.skills.learned import SkillStepper
 from when2ask_manip.skills.names import NAV_STOP_GATE, PICK_GRIP_GATE
-from when2ask_manip.skills.skill_env import SKILL_ACTION_INDEX, SkillEnv, SkillEnvConfig
+from when2ask_manip.skills.skill_env import SkillEnv, SkillEnvConfig, skill_action_index
 from when2ask_manip.worker_pool import SlotFactory, WorkerError, WorkerPool
 
 
@@ -42,7 +42,8 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
                    nav_handoff_prob: float = 0.0, num_envs: int = 8, workers: int = 2,
                    progress: Callable[[dict], None] | None = None,
                    nav_stop_gate: str = NAV_STOP_GATE,
-                   pick_grip_gate: str = PICK_GRIP_GATE) -> dict:
+                   pick_grip_gate: str = PICK_GRIP_GATE,
+                   definitions: str = "benchmark") -> dict:
     """Success rate (95 % Wilson interval) over `episodes` seeded episodes (episode k: reset
     seed seed + k, the same whatever num_envs is).
 
@@ -55,7 +56,9 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
     progress(record): runs as each episode finishes (a progress bar, a JsonLines log).
     nav_stop_gate: a learned Navigate's stop gate (SkillStepper; the default is the chain's and
     the mediator's, "none" scores the network's own stop output alone). pick_grip_gate: a
-    learned Pick's grip gate (SkillStepper; "none" scores the network's own grip output)."""
+    learned Pick's grip gate (SkillStepper; "none" scores the network's own grip output).
+    definitions: whose skill definitions the episodes follow (SKILL_DEFINITIONS: "habitat"
+    scores Navigate by NavToObjSuccess and starts Pick and Place up to 2 m away)."""
     for name, value, low in (("episodes", episodes, 1), ("seed", seed, 0),
                              ("threads", threads, 0), ("num_envs", num_envs, 1),
                              ("workers", workers, 0)):
@@ -70,16 +73,20 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
             raise ValueError(f"{actor} holds the {payload['skill']!r} skill, not {skill!r}")
         render = skill_depth_size(payload) if depth_size is None else depth_size
         check_render_size(render, payload, actor)
+        wanted = len(skill_action_index(skill, definitions=definitions))
+        if policy.action_dim != wanted:
+            raise ValueError(f"{actor} drives {policy.action_dim} action dims; the {skill} "
+                             f"skill under definitions={definitions!r} takes {wanted}")
         stepper = SkillStepper(policy, skill, min(num_envs, episodes),
                                nav_stop_gate=nav_stop_gate, pick_grip_gate=pick_grip_gate)
     config = SkillEnvConfig(skill=skill, split=split, depth_size=render,
-                            nav_handoff_prob=nav_handoff_prob)
+                            nav_handoff_prob=nav_handoff_prob, definitions=definitions)
     n = min(num_envs, episodes)
     pool = WorkerPool(SlotFactory(SkillSlot, (config,)), n, workers)
     t0 = time.perf_counter()
     try:
-        records = _run(pool, n, stepper, actor, len(SKILL_ACTION_INDEX[skill]), episodes, seed,
-                       progress)
+        records = _run(pool, n, stepper, actor, len(SkillEnv.action_index_of(config)),
+                       episodes, seed, progress)
     except WorkerError as err:
         raise WorkerError(err.slot, f"{skill} evaluation, env {err.slot}: {err}") from err
     finally:
@@ -87,7 +94,8 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
     wall = time.perf_counter() - t0
     steps_total = sum(r["steps"] for r in records)
     hits = sum(r["success"] for r in records)
-    return {"skill": skill, "actor": str(actor), "nav_handoff_prob": nav_handoff_prob,
+    return {"skill": skill, "actor": str(actor), "definitions": definitions,
+            "nav_handoff_prob": nav_handoff_prob,
             "nav_stop_gate": stepper.nav_stop_gate if stepper is not None else "none",
             "pick_grip_gate": stepper.pick_grip_gate if stepper is not None else "none",
             "split": split, "seed": seed, "n": episodes, "depth_size": render,

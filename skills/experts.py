@@ -9,7 +9,12 @@ from when2ask_manip.options import Option
 from when2ask_manip.scene import ARM_REST_QPOS
 from when2ask_manip.skills.base import Skill
 from when2ask_manip.skills.ik import ik_step
-from when2ask_manip.skills.termination import RESET_ARM_STEPS, ee_at_rest
+from when2ask_manip.skills.termination import (
+    HABITAT_STOP_MARGIN,
+    RESET_ARM_STEPS,
+    ee_at_rest,
+    nav_to_obj_succeeded,
+)
 from when2ask_manip.specs import COUNTER_HEIGHT, PRE_APPROACH_STANDOFF
 from when2ask_manip.task import PrivilegedState
 
@@ -58,12 +63,16 @@ class ResetArmExpert:
 
 
 class NavigateExpert(Skill):
-    """Plans a grid path to a lining-up pose, follows it, then drives straight in and stops."""
+    """Plans a grid path to a lining-up pose, follows it, then drives straight in and stops.
 
-    def __init__(self, option: Option) -> None:
+    habitat: stop as soon as habitat-lab's NavToObjSuccess holds (HABITAT_STOP_MARGIN inside
+    it), the Navigate that habitat's definition asks for."""
+
+    def __init__(self, option: Option, habitat: bool = False) -> None:
         if option not in (Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK):
             raise ValueError(f"NavigateExpert drives to the table or the sink, not {option}")
         super().__init__(option)
+        self.habitat = habitat
         self._path: list[np.ndarray] = []
         self._goal = np.zeros(3)
 
@@ -89,6 +98,13 @@ class NavigateExpert(Skill):
         self._progress = (start.copy(), 0)
 
     def act(self, obs: dict[str, np.ndarray], env: PickPlaceEnv) -> np.ndarray:
+        a = self._drive(env)  # advances the path's bookkeeping even where it stops early
+        if self.habitat and nav_to_obj_succeeded(self.option, env.privileged_state(),
+                                                 margin=HABITAT_STOP_MARGIN):
+            a[:3], a[11] = 0.0, 1.0
+        return a
+
+    def _drive(self, env: PickPlaceEnv) -> np.ndarray:
         state = env.privileged_state()
         x, y, yaw = state.base_pose
         pos = np.array([x, y])
@@ -249,14 +265,70 @@ class PlaceExpert(Skill):
         return _action(arm=_arm_toward_rest(env, s), grip=GRIP_OPEN)
 
 
-def scripted_skill(option: Option) -> Skill:
-    """The privileged-state expert for an option."""
+# Where the mobile expert hands the base back to Navigate's expert: the base this far off the
+# standing point (m, rad) with the arm's work not begun (Pick: not holding; Place: holding).
+MOBILE_DRIFT_POS, MOBILE_DRIFT_YAW = 0.25, 0.35
+
+
+class MobileExpert(Skill):
+    """habitat-lab's Pick and Place, which drive the base as well as the arm (its pick.yaml and
+    place.yaml: arm_action + base_velocity): Navigate's expert to the standing point, then
+    the arm's expert from there; back to driving if the base drifts off before the arm's work
+    has begun (a learner being relabelled)."""
+
+    def __init__(self, option: Option) -> None:
+        if option not in (Option.PICK, Option.PLACE):
+            raise ValueError(f"MobileExpert runs Pick or Place, not {option}")
+        super().__init__(option)
+        self._nav = NavigateExpert(Option.NAVIGATE_TABLE if option is Option.PICK
+                                   else Option.NAVIGATE_SINK)
+        self._arm: PickExpert | PlaceExpert = PickExpert() if option is Option.PICK \
+            else PlaceExpert()
+        self.driving = True
+
+    def reset(self, env: PickPlaceEnv) -> None:
+        self._nav.reset(env)
+        self._arm.reset(env)
+        self.driving = True
+
+    def replan(self, env: PickPlaceEnv) -> None:
+        """Plan the drive again from where the base is (the learner may have left the path)."""
+        if self.driving and not self._nav._final:
+            self._nav._replan(env)
+
+    def _drifted(self, env: PickPlaceEnv) -> bool:
+        s = env.privileged_state()
+        if s.holding != (self.option is Option.PLACE):
+            return False  # the arm's work has begun: finish it where the base is
+        goal = self._nav._goal
+        return bool(np.linalg.norm(s.base_pose[:2] - goal[:2]) > MOBILE_DRIFT_POS
+                    or abs(_wrap(s.base_pose[2] - goal[2])) > MOBILE_DRIFT_YAW)
+
+    def act(self, obs: dict[str, np.ndarray], env: PickPlaceEnv) -> np.ndarray:
+        if not self.driving and self._drifted(env):
+            self.reset(env)
+        if self.driving:
+            a = self._nav.act(obs, env)
+            if a[11] <= 0:
+                return a
+            self.driving = False
+            self._arm.reset(env)
+        return self._arm.act(obs, env)
+
+
+def scripted_skill(option: Option, definitions: str = "benchmark") -> Skill:
+    """The privileged-state expert for an option under a skill definition ("habitat":
+    Navigate stops where NavToObjSuccess first holds, Pick and Place drive the base to their
+    standing point first, as habitat-lab's do)."""
+    habitat = definitions == "habitat"
     if option in (Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK):
-        return NavigateExpert(option)
+        return NavigateExpert(option, habitat)
+    if habitat:
+        return MobileExpert(option)
     if option is Option.PICK:
         return PickExpert()
     return PlaceExpert()
 
 
-__all__ = ["NavigateExpert", "PickExpert", "PlaceExpert", "ResetArmExpert", "ee_at_rest",
-           "scripted_skill"]
+__all__ = ["MobileExpert", "NavigateExpert", "PickExpert", "PlaceExpert", "ResetArmExpert",
+           "ee_at_rest", "scripted_skill"]

@@ -15,8 +15,8 @@ from when2ask_manip.skills.policy import SkillPolicy
 from when2ask_manip.skills.rollout import pool_depth
 from when2ask_manip.skills.skill_env import (
     NAV_STOP_DIM,
-    PICK_GRIP_DIM,
     SKILL_OPTIONS,
+    grip_dim,
     option_one_hot,
     skill_of,
     to_env_action,
@@ -97,7 +97,7 @@ class SkillStepper:
             if closed.any():
                 act = act.clone()
                 # the recurrent input gets the executed grip
-                act[torch.as_tensor(closed), PICK_GRIP_DIM] = 1.0
+                act[torch.as_tensor(closed), grip_dim(act.shape[1])] = 1.0
         self._h[:, idx], self._c[:, idx] = h, c
         self._prev[idx] = act
         self._start[idx] = False

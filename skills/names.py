@@ -13,9 +13,15 @@ PICK_GRIP_GATE = "auto"
 # Skill regimes by name (--skill-rules): which termination and grip rules the learned skills run
 # beside their networks. "gated": the shipped hand-written gates (Navigate halts where its
 # sensed test holds with the base still, Pick closes where the apple is in reach); "network":
-# no gates, the skills terminate on their own outputs, as the paper's do.
-SKILL_RULES = {"gated": (NAV_STOP_GATE, PICK_GRIP_GATE), "network": ("none", "none")}
+# no gates, the skills terminate on their own outputs, as the paper's do; "habitat": no gates,
+# and skills trained and judged on habitat-lab's own definitions (Navigate's NavToObjSuccess,
+# Pick and Place that drive the base from up to 2 m away: skills/termination.py).
+SKILL_RULES = {"gated": (NAV_STOP_GATE, PICK_GRIP_GATE), "network": ("none", "none"),
+               "habitat": ("none", "none")}
 SKILL_RULE = "gated"
+# Whose skill definitions each regime's skills were trained on and are judged by (the
+# scripted experts too): skills/skill_env.py SKILL_DEFINITIONS.
+SKILL_RULE_DEFINITIONS = {"gated": "benchmark", "network": "benchmark", "habitat": "habitat"}
 
 
 def skill_rule_gates(rules: str) -> tuple[str, str]:
@@ -23,3 +29,18 @@ def skill_rule_gates(rules: str) -> tuple[str, str]:
     if rules not in SKILL_RULES:
         raise ValueError(f"skill_rules={rules!r} is not allowed; use one of {tuple(SKILL_RULES)}")
     return SKILL_RULES[rules]
+
+
+def skill_rule_definitions(rules: str) -> str:
+    """The skill definitions ("benchmark" or "habitat") of a skill regime."""
+    skill_rule_gates(rules)  # names the allowed regimes if this one is not
+    return SKILL_RULE_DEFINITIONS[rules]
+
+
+def regime_label(actor: str, rules: str) -> str:
+    """How results name the skills that ran: the regime for the learned actor; "scripted"
+    for the experts, with their definitions where they are not the benchmark's."""
+    if actor == "learned":
+        return rules
+    definitions = skill_rule_definitions(rules)
+    return "scripted" if definitions == "benchmark" else f"scripted ({definitions})"

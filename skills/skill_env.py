@@ -14,16 +14,18 @@ from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.floorplan import GeodesicField
 from when2ask_manip.options import Option
 from when2ask_manip.skills.executor import OptionExecutor
-from when2ask_manip.skills.experts import NavigateExpert, PickExpert, PlaceExpert
+from when2ask_manip.skills.experts import MobileExpert, NavigateExpert, PickExpert, PlaceExpert
 from when2ask_manip.skills.names import SKILLS
 from when2ask_manip.skills.privileged_critic import critic_features
 from when2ask_manip.skills.termination import (
+    HABITAT_BASE_ANGLE_NOISE,
+    HABITAT_SPAWN_MAX_DISTANCE,
     TIME_LIMITS,
     ee_at_rest,
     is_option_done,
-    navigate_succeeded,
+    navigate_success,
 )
-from when2ask_manip.specs import SPLIT_SIZES
+from when2ask_manip.specs import PRE_APPROACH_STANDOFF, SPLIT_SIZES
 from when2ask_manip.task import SENSOR_DIM, PrivilegedState
 
 PICK_TEACHERS = ("phased", "funnel")  # see PickExpert
@@ -36,8 +38,15 @@ SKILL_ACTION_INDEX = {
     "pick": (3, 4, 5, 6, 7, 8, 9, 10),  # arm joint deltas, grip
     "place": (3, 4, 5, 6, 7, 8, 9, 10),
 }
+# habitat-lab's Pick and Place drive the base too (arm_action + base_velocity)
+MOBILE_ACTION_INDEX = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10)
 NAV_STOP_DIM = SKILL_ACTION_INDEX["navigate"].index(11)  # Navigate's stop output (> 0 stops)
 PICK_GRIP_DIM = SKILL_ACTION_INDEX["pick"].index(10)  # Pick's grip output (>= 0 closes)
+# Whose definitions a skill is trained on: "benchmark" (Navigate's sensed success test, Pick
+# and Place with the arm alone from near the standing point) or "habitat" (habitat-lab v0.2.4's:
+# Navigate's NavToObjSuccess, Pick and Place driving the base from up to 2 m away;
+# skills/termination.py has the values and where they come from).
+SKILL_DEFINITIONS = ("benchmark", "habitat")
 SKILL_OPTIONS = {
     "navigate": (Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK),
     "pick": (Option.PICK,),
@@ -61,12 +70,27 @@ def option_one_hot(option: Option) -> np.ndarray:
     return v
 
 
+def skill_action_index(skill: str, action_dim: int | None = None,
+                       definitions: str = "benchmark") -> tuple[int, ...]:
+    """The env action dims a skill drives: from its definitions, or from a network's action
+    size (a Pick or Place with 11 outputs drives the base too)."""
+    mobile = definitions == "habitat" if action_dim is None else \
+        action_dim == len(MOBILE_ACTION_INDEX)
+    return MOBILE_ACTION_INDEX if mobile and skill != "navigate" else SKILL_ACTION_INDEX[skill]
+
+
+def grip_dim(action_dim: int) -> int:
+    """Where a Pick's grip output is among its `action_dim` outputs (>= 0 closes)."""
+    return skill_action_index("pick", action_dim).index(10)
+
+
 def to_env_action(skill: str, action: np.ndarray, holding: bool) -> np.ndarray:
-    """The 12-d PickPlaceEnv action for a skill's own action vector."""
+    """The 12-d PickPlaceEnv action for a skill's own action vector (its size says which
+    dims it drives: skill_action_index)."""
     full = np.zeros(12)
     full[10] = 1.0 if holding else -1.0  # Navigate keeps the grip as it is
     full[11] = -1.0
-    full[list(SKILL_ACTION_INDEX[skill])] = action
+    full[list(skill_action_index(skill, len(action)))] = action
     return full
 
 
@@ -110,6 +134,10 @@ class SkillEnvConfig:
     stop_label_in_hand: bool = False
     # Pick's DAgger labels: "phased" (the expert) or "funnel"
     pick_teacher: str = setting("phased", choices=PICK_TEACHERS)
+    # whose skill definitions: "benchmark" or "habitat" (SKILL_DEFINITIONS; habitat: Navigate
+    # succeeds and its labels stop where habitat-lab's NavToObjSuccess holds, Pick and Place
+    # drive the base and start up to 2 m from their object, start_* then unused)
+    definitions: str = setting("benchmark", choices=SKILL_DEFINITIONS)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -136,11 +164,18 @@ class SkillEnv(gym.Env):
             "sensors": spaces.Box(-10.0, 10.0, (SENSOR_DIM,), np.float32),
             "option": spaces.Box(0.0, 1.0, (len(OPTIONS),), np.float32),
         })
-        n = len(SKILL_ACTION_INDEX[c.skill])
+        self.action_index = self.action_index_of(c)
+        self.nav_success = "habitat" if c.definitions == "habitat" else "sensed"
+        n = len(self.action_index)
         self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
         self.option = SKILL_OPTIONS[c.skill][0]
         self._fields: dict[tuple[int, Option], GeodesicField] = {}
         self._expert = None
+
+    @staticmethod
+    def action_index_of(config: SkillEnvConfig) -> tuple[int, ...]:
+        """The env action dims a skill env's actions drive."""
+        return skill_action_index(config.skill, definitions=config.definitions)
 
     # ------------------------------------------------------------------------------ episodes
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -160,8 +195,11 @@ class SkillEnv(gym.Env):
                 holding = False  # no start_holding: the played option left the apple as it is
         else:
             self.option = SKILL_OPTIONS[c.skill][0]
-            obs = self._start_near(spec.table_approach() if c.skill == "pick"
-                                   else spec.sink_approach())
+            if c.definitions == "habitat":
+                obs = self._spawn_near(spec.apple_xy if c.skill == "pick" else spec.sink_xy)
+            else:
+                obs = self._start_near(spec.table_approach() if c.skill == "pick"
+                                       else spec.sink_approach())
             holding = c.skill == "place"
         if holding:
             obs = self.env.start_holding()
@@ -192,7 +230,8 @@ class SkillEnv(gym.Env):
         success, failure = False, terminated and state.on_floor or truncated
         if self.skill == "navigate":
             if info["stop"]:
-                success = navigate_succeeded(self.option, obs["sensors"])
+                success = navigate_success(self.nav_success, self.option, state,
+                                           obs["sensors"])
                 failure = not success
         else:
             if self.skill == "pick" and state.holding and not self._event:
@@ -234,6 +273,29 @@ class SkillEnv(gym.Env):
         pose = np.array([goal[0] + offset[0], goal[1] + offset[1],
                          heading + rng.uniform(-c.start_yaw_noise, c.start_yaw_noise)])
         return self.env.teleport_base(pose)
+
+    def _spawn_near(self, target: np.ndarray) -> dict[str, np.ndarray]:
+        """habitat-lab's Pick and Place start (get_robot_spawns): a free base pose within
+        HABITAT_SPAWN_MAX_DISTANCE of the object (xy `target`), from which the standing point
+        can be reached, turned towards the object with normal noise of
+        HABITAT_BASE_ANGLE_NOISE."""
+        rng, spec = self.np_random, self.env.episode_spec
+        plan = spec.floor_plan()
+        # reachable: a path to the lining-up pose in front of it, as Navigate's expert drives
+        lining_up = spec.table_approach(PRE_APPROACH_STANDOFF) if self.skill == "pick" \
+            else spec.sink_approach(PRE_APPROACH_STANDOFF)
+        for _ in range(200):  # habitat-lab's num_spawn_attempts
+            r = HABITAT_SPAWN_MAX_DISTANCE * np.sqrt(rng.random())
+            a = rng.uniform(-np.pi, np.pi)
+            xy = np.asarray(target) + r * np.array([np.cos(a), np.sin(a)])
+            if plan.is_free(xy, margin=0.02) and plan.shortest_path(xy, lining_up[:2],
+                                                                    margin=0.03):
+                break
+        else:  # no free spawn drawn (not seen on the shipped specs): the lining-up pose
+            xy = lining_up[:2]
+        heading = np.arctan2(target[1] - xy[1], target[0] - xy[0])
+        yaw = _wrap(heading + rng.normal(0.0, HABITAT_BASE_ANGLE_NOISE))
+        return self.env.teleport_base(np.array([xy[0], xy[1], yaw]))
 
     def _hand_over(self, before: Option) -> dict[str, np.ndarray]:
         """The state in which the chain starts Navigate: the scripted expert of the option
@@ -296,18 +358,24 @@ class SkillEnv(gym.Env):
         """The scripted expert's action in this skill's dims (a DAgger label). The expert
         shadows the episode from its start, whoever is acting."""
         env = self.env
+        habitat = self.config.definitions == "habitat"
+        mobile = habitat and self.skill != "navigate"
         if self._expert is None:
-            self._expert = {"navigate": lambda: NavigateExpert(self.option),
+            self._expert = {"navigate": lambda: NavigateExpert(self.option, habitat),
                             "pick": lambda: PickExpert(self.config.pick_teacher == "funnel"),
-                            "place": PlaceExpert}[self.skill]()
+                            "place": PlaceExpert}[self.skill]() if not mobile \
+                else MobileExpert(self.option)
             self._expert.reset(env)
-        elif self.skill == "navigate" and self._steps % 10 == 0 and not self._expert._final:
-            self._expert._replan(env)  # the learner may have left the expert's path
+        elif self._steps % 10 == 0:  # the learner may have left the expert's path
+            if self.skill == "navigate" and not self._expert._final:
+                self._expert._replan(env)
+            elif mobile:
+                self._expert.replan(env)
         full = self._expert.act(env._last_obs, env)
-        if self.skill == "navigate" and self._extra_stop_label() and \
-                navigate_succeeded(self.option, env._last_obs["sensors"]):
+        if self.skill == "navigate" and self._extra_stop_label() and navigate_success(
+                "sensed", self.option, env.privileged_state(), env._last_obs["sensors"]):
             full[:3], full[11] = 0.0, 1.0
-        return full[list(SKILL_ACTION_INDEX[self.skill])].astype(np.float32)
+        return full[list(self.action_index)].astype(np.float32)
 
     def _extra_stop_label(self) -> bool:
         """Where Navigate's labels stop although the expert would drive on (the sensed test
@@ -315,7 +383,7 @@ class SkillEnv(gym.Env):
         than the expert's final 3 cm; and, for Navigate(table), anywhere with the apple in hand
         (stop_label_in_hand)."""
         c = self.config
-        if not (c.stop_label_fraction > 0 or c.stop_label_in_hand):
+        if c.definitions == "habitat" or not (c.stop_label_fraction > 0 or c.stop_label_in_hand):
             return False
         state = self.env.privileged_state()
         return (c.stop_label_fraction > 0 and self.at_goal(state, c.stop_label_fraction)) or \

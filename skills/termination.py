@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
+from when2ask_manip.floorplan import GeodesicField
 from when2ask_manip.options import Option
 from when2ask_manip.sim import GRASP_RADIUS
 from when2ask_manip.skills.names import NAV_STOP_GATES, PICK_GRIP_GATES
+from when2ask_manip.specs import EpisodeSpec
 from when2ask_manip.task import PrivilegedState
 
 EE_REST_TOLERANCE = 0.1  # m: end-effector "back at rest"
@@ -45,6 +49,70 @@ NAV_HALT_SPEED = 0.1  # share of full speed (the skill's base commands are in [-
 # Habitat's auto_grasp arm action grasps on its own condition); "none" leaves the grip to the
 # network.
 APPLE_REL_EE_SENSORS = slice(11, 14)
+
+
+# Navigate's success as habitat-lab defines it (v0.2.4, the release of the paper's time; its
+# rearrange nav_to_obj skill, habitat/config/default_structured_configs.py, unchanged on main in
+# 2026): NavToPosSucc, the geodesic distance from the base to the navigation goal under
+# success_distance; NavToObjSuccess, the base facing the target object within
+# success_angle_dist (RotDistToGoal), and must_call_stop. Habitat's goal is the object's
+# position snapped to the navmesh, the closest point the base can stand on: here the standing
+# point (spec.table_approach(), spec.sink_approach()), through free space (GeodesicField). The
+# object faced is where the apple was put on the table, or the basin.
+HABITAT_NAV_SUCCESS_DISTANCE = 1.5  # m, NavToPosSucc.success_distance
+HABITAT_NAV_SUCCESS_ANGLE = 0.261799  # rad, NavToObjSuccess.success_angle_dist
+# Habitat's Pick and Place (rearrange pick.yaml / place.yaml, v0.2.4) drive the arm and the base
+# (arm_action + base_velocity) and start up to spawn_max_dist_to_obj from their object, the base
+# turned towards it with normal noise of base_angle_noise (std).
+HABITAT_SPAWN_MAX_DISTANCE = 2.0  # m, spawn_max_dist_to_obj
+HABITAT_BASE_ANGLE_NOISE = 0.523599  # rad, base_angle_noise
+# The scripted Navigate under habitat's definitions (and its DAgger labels) stops as soon as
+# NavToObjSuccess holds this far inside both limits (m and rad): any stop there is a success,
+# so a policy trained on it stops as soon as it may.
+HABITAT_STOP_MARGIN = 0.05
+NAV_DEFINITIONS = ("sensed", "habitat")  # Navigate's success: this benchmark's, or habitat-lab's
+
+
+@lru_cache(maxsize=256)
+def _standing_field(spec: EpisodeSpec, option: Option) -> GeodesicField:
+    goal = spec.table_approach() if option is Option.NAVIGATE_TABLE else spec.sink_approach()
+    return GeodesicField(spec.floor_plan(), goal[:2])
+
+
+def nav_to_obj_measures(option: Option, state: PrivilegedState) -> tuple[float, float]:
+    """habitat-lab's DistToGoal and RotDistToGoal for a Navigate option: the geodesic distance
+    (m) from the base to the standing point, and the angle (rad) between the base's heading
+    and the direction to the object (the apple's place on the table, or the basin)."""
+    if option not in NAV_TARGET_SENSORS:
+        raise ValueError(f"option={option!r} is not a Navigate option; allowed: "
+                         f"{[o.value for o in NAV_TARGET_SENSORS]}")
+    spec = state.spec
+    x, y, yaw = state.base_pose
+    dist = _standing_field(spec, option).distance(np.array([x, y]))
+    target = spec.apple_xy if option is Option.NAVIGATE_TABLE else spec.sink_xy
+    bearing = np.arctan2(target[1] - y, target[0] - x) - yaw
+    return float(dist), abs(float((bearing + np.pi) % (2 * np.pi) - np.pi))
+
+
+def nav_to_obj_succeeded(option: Option, state: PrivilegedState, stop: bool = True,
+                         margin: float = 0.0) -> bool:
+    """habitat-lab's NavToObjSuccess: stopped within HABITAT_NAV_SUCCESS_DISTANCE of the
+    standing point, facing the object within HABITAT_NAV_SUCCESS_ANGLE (`margin` inside both,
+    m and rad)."""
+    dist, angle = nav_to_obj_measures(option, state)
+    return bool(stop and dist < HABITAT_NAV_SUCCESS_DISTANCE - margin
+                and angle < HABITAT_NAV_SUCCESS_ANGLE - margin)
+
+
+def navigate_success(definition: str, option: Option, state: PrivilegedState,
+                     sensors: np.ndarray, stop: bool = True, margin: float = 0.0) -> bool:
+    """Navigate's success under `definition` (one of NAV_DEFINITIONS)."""
+    if definition == "habitat":
+        return nav_to_obj_succeeded(option, state, stop, margin)
+    if definition != "sensed":
+        raise ValueError(f"nav_success={definition!r} is not allowed; use one of "
+                         f"{NAV_DEFINITIONS}")
+    return navigate_succeeded(option, sensors, stop, margin)
 
 
 def ee_at_rest(state: PrivilegedState) -> bool:
@@ -102,13 +170,13 @@ def pick_grip_gate(gate: str, sensors: np.ndarray) -> np.ndarray:
 
 
 def option_succeeded(option: Option, state: PrivilegedState, sensors: np.ndarray,
-                     stop: bool) -> bool:
+                     stop: bool, nav_success: str = "sensed") -> bool:
     """Whether an option reached its sub-goal, when it terminated or the episode ended:
-    Navigate's sensed test (its termination is only the stop output), Pick's termination test
-    (holding, arm at rest), Place's apple placed (the episode ends there, on Stage3, before
-    the arm is back at rest)."""
+    Navigate's success test `nav_success` (its termination is only the stop output), Pick's
+    termination test (holding, arm at rest), Place's apple placed (the episode ends there, on
+    Stage3, before the arm is back at rest)."""
     if option in NAV_TARGET_SENSORS:
-        return navigate_succeeded(option, sensors, stop)
+        return navigate_success(nav_success, option, state, sensors, stop)
     if option is Option.PLACE:
         return state.placed
     return is_option_done(option, state, stop)

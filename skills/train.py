@@ -33,7 +33,7 @@ from when2ask_manip.skills.ppo import (
 )
 from when2ask_manip.skills.privileged_critic import PrivilegedCritic
 from when2ask_manip.skills.rollout import Collector, Rollout, make_vec_env
-from when2ask_manip.skills.skill_env import NAV_STOP_DIM, SkillEnvConfig
+from when2ask_manip.skills.skill_env import NAV_STOP_DIM, SkillEnvConfig, skill_action_index
 from when2ask_manip.skills.train_eval import test_due, test_now
 
 # TrainSkillConfig's fields that no flag sets: a skill trains on the training specs.
@@ -117,6 +117,28 @@ class TrainSkillConfig:
 
 
 _ARCH_FLAGS = ("input_size", "base_planes", "hidden_size", "fine_scale")  # policy kwargs = flags
+_ACTION_PARAMS = {"prev_action.weight": 1, "actor.weight": 0, "actor.bias": 0, "log_std": 0}
+
+
+def widen_actions(weights: dict[str, torch.Tensor], skill: str, old_dim: int, new_dim: int,
+                  fresh: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """A skill network's weights for more action dims (an arm-only Pick or Place made to
+    drive the base too): each of its action dims keeps its weights at the env dim it drives
+    (prev-action inputs, actor outputs, log sigma); the new dims keep `fresh`'s (a new
+    network's own initialisation), so the widened policy acts as the old one with the base
+    near still."""
+    old_index = skill_action_index(skill, old_dim)
+    new_index = skill_action_index(skill, new_dim)
+    if not set(old_index) <= set(new_index):
+        raise ValueError(f"a {skill} network with {old_dim} actions cannot be widened to "
+                         f"{new_dim}: it drives env dims {old_index}, the new one {new_index}")
+    at = [new_index.index(i) for i in old_index]
+    out = dict(weights)
+    for name, axis in _ACTION_PARAMS.items():
+        wide = fresh[name].clone()
+        wide.index_copy_(axis, torch.tensor(at), weights[name])
+        out[name] = wide
+    return out
 
 
 class _Run:
@@ -126,7 +148,7 @@ class _Run:
         self.cfg = cfg
         self.out = Path(cfg.out_dir)
         torch.manual_seed(cfg.seed)
-        self.policy = build_policy(cfg.skill, input_size=cfg.input_size,
+        self.policy = build_policy(cfg.skill, cfg.env.definitions, input_size=cfg.input_size,
                                    base_planes=cfg.base_planes, hidden_size=cfg.hidden_size,
                                    fine_scale=cfg.fine_scale)
         self.phase, self.round, self.steps, self.ppo_steps, self.wall = "dagger", 0, 0, 0, 0.0
@@ -156,12 +178,17 @@ class _Run:
             raise ValueError(f"init_from={str(path)!r} has another architecture; set "
                              + ", ".join(f"{k}={v[1]!r} (not {v[0]!r})"
                                          for k, v in wrong.items()))
-        fixed = {k: theirs.get(k) for k in ours
-                 if k not in _ARCH_FLAGS and k != "log_std_init" and theirs.get(k) != ours[k]}
+        fixed = {k: theirs.get(k) for k in ours if k not in (*_ARCH_FLAGS, "log_std_init",
+                                                              "action_dim")
+                 and theirs.get(k) != ours[k]}
         if fixed:  # sizes no flag sets: a checkpoint that train_skill cannot have written
             raise ValueError(f"init_from={str(path)!r} has {fixed}, which train_skill.py does "
                              "not build")
-        self.policy.load_state_dict(source.state_dict())
+        weights = source.state_dict()
+        if theirs["action_dim"] != ours["action_dim"]:
+            weights = widen_actions(weights, self.cfg.skill, theirs["action_dim"],
+                                    ours["action_dim"], self.policy.state_dict())
+        self.policy.load_state_dict(weights)
 
     def _enter_ppo(self) -> None:
         self.phase = "ppo"

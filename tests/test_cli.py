@@ -92,12 +92,32 @@ def test_every_learned_actor_script_takes_the_skill_regime(script):
 
 
 def test_skill_regimes_name_their_gates_and_refuse_others():
-    from when2ask_manip.skills.names import skill_rule_gates
+    from when2ask_manip.skills.names import regime_label, skill_rule_definitions, skill_rule_gates
 
     assert skill_rule_gates("gated") == ("halt", "auto")
     assert skill_rule_gates("network") == ("none", "none")
-    with pytest.raises(ValueError, match="skill_rules='habitat'.*gated"):
-        skill_rule_gates("habitat")
+    assert skill_rule_gates("habitat") == ("none", "none")
+    assert [skill_rule_definitions(r) for r in ("gated", "network", "habitat")] == [
+        "benchmark", "benchmark", "habitat"]
+    assert regime_label("learned", "habitat") == "habitat"
+    assert regime_label("scripted", "network") == "scripted"
+    assert regime_label("scripted", "habitat") == "scripted (habitat)"
+    with pytest.raises(ValueError, match="skill_rules='paper'.*gated"):
+        skill_rule_gates("paper")
+    with pytest.raises(ValueError, match="skill_rules='paper'.*gated"):
+        skill_rule_definitions("paper")
+
+
+def test_a_regime_whose_learned_skills_are_missing_names_the_files(monkeypatch, tmp_path):
+    from when2ask_manip.skills import actor
+
+    monkeypatch.setattr(actor, "assets_dir", lambda: tmp_path)
+    assert actor.shipped_skill_checkpoint("pick", "habitat").name == "skill_pick_habitat.pt"
+    with pytest.raises(FileNotFoundError, match="skill_navigate_habitat.pt.*--env.definitions "
+                                                "habitat"):
+        actor.load_learned_policies(definitions="habitat")
+    with pytest.raises(ValueError, match="definitions='paper' is not allowed"):
+        actor.shipped_skill_checkpoint("pick", "paper")
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -211,3 +211,67 @@ def test_sink_only_handoff_starts_leave_navigate_table_at_its_own_start():
     finally:
         both.close()
         sink.close()
+
+
+# ------------------------------------------------------------ habitat-lab's skill definitions
+@pytest.fixture(scope="module")
+def habitat_envs():
+    made = {s: SkillEnv(SkillEnvConfig(skill=s, depth_size=32, definitions="habitat"))
+            for s in ("navigate", "pick", "place")}
+    yield made
+    for e in made.values():
+        e.close()
+
+
+def test_habitat_pick_and_place_drive_the_base_and_spawn_up_to_2_m_away(habitat_envs):
+    from when2ask_manip.skills.termination import HABITAT_SPAWN_MAX_DISTANCE
+
+    for skill, holding in (("pick", False), ("place", True)):
+        env = habitat_envs[skill]
+        assert env.action_space.shape == (11,)  # base (3) + arm (7) + grip
+        far = []
+        for seed in range(6):
+            env.reset(seed=seed)
+            s = env.env.privileged_state()
+            target = s.spec.apple_xy if skill == "pick" else s.spec.sink_xy
+            d = float(np.linalg.norm(s.base_pose[:2] - target))
+            assert d <= HABITAT_SPAWN_MAX_DISTANCE
+            assert s.spec.floor_plan().is_free(s.base_pose[:2], margin=0.0)
+            assert s.holding is holding
+            far.append(d)
+        # not the benchmark's start box (at most ~0.28 m from the standing point, itself
+        # 0.5-0.75 m from the object): some starts are well beyond it
+        assert max(far) > 1.2
+
+
+@pytest.mark.parametrize("skill", ["pick", "place"])
+def test_habitat_mobile_expert_drives_then_manipulates(habitat_envs, skill):
+    env = habitat_envs[skill]
+    info, total, steps, trunc = _run(env, lambda e, _: e.expert_action(), seed=1)
+    assert info["success"] and not trunc and total > 0
+    assert env._expert.driving is False  # it drove to the standing point, then used the arm
+
+
+def test_habitat_navigate_stops_where_nav_to_obj_success_first_holds(habitat_envs):
+    from when2ask_manip.skills.termination import (
+        HABITAT_STOP_MARGIN,
+        nav_to_obj_measures,
+        nav_to_obj_succeeded,
+    )
+
+    env = habitat_envs["navigate"]
+    for seed in range(3):
+        env.reset(seed=seed)
+        while True:
+            before = env.env.privileged_state()
+            a = env.expert_action()
+            stop = a[-1] > 0
+            # the label stops exactly where habitat's test holds with its margin
+            assert stop == nav_to_obj_succeeded(env.option, before, margin=HABITAT_STOP_MARGIN)
+            _, _, term, trunc, info = env.step(a)
+            if term or trunc:
+                break
+        assert info["success"] and stop
+        dist, _ = nav_to_obj_measures(env.option, env.env.privileged_state())
+        assert dist < 1.5
+

@@ -155,3 +155,64 @@ def test_in_the_scene_the_auto_gate_senses_the_grasp_assists_own_distance():
                                    np.linalg.norm(s1.apple_pos - s1.ee_pos), atol=1e-5)
     finally:
         env.close()
+
+
+# ---------------------------------------------------------------- habitat-lab's NavToObjSuccess
+def _habitat_state():
+    """A real state of a test spec whose standing point at the table has free floor 1.6 m
+    straight back (so that the geodesic distance there is the straight one)."""
+    from dataclasses import replace
+
+    from when2ask_manip.specs import load_specs
+
+    for spec in load_specs("test"):
+        standing = spec.table_approach()
+        plan = spec.floor_plan()
+        if all(plan.is_free(standing[:2] - [d, 0.0]) for d in np.arange(0.1, 1.7, 0.1)):
+            break
+    env = PickPlaceEnv(split="test", spec_index=spec.index, depth_size=16)
+    env.reset(seed=0)
+    state = env.privileged_state()
+    env.close()
+    return lambda pose: replace(state, base_pose=np.asarray(pose, float)), standing
+
+
+@pytest.fixture(scope="module")
+def habitat_state():
+    return _habitat_state()
+
+
+@pytest.mark.parametrize("back, turn, stop, ok", [
+    (0.0, 0.0, True, True),  # at the standing point, facing the apple
+    (1.4, 0.0, True, True),  # 1.4 m back: inside habitat's 1.5 m
+    (1.6, 0.0, True, False),  # outside it
+    (1.0, 0.35, True, False),  # near, but turned away past 0.2618 rad
+    (0.5, 0.0, False, False),  # must_call_stop
+])
+def test_habitat_nav_to_obj_success(habitat_state, back, turn, stop, ok):
+    from when2ask_manip.skills.termination import nav_to_obj_measures, nav_to_obj_succeeded
+
+    make, standing = habitat_state
+    spec_apple = make(standing).spec.apple_xy
+    x, y = standing[0] - back, standing[1]
+    heading = np.arctan2(spec_apple[1] - y, spec_apple[0] - x) + turn
+    state = make((x, y, heading))
+    dist, angle = nav_to_obj_measures(Option.NAVIGATE_TABLE, state)
+    assert dist == pytest.approx(back, abs=0.1)
+    assert angle == pytest.approx(turn, abs=1e-6)
+    assert nav_to_obj_succeeded(Option.NAVIGATE_TABLE, state, stop) is ok
+
+
+def test_habitat_success_is_the_targets_own(habitat_state):
+    """At the table, facing the apple: Navigate(table) succeeds, Navigate(sink) does not (the
+    counter's standing point is metres away); Pick is no Navigate option."""
+    from when2ask_manip.skills.termination import nav_to_obj_succeeded, navigate_success
+
+    make, standing = habitat_state
+    state = make(standing)
+    assert nav_to_obj_succeeded(Option.NAVIGATE_TABLE, state)
+    assert not nav_to_obj_succeeded(Option.NAVIGATE_SINK, state)
+    with pytest.raises(ValueError, match="not a Navigate option"):
+        nav_to_obj_succeeded(Option.PICK, state)
+    with pytest.raises(ValueError, match="nav_success='nearby' is not allowed"):
+        navigate_success("nearby", Option.NAVIGATE_TABLE, state, np.zeros(24))

@@ -268,3 +268,32 @@ def test_the_shipped_skill_training_command_parses_back_to_the_run_config():
     add_config_args(parser, TrainSkillConfig)
     parsed = config_from_args(TrainSkillConfig, parser.parse_args(shlex.split(command)[2:]))
     assert parsed == config
+
+
+def test_init_from_widens_an_arm_only_place_to_habitats_mobile_one(tmp_path):
+    """A Place trained with the arm alone starts habitat's mobile Place (11 outputs): its arm
+    and grip weights at their env dims, the base dims fresh, so the widened network's arm
+    and grip act as the source's on the first step."""
+    from when2ask_manip.skills.skill_env import skill_action_index
+
+    train_skill(_config(tmp_path, dagger_rounds=1, warm_start_steps=64, ppo_steps=0))
+    source = tmp_path / "run" / "last.pt"
+    src, _ = load_skill_policy(source)
+    cfg = _config(tmp_path, out_dir=str(tmp_path / "mobile"), warm_start_steps=0,
+                  ppo_steps=0, init_from=str(source))
+    cfg = TrainSkillConfig(**{**{f: getattr(cfg, f) for f in cfg.__dataclass_fields__},
+                              "env": SkillEnvConfig(skill="place", depth_size=64,
+                                                    definitions="habitat")})
+    train_skill(cfg)
+    wide, payload = load_skill_policy(tmp_path / "mobile" / "last.pt")
+    assert wide.action_dim == 11 and payload["config"]["env"]["definitions"] == "habitat"
+    torch.manual_seed(0)
+    obs = {"depth": torch.rand(1, 1, 32, 32, 1), "sensors": torch.randn(1, 1, 24),
+           "option": torch.eye(4)[None, None, 3]}
+    starts = torch.ones(1, 1, dtype=torch.bool)
+    with torch.no_grad():
+        a, _, _ = src(obs, torch.zeros(1, 1, 8), starts, src.initial_state(1))
+        b, _, _ = wide(obs, torch.zeros(1, 1, 11), starts, wide.initial_state(1))
+    at = [skill_action_index("place", 11).index(i) for i in skill_action_index("place", 8)]
+    torch.testing.assert_close(b[..., at], a)
+    assert (wide.log_std[at] == src.log_std).all()
