@@ -272,9 +272,13 @@ class LocalModel:
         return tokens, values, offsets
 
     def generate(self, messages: list[Message], max_new_tokens: int = 16,
-                 should_stop: Callable[[], bool] | None = None) -> tuple[str, int, int]:
+                 should_stop: Callable[[], bool] | None = None,
+                 on_text: Callable[[str], None] | None = None) -> tuple[str, int, int]:
         """Greedy continuation of the prompt: (text, prompt tokens, completion tokens).
-        `should_stop()` is asked before each token (a server's time limit, a gone client)."""
+        `should_stop()` is asked before each token (a server's time limit, a gone client);
+        `on_text(piece)` gets the text as it grows (a streaming server's deltas: their
+        concatenation is the text; a piece ending inside a multi-byte character waits for the
+        token that completes it)."""
         torch = self._torch
         prefix, query = self.split_prompt(messages)
         with self._lock, torch.inference_mode():
@@ -282,6 +286,7 @@ class LocalModel:
             ids = self._ids(query)
             n_prompt = n_prefix + ids.shape[1]
             produced: list[int] = []
+            sent = ""  # the text on_text has had
             eos = self.tokenizer.eos_token_id
             for _ in range(max_new_tokens):
                 if should_stop is not None and should_stop():
@@ -292,5 +297,20 @@ class LocalModel:
                     break
                 produced.append(token)
                 ids = torch.tensor([[token]], device=self.device)
+                if on_text is not None:
+                    sent = self._send_piece(produced, sent, on_text)
             self._truncate(cache, n_prefix)
-        return self.tokenizer.decode(produced, skip_special_tokens=True), n_prompt, len(produced)
+        text = self.tokenizer.decode(produced, skip_special_tokens=True)
+        if on_text is not None and text.startswith(sent) and len(text) > len(sent):
+            on_text(text[len(sent):])  # what a cut multi-byte character held back
+        return text, n_prompt, len(produced)
+
+    def _send_piece(self, produced: list[int], sent: str, on_text: Callable[[str], None]
+                    ) -> str:
+        """Sends what the text has grown by since `sent`, where it only grew (a decode may
+        rewrite its tail: an incomplete character, the tokenizer's clean-up of spaces)."""
+        text = self.tokenizer.decode(produced, skip_special_tokens=True)
+        if len(text) > len(sent) and text.startswith(sent) and not text.endswith("\ufffd"):
+            on_text(text[len(sent):])
+            return text
+        return sent

@@ -76,9 +76,81 @@ class _Handler(BaseHTTPRequestHandler):
                                  f"{self.server.model.name!r} (or {', '.join(MODEL_ALIASES)})")
                 return
             handler = getattr(self.server, _ROUTES[route])
-            self._send(200, handler(body, lambda: _client_gone(self.connection)))
+            stream = body.get("stream", False)
+            if not isinstance(stream, bool):
+                self._error(400, f"stream={stream!r} is not allowed; it must be true or false")
+            elif stream:
+                self._stream(handler, body, chat=_ROUTES[route] == "chat")
+            else:
+                self._send(200, handler(body, lambda: _client_gone(self.connection)))
         except ValueError as err:
+            if self._streaming:  # the 200 and some events are out: end the stream instead
+                log.warning("stream ended by an error: %s", err)
+                return
             self._error(400, str(err))
+
+    _streaming = False
+
+    def _event(self, payload: dict | str) -> None:
+        data = payload if isinstance(payload, str) else json.dumps(payload)
+        self.wfile.write(f"data: {data}\n\n".encode())
+        self.wfile.flush()
+
+    def _stream(self, handler, body: dict, chat: bool) -> None:
+        """The answer as server-sent events in OpenAI's chunk format: the text as it is
+        generated (chat: each choice's `delta`, its role first; completions: `text`), a last
+        chunk with the finish reason (and the usage if stream_options.include_usage), then
+        `[DONE]`. A bad request is still a 400: the 200 goes out with the first text."""
+        options = body.get("stream_options") or {}
+        if not isinstance(options, dict):
+            raise ValueError(f"stream_options must be an object, not {type(options).__name__}")
+        if body.get("echo"):
+            raise ValueError("stream with echo is not supported here; ask without stream")
+        kind = "chat.completion.chunk" if chat else "text_completion"
+        meta = {"id": f"w2a-{time.time_ns()}", "object": kind, "created": int(time.time()),
+                "model": self.server.model.name}
+        sent: list[str] = []
+
+        def chunk(delta: dict | None = None, text: str | None = None,
+                  finish: str | None = None) -> dict:
+            choice: dict = {"index": 0, "finish_reason": finish}
+            if chat:
+                choice["delta"] = delta or {}
+            else:
+                choice.update(text=text or "", logprobs=None)
+            return {**meta, "choices": [choice]}
+
+        def start() -> None:
+            if not self._streaming:
+                self._streaming = True
+                self.close_connection = True  # the stream's end is the connection's
+                self.send_response(200)
+                self.send_header("Content-Type", "text/event-stream")
+                self.send_header("Cache-Control", "no-cache")
+                self.send_header("Connection", "close")
+                self.end_headers()
+                if chat:
+                    self._event(chunk({"role": "assistant", "content": ""}))
+
+        def on_text(piece: str) -> None:
+            start()
+            sent.append(piece)
+            self._event(chunk({"content": piece}) if chat else chunk(text=piece))
+
+        try:
+            reply = handler(body, lambda: _client_gone(self.connection), on_text)
+            start()
+            choice = reply["choices"][0]
+            text = choice["message"]["content"] if chat else choice["text"]
+            rest = text[len("".join(sent)):]  # a guided choice is one piece, sent here
+            if rest:
+                on_text(rest)
+            self._event(chunk(finish=choice["finish_reason"]))
+            if options.get("include_usage"):
+                self._event({**meta, "choices": [], "usage": reply["usage"]})
+            self._event("[DONE]")
+        except (BrokenPipeError, ConnectionResetError):
+            log.info("stream client gone")
 
     def _read_body(self) -> dict | None:
         """The request's JSON object, or None after answering a 4xx (and, where the body is
@@ -137,7 +209,7 @@ class LLMServer(ThreadingHTTPServer):
     """Serves /v1/models, /v1/chat/completions (with vLLM's `guided_choice`, or llama.cpp's
     `grammar` when it is a choice among strings: the choice is made by `LocalModel.score`
     with `scoring`) and /v1/completions (greedy) from one
-    LocalModel, within the limits above.
+    LocalModel, within the limits above; `stream: true` answers as server-sent events.
 
     The socket is bound when it is made, so that a busy port fails before a model loads:
     pass model=None and set `.model` afterwards."""
@@ -158,7 +230,7 @@ class LLMServer(ThreadingHTTPServer):
         self.model = model
         self.scoring = scoring
 
-    def chat(self, body: dict, client_gone=lambda: False) -> dict:
+    def chat(self, body: dict, client_gone=lambda: False, on_text=None) -> dict:
         messages = _messages(body.get("messages"))
         choices = body.get("guided_choice")
         if body.get("grammar") is not None:  # llama.cpp's field: a choice grammar only
@@ -174,12 +246,12 @@ class LLMServer(ThreadingHTTPServer):
             finish = "stop"
         else:
             text, n_prompt, n_completion, finish = self._generate(
-                messages, _max_tokens(body), client_gone)
+                messages, _max_tokens(body), client_gone, on_text)
         return self._completion("chat.completion", {"index": 0, "finish_reason": finish,
                                 "message": {"role": "assistant", "content": text}},
                                 n_prompt, n_completion)
 
-    def complete(self, body: dict, client_gone=lambda: False) -> dict:
+    def complete(self, body: dict, client_gone=lambda: False, on_text=None) -> dict:
         """Greedy text, or with echo=true the prompt's own token log-probabilities (the OpenAI
         legacy `logprobs` object; max_tokens=1 adds the greedy next token after them), which
         clients use to score candidate answers on servers without guided choice."""
@@ -199,13 +271,15 @@ class LLMServer(ThreadingHTTPServer):
             return self._completion("text_completion", choice, len(tokens) - max_tokens,
                                     max_tokens)
         messages: list[Message] = [{"role": "user", "content": prompt}]
-        text, n_prompt, n_completion, finish = self._generate(messages, max_tokens, client_gone)
+        text, n_prompt, n_completion, finish = self._generate(messages, max_tokens, client_gone,
+                                                              on_text)
         return self._completion("text_completion", {"index": 0, "text": text,
                                 "finish_reason": finish}, n_prompt, n_completion)
 
-    def _generate(self, messages: list[Message], max_tokens: int, client_gone
+    def _generate(self, messages: list[Message], max_tokens: int, client_gone, on_text=None
                   ) -> tuple[str, int, int, str]:
-        """Greedy text that stops at the time limit or when the client has gone."""
+        """Greedy text that stops at the time limit or when the client has gone (`on_text`:
+        its pieces as they are generated, LocalModel.generate)."""
         deadline = time.monotonic() + REQUEST_TIME_LIMIT_S
         cut = []
 
@@ -215,7 +289,8 @@ class LLMServer(ThreadingHTTPServer):
                 return True
             return False
 
-        text, n_prompt, n_completion = self.model.generate(messages, max_tokens, should_stop)
+        text, n_prompt, n_completion = self.model.generate(messages, max_tokens, should_stop,
+                                                           on_text)
         finish = "length" if cut or n_completion >= max_tokens else "stop"
         return text, n_prompt, n_completion, finish
 
