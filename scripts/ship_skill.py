@@ -1,6 +1,7 @@
 """Ships a trained skill run: an int8 checkpoint without the optimizer in
-assets/checkpoints/skill_<name>.pt, evaluated on the test specs, and a JSON beside it (training
-command, steps, wall time, the shipped file's test success)."""
+assets/checkpoints/skill_<name>.pt (skill_<name>_habitat.pt for one trained on habitat-lab's
+definitions), evaluated on the test specs under the definitions it was trained on, and a JSON
+beside it (training command, steps, wall time, the shipped file's test success)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from when2ask_manip.config_args import config_flags
 from when2ask_manip.skills.actor import shipped_skill_checkpoint
 from when2ask_manip.skills.checkpoint import load_skill_policy, save_skill, skill_payload
 from when2ask_manip.skills.evaluate import evaluate_skill
+from when2ask_manip.skills.names import skill_rule_gates
 
 
 def _train_command(config: dict) -> str:
@@ -38,16 +40,22 @@ def main() -> None:
     source = args.run / args.checkpoint
     policy, payload = load_skill_policy(source)
     skill = payload["skill"]
-    target = args.out or shipped_skill_checkpoint(skill)
+    definitions = payload["config"].get("env", {}).get("definitions", "benchmark")
+    target = args.out or shipped_skill_checkpoint(skill, definitions)
     target.parent.mkdir(parents=True, exist_ok=True)
     slim = skill_payload(policy, skill, payload["config"], payload["step"], payload["git_sha"],
                          weights="int8", extra={"wall_s": payload.get("wall_s")})
     save_skill(target, slim)
     # The figure is the shipped (int8) file's, the one eval-skill reproduces; the fp32 source
     # on the first 10 episodes shows what quantisation changed.
-    report = evaluate_skill(skill, target, args.episodes, args.seed, split="test", threads=2)
+    # habitat's skills run without the benchmark's gates (their regime's rules)
+    gates = dict(zip(("nav_stop_gate", "pick_grip_gate"), skill_rule_gates("habitat"),
+                     strict=True)) if definitions == "habitat" else {}
+    report = evaluate_skill(skill, target, args.episodes, args.seed, split="test", threads=2,
+                            definitions=definitions, **gates)
     check = evaluate_skill(skill, source, min(10, args.episodes), args.seed, split="test",
-                           threads=1)
+                           threads=1, definitions=definitions, **gates)
+    rules = " --skill-rules habitat" if definitions == "habitat" else ""
     meta = {"checkpoint": target.name, "skill": skill, "training_command":
             _train_command(payload["config"]), "source": f"{source} ({args.checkpoint})",
             "steps": payload["step"], "wall_time_s": payload.get("wall_s"),
@@ -55,7 +63,8 @@ def main() -> None:
             "test": {k: report[k] for k in ("n", "seed", "success_rate", "ci95", "mean_steps",
                                             "ms_per_step")},
             "fp32_source_first_10": check["success_rate"],
-            "test_command": f"when2ask-manip eval-skill --skill {skill} --episodes "
+            "definitions": definitions,
+            "test_command": f"when2ask-manip eval-skill --skill {skill}{rules} --episodes "
                             f"{args.episodes} --seed {args.seed} --json",
             "size_bytes": target.stat().st_size}
     write_json_atomic(target.with_suffix(".json"), meta)

@@ -66,13 +66,16 @@ class NavigateExpert(Skill):
     """Plans a grid path to a lining-up pose, follows it, then drives straight in and stops.
 
     habitat: stop as soon as habitat-lab's NavToObjSuccess holds (HABITAT_STOP_MARGIN inside
-    it), the Navigate that habitat's definition asks for."""
+    it), the Navigate that habitat's definition asks for; habitat_share < 1: only once inside
+    that share of its limits (DAgger labels a coarse learner can stop inside)."""
 
-    def __init__(self, option: Option, habitat: bool = False) -> None:
+    def __init__(self, option: Option, habitat: bool = False,
+                 habitat_share: float = 1.0) -> None:
         if option not in (Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK):
             raise ValueError(f"NavigateExpert drives to the table or the sink, not {option}")
         super().__init__(option)
         self.habitat = habitat
+        self.habitat_share = habitat_share
         self._path: list[np.ndarray] = []
         self._goal = np.zeros(3)
 
@@ -100,7 +103,8 @@ class NavigateExpert(Skill):
     def act(self, obs: dict[str, np.ndarray], env: PickPlaceEnv) -> np.ndarray:
         a = self._drive(env)  # advances the path's bookkeeping even where it stops early
         if self.habitat and nav_to_obj_succeeded(self.option, env.privileged_state(),
-                                                 margin=HABITAT_STOP_MARGIN):
+                                                 margin=HABITAT_STOP_MARGIN,
+                                                 share=self.habitat_share):
             a[:3], a[11] = 0.0, 1.0
         return a
 

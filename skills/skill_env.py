@@ -126,7 +126,8 @@ class SkillEnvConfig:
     success_bonus: float = 2.5  # on reaching the sub-goal
     event_bonus: float = 1.0  # grasp (Pick) or release into the basin (Place)
     failure_penalty: float = 1.0  # dropping the apple, a wrong stop, the apple on the floor
-    # Navigate: DAgger labels stop inside this share of the box (0: the expert's own stop)
+    # Navigate: DAgger labels stop inside this share of the box (0: the expert's own stop;
+    # habitat's definitions: of NavToObjSuccess's limits, 0: wherever it first holds)
     stop_label_fraction: float = setting(0.0, low=0, high=1)
     # Navigate(table) with the apple in hand: label "stop" at once. Its sensed target, the apple,
     # is then near and ahead wherever the robot is, and no sensor says where the table is: the
@@ -361,7 +362,8 @@ class SkillEnv(gym.Env):
         habitat = self.config.definitions == "habitat"
         mobile = habitat and self.skill != "navigate"
         if self._expert is None:
-            self._expert = {"navigate": lambda: NavigateExpert(self.option, habitat),
+            share = self.config.stop_label_fraction or 1.0
+            self._expert = {"navigate": lambda: NavigateExpert(self.option, habitat, share),
                             "pick": lambda: PickExpert(self.config.pick_teacher == "funnel"),
                             "place": PlaceExpert}[self.skill]() if not mobile \
                 else MobileExpert(self.option)

@@ -95,13 +95,13 @@ def nav_to_obj_measures(option: Option, state: PrivilegedState) -> tuple[float, 
 
 
 def nav_to_obj_succeeded(option: Option, state: PrivilegedState, stop: bool = True,
-                         margin: float = 0.0) -> bool:
+                         margin: float = 0.0, share: float = 1.0) -> bool:
     """habitat-lab's NavToObjSuccess: stopped within HABITAT_NAV_SUCCESS_DISTANCE of the
-    standing point, facing the object within HABITAT_NAV_SUCCESS_ANGLE (`margin` inside both,
-    m and rad)."""
+    standing point, facing the object within HABITAT_NAV_SUCCESS_ANGLE (both limits scaled
+    by `share`, then `margin` inside them, m and rad: where labels may stop)."""
     dist, angle = nav_to_obj_measures(option, state)
-    return bool(stop and dist < HABITAT_NAV_SUCCESS_DISTANCE - margin
-                and angle < HABITAT_NAV_SUCCESS_ANGLE - margin)
+    return bool(stop and dist < share * HABITAT_NAV_SUCCESS_DISTANCE - margin
+                and angle < share * HABITAT_NAV_SUCCESS_ANGLE - margin)
 
 
 def navigate_success(definition: str, option: Option, state: PrivilegedState,

@@ -275,3 +275,23 @@ def test_habitat_navigate_stops_where_nav_to_obj_success_first_holds(habitat_env
         dist, _ = nav_to_obj_measures(env.option, env.env.privileged_state())
         assert dist < 1.5
 
+
+
+def test_habitat_stop_labels_inside_a_share_of_the_limits():
+    from when2ask_manip.skills.termination import (
+        HABITAT_NAV_SUCCESS_DISTANCE,
+        nav_to_obj_measures,
+    )
+
+    env = SkillEnv(SkillEnvConfig(skill="navigate", depth_size=32, definitions="habitat",
+                                  stop_label_fraction=0.6))
+    for seed in range(2):
+        env.reset(seed=seed)
+        while True:
+            a = env.expert_action()
+            _, _, term, trunc, info = env.step(a)
+            if term or trunc:
+                break
+        dist, _ = nav_to_obj_measures(env.option, env.env.privileged_state())
+        assert info["success"] and dist < 0.6 * HABITAT_NAV_SUCCESS_DISTANCE
+    env.close()
