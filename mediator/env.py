@@ -145,7 +145,7 @@ class MediatorCore:
 
     def facts(self) -> list[str]:
         """The translator's description of the current state (what the planner reads)."""
-        return translate(self.env.privileged_state())
+        return translate(self.env.privileged_state(), self.config.skill_definitions)
 
     def must_ask(self) -> bool:
         """Whether this step asks whatever the policy says: no option runs yet, or (with

@@ -12,6 +12,12 @@ NEAR_TABLE_DISTANCE = 1.2  # m from the base pivot to the table's footprint
 REACH_DISTANCE = (0.3, 0.85)  # m, base pivot to apple (xy) that the arm covers from rest
 REACH_BEARING = 0.6  # rad either side of straight ahead
 ON_TABLE_TOLERANCE = 0.05  # m above resting height that still counts as "on the table"
+# Under habitat-lab's skill definitions Pick and Place start up to 2 m from their object, the
+# base turned towards it with normal noise of 0.5236 rad (skills/termination.py): the facts
+# that hand over to them ("in reach", "near the sink") hold on that start distribution, the
+# heading within two of its standard deviations.
+HABITAT_REACH_DISTANCE = 2.0  # m, base pivot to the apple or the basin centre (xy)
+HABITAT_REACH_BEARING = 1.047  # rad either side of straight ahead (2 x 0.5236)
 
 
 def _table_distance(state: PrivilegedState) -> float:
@@ -19,19 +25,27 @@ def _table_distance(state: PrivilegedState) -> float:
     return float(np.linalg.norm(np.maximum(d, 0.0)))
 
 
-def translate(state: PrivilegedState) -> list[str]:
-    """Facts that hold in `state`, in vocabulary order (see vocabulary.FACT_MEANINGS)."""
+def translate(state: PrivilegedState, definitions: str = "benchmark") -> list[str]:
+    """Facts that hold in `state`, in vocabulary order (see vocabulary.FACT_MEANINGS), with
+    "in reach" and "near the sink" where the skills of `definitions` ("benchmark" or
+    "habitat") start Pick and Place."""
     x, y, yaw = state.base_pose
     rel = state.apple_pos[:2] - np.array([x, y])
     dist = float(np.linalg.norm(rel))
     bearing = float((np.arctan2(rel[1], rel[0]) - yaw + np.pi) % (2 * np.pi) - np.pi)
     near_table = _table_distance(state) < NEAR_TABLE_DISTANCE
     on_table = state.apple_pos[2] < TABLE_HEIGHT + 0.04 + ON_TABLE_TOLERANCE and not state.in_sink
-    in_reach = (not state.holding and on_table and near_table
-                and REACH_DISTANCE[0] <= dist <= REACH_DISTANCE[1]
-                and abs(bearing) <= REACH_BEARING)
-    near_sink = float(np.linalg.norm(state.base_pose[:2] - state.sink_center[:2])) \
-        < SINK_REACH_RADIUS
+    to_sink = float(np.linalg.norm(state.base_pose[:2] - state.sink_center[:2]))
+    if definitions == "habitat":
+        in_reach = (not state.holding and on_table and dist <= HABITAT_REACH_DISTANCE
+                    and abs(bearing) <= HABITAT_REACH_BEARING)
+        near_table = near_table or in_reach  # "in reach" is said from beside the table
+        near_sink = to_sink < HABITAT_REACH_DISTANCE
+    else:
+        in_reach = (not state.holding and on_table and near_table
+                    and REACH_DISTANCE[0] <= dist <= REACH_DISTANCE[1]
+                    and abs(bearing) <= REACH_BEARING)
+        near_sink = to_sink < SINK_REACH_RADIUS
     facts = []
     if state.apple_visible:
         facts.append(V.APPLE_VISIBLE)

@@ -51,3 +51,32 @@ def test_apple_in_reach_on_hand_made_poses(physics_env):
     assert V.APPLE_IN_REACH in at(0.6, 0.0) and V.APPLE_IN_REACH in at(0.6, -0.55)
     assert V.APPLE_IN_REACH not in at(0.6, 0.7) and V.APPLE_IN_REACH not in at(0.6, -0.7)
     assert V.APPLE_IN_REACH not in at(0.9, 0.0) and V.APPLE_IN_REACH not in at(0.2, 0.0)
+
+
+def test_habitat_facts_hand_over_where_habitats_pick_and_place_start(physics_env):
+    """Under habitat-lab's definitions Pick and Place start up to 2 m from their object: "in
+    reach" (said from beside the table) and "near the sink" hold there, and only there."""
+    import dataclasses
+
+    import numpy as np
+
+    physics_env.reset(seed=0, options={"spec_index": 0})
+    state = physics_env.privileged_state()
+
+    def at(target: np.ndarray, distance: float, bearing: float = 0.0, holding=False):
+        away = 1.3 if target is state.apple_pos else 0.0  # off the table / into the room
+        base = target[:2] + distance * np.array([np.cos(away), np.sin(away)])
+        yaw = away + np.pi - bearing
+        s = dataclasses.replace(state, base_pose=np.array([*base, yaw]), holding=holding)
+        return translate(s, "habitat"), translate(s)
+
+    habitat, benchmark = at(state.apple_pos, 1.8)
+    assert V.APPLE_IN_REACH in habitat and V.NEAR_TABLE in habitat
+    assert V.APPLE_IN_REACH not in benchmark
+    assert V.APPLE_IN_REACH not in at(state.apple_pos, 2.2)[0]
+    assert V.APPLE_IN_REACH not in at(state.apple_pos, 1.0, bearing=1.2)[0]
+    habitat, benchmark = at(state.sink_center, 1.8, holding=True)
+    assert V.NEAR_SINK in habitat and V.NEAR_SINK not in benchmark
+    assert V.NEAR_SINK not in at(state.sink_center, 2.2, holding=True)[0]
+    for facts in (habitat, benchmark):  # every list is a situation the planner knows
+        assert tuple(facts) in {s.facts for s in V.consistent_situations()}
