@@ -6,14 +6,14 @@ from __future__ import annotations
 import math
 import shutil
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from when2ask_manip.atomic import write_json_atomic
-from when2ask_manip.config_args import check_fields
+from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.paths import git_sha
 from when2ask_manip.skills.checkpoint import (
     build_policy,
@@ -48,54 +48,56 @@ class TrainSkillConfig:
     # start distribution, rewards, DAgger labels), on the training specs
     env: SkillEnvConfig = SkillEnvConfig()
     out_dir: str = "runs/skill"  # last.pt, metrics.json, TensorBoard logs
-    seed: int = 0  # environment and torch seed
-    num_envs: int = 4  # vectorised environments
+    seed: int = setting(0, low=0)  # environment and torch seed
+    num_envs: int = setting(4, low=1)  # vectorised environments
     subprocess: bool = True  # run the environments in subprocesses
-    engine_workers: int = 0  # > 0: collect on the rollout engine's pool, this many processes
-    input_size: int = 32  # policy depth input side (32: ~3.5x the training rate of 64 on CPU)
-    base_planes: int = 32  # ResNet18 width (Habitat: 32)
-    hidden_size: int = 512  # LSTM width
-    fine_scale: float = 0.0  # > 0: also feed tanh(fine_scale * x) of the sub-goal-relative sensors
-    warm_start_steps: int = 20_000  # env steps of DAgger data (0: PPO from scratch)
+    engine_workers: int = setting(0, low=0)  # > 0: collect on the rollout engine's pool, this many
+    # processes
+    input_size: int = setting(32, low=1)  # policy depth input side (32: ~3.5x the training rate of
+    # 64 on CPU)
+    base_planes: int = setting(32, low=1)  # ResNet18 width (Habitat: 32)
+    hidden_size: int = setting(512, low=1)  # LSTM width
+    fine_scale: float = setting(0.0, low=0)  # > 0: also feed tanh(fine_scale * x) of the
+    # sub-goal-relative sensors
+    warm_start_steps: int = setting(20_000, low=0)  # env steps of DAgger data (0: PPO from scratch)
     init_from: str = ""  # start from this skill checkpoint's weights (e.g. a shipped one)
-    dagger_rounds: int = 4  # expert share per round: s, s/2, s/4, ... then 0 in the last
-    expert_share: float = 1.0  # s: the first DAgger round's share of expert-acted episodes
-    bc_updates: int = 300  # behaviour-cloning gradient steps after each round
-    bc_lr: float = 5e-4  # Adam learning rate of the warm start
-    bc_batch_columns: int = 8  # sequences per behaviour-cloning minibatch
-    polish_updates: int = 0  # BC steps on all DAgger data after the last round, lr cosine to 0
-    stop_weight: float = 20.0  # Navigate: loss weight of the rare "stop" labels
-    rollout_steps: int = 64  # sequence length (per env) of collection and BPTT
-    ppo_steps: int = 20_000  # env steps of PPO after the warm start
-    ppo_lr: float = 1e-4  # Adam learning rate of PPO
-    ppo_epochs: int = 4  # PPO passes per rollout
-    bc_coef: float = 0.0  # keep an imitation term in PPO (0: pure PPO)
+    dagger_rounds: int = setting(4, low=0)  # expert share per round: s, s/2, s/4, ... then 0 in the
+    # last
+    expert_share: float = setting(1.0, low=0, high=1)  # s: the first DAgger round's share of
+    # expert-acted episodes
+    bc_updates: int = setting(300, low=0)  # behaviour-cloning gradient steps after each round
+    bc_lr: float = setting(5e-4, low=0)  # Adam learning rate of the warm start
+    bc_batch_columns: int = setting(8, low=1)  # sequences per behaviour-cloning minibatch
+    polish_updates: int = setting(0, low=0)  # BC steps on all DAgger data after the last round, lr
+    # cosine to 0
+    stop_weight: float = setting(20.0, low=0)  # Navigate: loss weight of the rare "stop" labels
+    rollout_steps: int = setting(64, low=1)  # sequence length (per env) of collection and BPTT
+    ppo_steps: int = setting(20_000, low=0)  # env steps of PPO after the warm start
+    ppo_lr: float = setting(1e-4, low=0)  # Adam learning rate of PPO
+    ppo_epochs: int = setting(4, low=1)  # PPO passes per rollout
+    bc_coef: float = setting(0.0, low=0)  # keep an imitation term in PPO (0: pure PPO)
     ppo_log_std: float | None = None  # log sigma of the actions when PPO starts (None: keep)
     privileged_critic: bool = False  # PPO's value from the privileged state (asymmetric critic)
-    critic_lr: float = 3e-4  # Adam learning rate of the privileged critic
-    critic_warmup_steps: int = 0  # PPO env steps at its start in which only the critic learns
-    eval_every: int = 0  # env steps between held-out test evaluations (0: none)
-    eval_episodes: int = 50  # test episodes per evaluation (episode k: reset seed k)
-    time_budget_s: float = 0.0  # stop after this much training wall time (0: no limit)
-    checkpoint_every_s: float = 180.0  # seconds between atomic checkpoints
-    threads: int = 0  # torch threads (0: torch's default)
+    critic_lr: float = setting(3e-4, low=0)  # Adam learning rate of the privileged critic
+    critic_warmup_steps: int = setting(0, low=0)  # PPO env steps at its start in which only the
+    # critic learns
+    eval_every: int = setting(0, low=0)  # env steps between held-out test evaluations (0: none)
+    eval_episodes: int = setting(50, low=1)  # test episodes per evaluation (episode k: reset seed
+    # k)
+    time_budget_s: float = setting(0.0, low=0)  # stop after this much training wall time (0: no
+    # limit)
+    checkpoint_every_s: float = setting(180.0, low=0)  # seconds between atomic checkpoints
+    threads: int = setting(0, low=0)  # torch threads (0: torch's default)
     resume: bool = False  # continue from out_dir/last.pt
 
     def __post_init__(self) -> None:
-        check_fields(self)  # types (and the env's own checks ran as it was made)
+        check_fields(self)  # types and bounds (the env's own checks ran as it was made)
         if self.env.split != "train":  # models are chosen on the training specs only
             raise ValueError(f"env.split={self.env.split!r} is not allowed: a skill trains on "
                              "the training specs (eval-skill --split test evaluates it)")
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.type in ("int", "float") and not isinstance(v, bool) and v < 0:
-                raise ValueError(f"{f.name}={v!r} is not allowed; it must be >= 0")
         if self.polish_updates and not self.warm_start_steps:
             raise ValueError(f"polish_updates={self.polish_updates} needs DAgger data to polish "
                              "on: set warm_start_steps > 0 or polish_updates=0")
-        if not 0.0 <= self.expert_share <= 1.0:
-            raise ValueError(f"expert_share={self.expert_share!r} is not allowed; it must be "
-                             "in [0, 1]")
         if self.init_from and not Path(self.init_from).is_file():
             raise FileNotFoundError(f"init_from={self.init_from!r}: no such checkpoint file")
         if self.critic_warmup_steps and not self.privileged_critic:
