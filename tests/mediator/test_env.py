@@ -168,3 +168,28 @@ def test_option_status_off_keeps_the_observation_keys():
     assert sorted(space.spaces) == ["depth", "option", "sensors"]
     with pytest.raises(ValueError, match="option_status='yes'"):
         MediatorConfig(option_status="yes")
+
+
+def test_habitat_definitions_run_habitats_experts_and_facts():
+    """MediatorConfig.skill_definitions="habitat" (--skill-rules habitat): the scripted
+    options are habitat's (Navigate stopping on NavToObjSuccess, Pick and Place driving the
+    base), and the planner reads the facts that hand over where those start; a Hard-coded
+    episode of them reaches the sink."""
+    from when2ask_manip.skills.experts import MobileExpert, NavigateExpert
+
+    planner = ScriptedPlanner()
+    env = MediatorEnv(planner, MediatorConfig(depth_size=32, split="test",
+                                              skill_definitions="habitat"))
+    try:
+        assert isinstance(env.skills[Option.PICK], MobileExpert)
+        assert isinstance(env.skills[Option.PLACE], MobileExpert)
+        nav = env.skills[Option.NAVIGATE_TABLE]
+        assert isinstance(nav, NavigateExpert) and nav.habitat
+        record = run_episode(env, HardCodedMediator(), seed=0, spec_index=0)
+        assert record["stage3"], record
+        trace = env.core.trace
+        assert [t["option"] for t in trace] == [o.value for o in (
+            Option.NAVIGATE_TABLE, Option.PICK, Option.NAVIGATE_SINK, Option.PLACE)]
+        assert all(t["success"] for t in trace), trace
+    finally:
+        env.close()
