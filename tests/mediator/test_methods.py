@@ -53,8 +53,10 @@ def test_every_method_builds_and_the_learned_ones_ship():
         shipped_policy("when2ask", "learned", "gated")
     assert shipped_policy("never", "learned", "network") == shipped_policy("never", "learned")
     assert shipped_policy("when2ask", "scripted", "network") == shipped_policy("when2ask")
-    with pytest.raises(ValueError, match="skill_rules='habitat' is not allowed"):
-        shipped_policy("when2ask", "learned", "habitat")
+    # a regime without its own policy (habitat, so far) runs the learned actor's default one
+    assert shipped_policy("when2ask", "learned", "habitat") == shipped_policy("when2ask", "learned")
+    with pytest.raises(ValueError, match="skill_rules='paper' is not allowed"):
+        shipped_policy("when2ask", "learned", "paper")
     with pytest.raises(ValueError, match="actor='oracle' is not allowed"):
         shipped_policy("when2ask", "oracle")
     with pytest.raises(ValueError, match="'oracle' is not allowed"):
