@@ -191,7 +191,7 @@ def test_a_settings_choices_become_its_flags_choices(capsys):
 SHIPPED_COMMANDS = ("never_policy_learned", "when2ask_asking_policy_learned",
                     "when2ask_asking_policy_learned_gated",
                     "when2ask_asking_policy_learned_network", "skill_navigate", "skill_pick",
-                    "skill_place")
+                    "skill_place", "skill_navigate_habitat", "skill_place_habitat")
 
 
 @pytest.mark.parametrize("name", SHIPPED_COMMANDS)
