@@ -157,7 +157,7 @@ def test_argparse_rejects(argv):
     (["table", "x.json", "--csv", "t.txt"], "allowed: .csv"),
     (["plan", "--threads", "-2"], "argument --threads: -2 is not a positive int"),
     (["evaluate", "--method", "hardcoded", "--torch-threads", "0"], "--torch-threads: 0"),
-    (["evaluate", "--method", "onchange", "--skill-rules", "habitat"], "invalid choice"),
+    (["evaluate", "--method", "onchange", "--skill-rules", "paper"], "invalid choice"),
 ])
 def test_bad_values_and_output_paths_are_refused_before_any_work(argv, message, capsys):
     with pytest.raises(SystemExit) as err:
