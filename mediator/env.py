@@ -21,7 +21,7 @@ from when2ask_manip.skills.base import Skill
 from when2ask_manip.skills.chain import episode_end
 from when2ask_manip.skills.executor import OptionExecutor, Segment
 from when2ask_manip.skills.experts import scripted_skill
-from when2ask_manip.skills.skill_env import SKILL_DEFINITIONS
+from when2ask_manip.skills.names import SKILL_DEFINITIONS
 from when2ask_manip.skills.termination import option_succeeded
 from when2ask_manip.specs import SPLIT_SIZES
 from when2ask_manip.task import SENSOR_DIM
@@ -98,7 +98,6 @@ class MediatorCore:
         self.env = PickPlaceEnv(split=c.split, depth_size=c.render,
                                 max_episode_steps=c.max_episode_steps)
         self.executor = OptionExecutor(self.env, skills, on_step, keep_frames=c.frames)
-        self._nav_success = "habitat" if c.skill_definitions == "habitat" else "sensed"
         self._pending: Segment | None = None
 
     @property
@@ -198,7 +197,7 @@ class MediatorCore:
             # stopped near and facing its target; Place: the apple placed, Stage3)?
             self.trace[-1]["success"] = option_succeeded(
                 self.option, self.env.privileged_state(), self.executor.obs["sensors"],
-                bool(out.info["stop"]), self._nav_success)
+                bool(out.info["stop"]), self.config.skill_definitions)
         return self._finish(seg.reward + out.reward, out.info, out.ended, out.done)
 
     def record(self, info: dict, terminated: bool) -> dict:

@@ -13,7 +13,7 @@ from when2ask_manip.config_args import config_flags
 from when2ask_manip.skills.actor import shipped_skill_checkpoint
 from when2ask_manip.skills.checkpoint import load_skill_policy, save_skill, skill_payload
 from when2ask_manip.skills.evaluate import evaluate_skill
-from when2ask_manip.skills.names import skill_rule_gates
+from when2ask_manip.skills.names import SKILL_RULE, skill_rule_gates
 
 
 def _train_command(config: dict) -> str:
@@ -48,13 +48,14 @@ def main() -> None:
     save_skill(target, slim)
     # The figure is the shipped (int8) file's, the one eval-skill reproduces; the fp32 source
     # on the first 10 episodes shows what quantisation changed.
-    # habitat's skills run without the benchmark's gates (their regime's rules)
-    gates = dict(zip(("nav_stop_gate", "pick_grip_gate"), skill_rule_gates("habitat"),
-                     strict=True)) if definitions == "habitat" else {}
+    # habitat's skills run with their regime's rules (no gates); the benchmark's with the gates
+    nav_gate, pick_gate = skill_rule_gates("habitat" if definitions == "habitat" else SKILL_RULE)
+    gates = {"nav_stop_gate": nav_gate, "pick_grip_gate": pick_gate,
+             "definitions": definitions}
     report = evaluate_skill(skill, target, args.episodes, args.seed, split="test", threads=2,
-                            definitions=definitions, **gates)
+                            **gates)
     check = evaluate_skill(skill, source, min(10, args.episodes), args.seed, split="test",
-                           threads=1, definitions=definitions, **gates)
+                           threads=1, **gates)
     rules = " --skill-rules habitat" if definitions == "habitat" else ""
     meta = {"checkpoint": target.name, "skill": skill, "training_command":
             _train_command(payload["config"]), "source": f"{source} ({args.checkpoint})",

@@ -10,9 +10,9 @@ from when2ask_manip.skills.base import Skill
 from when2ask_manip.skills.checkpoint import load_skill_policy
 from when2ask_manip.skills.experts import scripted_skill
 from when2ask_manip.skills.learned import LearnedSkill
-from when2ask_manip.skills.names import ACTORS, NAV_STOP_GATE, PICK_GRIP_GATE
+from when2ask_manip.skills.names import ACTORS, NAV_STOP_GATE, PICK_GRIP_GATE, SKILL_DEFINITIONS
 from when2ask_manip.skills.policy import SkillPolicy
-from when2ask_manip.skills.skill_env import SKILL_DEFINITIONS, SKILLS, skill_of
+from when2ask_manip.skills.skill_env import SKILLS, skill_of
 
 
 def shipped_skill_checkpoint(skill: str, definitions: str = "benchmark") -> Path:

@@ -36,6 +36,30 @@ def build_policy(skill: str, definitions: str = "benchmark", **model_kwargs) -> 
     return SkillPolicy(observation_space(kwargs["input_size"]), **kwargs)
 
 
+_ACTION_PARAMS = {"prev_action.weight": 1, "actor.weight": 0, "actor.bias": 0, "log_std": 0}
+
+
+def widen_actions(weights: dict[str, torch.Tensor], skill: str, old_dim: int, new_dim: int,
+                  fresh: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """A skill network's weights for more action dims (an arm-only Pick or Place made to
+    drive the base too): each of its action dims keeps its weights at the env dim it drives
+    (prev-action inputs, actor outputs, log sigma); the new dims keep `fresh`'s (a new
+    network's own initialisation), so the widened policy acts as the old one with the base
+    near still."""
+    old_index = skill_action_index(skill, old_dim)
+    new_index = skill_action_index(skill, new_dim)
+    if not set(old_index) <= set(new_index):
+        raise ValueError(f"a {skill} network with {old_dim} actions cannot be widened to "
+                         f"{new_dim}: it drives env dims {old_index}, the new one {new_index}")
+    at = [new_index.index(i) for i in old_index]
+    out = dict(weights)
+    for name, axis in _ACTION_PARAMS.items():
+        wide = fresh[name].clone()
+        wide.index_copy_(axis, torch.tensor(at), weights[name])
+        out[name] = wide
+    return out
+
+
 def skill_payload(policy: SkillPolicy, skill: str, config: dict, step: int, git_sha: str,
                   weights: str = "fp32", extra: dict | None = None) -> dict:
     """A dict of plain values, loadable with torch.load(weights_only=True).

@@ -19,8 +19,13 @@ PICK_GRIP_GATE = "auto"
 SKILL_RULES = {"gated": (NAV_STOP_GATE, PICK_GRIP_GATE), "network": ("none", "none"),
                "habitat": ("none", "none")}
 SKILL_RULE = "gated"
+# Whose definitions a skill is trained on and judged by: "benchmark" (Navigate's sensed success
+# test, Pick and Place with the arm alone from near the standing point) or "habitat"
+# (habitat-lab's: Navigate's NavToObjSuccess, Pick and Place driving the base from up to 2 m
+# away; skills/termination.py has the values and where they come from).
+SKILL_DEFINITIONS = ("benchmark", "habitat")
 # Whose skill definitions each regime's skills were trained on and are judged by (the
-# scripted experts too): skills/skill_env.py SKILL_DEFINITIONS.
+# scripted experts too).
 SKILL_RULE_DEFINITIONS = {"gated": "benchmark", "network": "benchmark", "habitat": "habitat"}
 
 

@@ -15,7 +15,7 @@ from when2ask_manip.floorplan import GeodesicField
 from when2ask_manip.options import Option
 from when2ask_manip.skills.executor import OptionExecutor
 from when2ask_manip.skills.experts import MobileExpert, NavigateExpert, PickExpert, PlaceExpert
-from when2ask_manip.skills.names import SKILLS
+from when2ask_manip.skills.names import SKILL_DEFINITIONS, SKILLS
 from when2ask_manip.skills.privileged_critic import critic_features
 from when2ask_manip.skills.termination import (
     HABITAT_BASE_ANGLE_NOISE,
@@ -23,6 +23,7 @@ from when2ask_manip.skills.termination import (
     TIME_LIMITS,
     ee_at_rest,
     is_option_done,
+    navigate_succeeded,
     navigate_success,
 )
 from when2ask_manip.specs import PRE_APPROACH_STANDOFF, SPLIT_SIZES
@@ -42,11 +43,6 @@ SKILL_ACTION_INDEX = {
 MOBILE_ACTION_INDEX = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10)
 NAV_STOP_DIM = SKILL_ACTION_INDEX["navigate"].index(11)  # Navigate's stop output (> 0 stops)
 PICK_GRIP_DIM = SKILL_ACTION_INDEX["pick"].index(10)  # Pick's grip output (>= 0 closes)
-# Whose definitions a skill is trained on: "benchmark" (Navigate's sensed success test, Pick
-# and Place with the arm alone from near the standing point) or "habitat" (habitat-lab v0.2.4's:
-# Navigate's NavToObjSuccess, Pick and Place driving the base from up to 2 m away;
-# skills/termination.py has the values and where they come from).
-SKILL_DEFINITIONS = ("benchmark", "habitat")
 SKILL_OPTIONS = {
     "navigate": (Option.NAVIGATE_TABLE, Option.NAVIGATE_SINK),
     "pick": (Option.PICK,),
@@ -166,7 +162,6 @@ class SkillEnv(gym.Env):
             "option": spaces.Box(0.0, 1.0, (len(OPTIONS),), np.float32),
         })
         self.action_index = self.action_index_of(c)
-        self.nav_success = "habitat" if c.definitions == "habitat" else "sensed"
         n = len(self.action_index)
         self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
         self.option = SKILL_OPTIONS[c.skill][0]
@@ -231,8 +226,7 @@ class SkillEnv(gym.Env):
         success, failure = False, terminated and state.on_floor or truncated
         if self.skill == "navigate":
             if info["stop"]:
-                success = navigate_success(self.nav_success, self.option, state,
-                                           obs["sensors"])
+                success = navigate_success(c.definitions, self.option, state, obs["sensors"])
                 failure = not success
         else:
             if self.skill == "pick" and state.holding and not self._event:
@@ -374,8 +368,8 @@ class SkillEnv(gym.Env):
             elif mobile:
                 self._expert.replan(env)
         full = self._expert.act(env._last_obs, env)
-        if self.skill == "navigate" and self._extra_stop_label() and navigate_success(
-                "sensed", self.option, env.privileged_state(), env._last_obs["sensors"]):
+        if self.skill == "navigate" and self._extra_stop_label() and \
+                navigate_succeeded(self.option, env._last_obs["sensors"]):
             full[:3], full[11] = 0.0, 1.0
         return full[list(self.action_index)].astype(np.float32)
 

@@ -9,7 +9,7 @@ import numpy as np
 from when2ask_manip.floorplan import GeodesicField
 from when2ask_manip.options import Option
 from when2ask_manip.sim import GRASP_RADIUS
-from when2ask_manip.skills.names import NAV_STOP_GATES, PICK_GRIP_GATES
+from when2ask_manip.skills.names import NAV_STOP_GATES, PICK_GRIP_GATES, SKILL_DEFINITIONS
 from when2ask_manip.specs import EpisodeSpec
 from when2ask_manip.task import PrivilegedState
 
@@ -70,7 +70,6 @@ HABITAT_BASE_ANGLE_NOISE = 0.523599  # rad, base_angle_noise
 # NavToObjSuccess holds this far inside both limits (m and rad): any stop there is a success,
 # so a policy trained on it stops as soon as it may.
 HABITAT_STOP_MARGIN = 0.05
-NAV_DEFINITIONS = ("sensed", "habitat")  # Navigate's success: this benchmark's, or habitat-lab's
 
 
 @lru_cache(maxsize=256)
@@ -104,14 +103,15 @@ def nav_to_obj_succeeded(option: Option, state: PrivilegedState, stop: bool = Tr
                 and angle < share * HABITAT_NAV_SUCCESS_ANGLE - margin)
 
 
-def navigate_success(definition: str, option: Option, state: PrivilegedState,
+def navigate_success(definitions: str, option: Option, state: PrivilegedState,
                      sensors: np.ndarray, stop: bool = True, margin: float = 0.0) -> bool:
-    """Navigate's success under `definition` (one of NAV_DEFINITIONS)."""
-    if definition == "habitat":
+    """Navigate's success under the skill definitions (SKILL_DEFINITIONS): habitat-lab's
+    NavToObjSuccess, or the benchmark's sensed test."""
+    if definitions == "habitat":
         return nav_to_obj_succeeded(option, state, stop, margin)
-    if definition != "sensed":
-        raise ValueError(f"nav_success={definition!r} is not allowed; use one of "
-                         f"{NAV_DEFINITIONS}")
+    if definitions != "benchmark":
+        raise ValueError(f"definitions={definitions!r} is not allowed; use one of "
+                         f"{SKILL_DEFINITIONS}")
     return navigate_succeeded(option, sensors, stop, margin)
 
 
@@ -170,13 +170,13 @@ def pick_grip_gate(gate: str, sensors: np.ndarray) -> np.ndarray:
 
 
 def option_succeeded(option: Option, state: PrivilegedState, sensors: np.ndarray,
-                     stop: bool, nav_success: str = "sensed") -> bool:
+                     stop: bool, definitions: str = "benchmark") -> bool:
     """Whether an option reached its sub-goal, when it terminated or the episode ended:
-    Navigate's success test `nav_success` (its termination is only the stop output), Pick's
+    Navigate's success test under `definitions` (its termination is only the stop output), Pick's
     termination test (holding, arm at rest), Place's apple placed (the episode ends there, on
     Stage3, before the arm is back at rest)."""
     if option in NAV_TARGET_SENSORS:
-        return navigate_success(nav_success, option, state, sensors, stop)
+        return navigate_success(definitions, option, state, sensors, stop)
     if option is Option.PLACE:
         return state.placed
     return is_option_done(option, state, stop)

@@ -20,6 +20,7 @@ from when2ask_manip.skills.checkpoint import (
     load_skill_policy,
     save_skill,
     skill_payload,
+    widen_actions,
 )
 from when2ask_manip.skills.dagger_data import load_dagger_data, round_data_path, save_round_data
 from when2ask_manip.skills.pool_vec_env import PoolSkillVecEnv
@@ -33,7 +34,7 @@ from when2ask_manip.skills.ppo import (
 )
 from when2ask_manip.skills.privileged_critic import PrivilegedCritic
 from when2ask_manip.skills.rollout import Collector, Rollout, make_vec_env
-from when2ask_manip.skills.skill_env import NAV_STOP_DIM, SkillEnvConfig, skill_action_index
+from when2ask_manip.skills.skill_env import NAV_STOP_DIM, SkillEnvConfig
 from when2ask_manip.skills.train_eval import test_due, test_now
 
 # TrainSkillConfig's fields that no flag sets: a skill trains on the training specs.
@@ -119,30 +120,6 @@ class TrainSkillConfig:
 
 
 _ARCH_FLAGS = ("input_size", "base_planes", "hidden_size", "fine_scale")  # policy kwargs = flags
-_ACTION_PARAMS = {"prev_action.weight": 1, "actor.weight": 0, "actor.bias": 0, "log_std": 0}
-
-
-def widen_actions(weights: dict[str, torch.Tensor], skill: str, old_dim: int, new_dim: int,
-                  fresh: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-    """A skill network's weights for more action dims (an arm-only Pick or Place made to
-    drive the base too): each of its action dims keeps its weights at the env dim it drives
-    (prev-action inputs, actor outputs, log sigma); the new dims keep `fresh`'s (a new
-    network's own initialisation), so the widened policy acts as the old one with the base
-    near still."""
-    old_index = skill_action_index(skill, old_dim)
-    new_index = skill_action_index(skill, new_dim)
-    if not set(old_index) <= set(new_index):
-        raise ValueError(f"a {skill} network with {old_dim} actions cannot be widened to "
-                         f"{new_dim}: it drives env dims {old_index}, the new one {new_index}")
-    at = [new_index.index(i) for i in old_index]
-    out = dict(weights)
-    for name, axis in _ACTION_PARAMS.items():
-        wide = fresh[name].clone()
-        wide.index_copy_(axis, torch.tensor(at), weights[name])
-        out[name] = wide
-    return out
-
-
 class _Run:
     """Mutable training state that a checkpoint captures."""
 

@@ -214,5 +214,5 @@ def test_habitat_success_is_the_targets_own(habitat_state):
     assert not nav_to_obj_succeeded(Option.NAVIGATE_SINK, state)
     with pytest.raises(ValueError, match="not a Navigate option"):
         nav_to_obj_succeeded(Option.PICK, state)
-    with pytest.raises(ValueError, match="nav_success='nearby' is not allowed"):
+    with pytest.raises(ValueError, match="definitions='nearby' is not allowed"):
         navigate_success("nearby", Option.NAVIGATE_TABLE, state, np.zeros(24))
