@@ -62,8 +62,9 @@ def engine_config(args: argparse.Namespace):
 
 
 SKILL_RULES_HELP = ("the learned skills' regime: gated (the shipped stop and grip gates beside "
-                    "the networks) or network (no gates: the skills end on their own outputs, "
-                    "as the paper's); default: {default}")
+                    "the networks), network (no gates: the skills end on their own outputs, "
+                    "as the paper's) or habitat (no gates, skills on habitat-lab's own "
+                    "definitions: docs/habitat_regime.md); default: {default}")
 
 
 def add_skill_rules_arg(p: argparse.ArgumentParser, gate_flags: bool = False,

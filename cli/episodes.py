@@ -85,12 +85,20 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.task != "pickplace":
         return _evaluate_task(args)
     engine = engine_config(args)  # a bad --num-envs fails here, before anything loads
+    MediatorConfig(translator_noise=args.translator_noise,  # and a bad noise or phrasing
+                   translator_phrasing=args.translator_phrasing)
     schedule = episode_schedule(args.episodes, args.seed, args.split)
     engine = replace(engine, num_envs=min(engine.num_envs, args.episodes))  # no idle env
     planner_cfg = planner_config(args)
+    if args.translator_phrasing != "vocabulary" and planner_cfg.read_facts == "vocabulary":
+        raise ValueError(f"--translator-phrasing {args.translator_phrasing} writes free-form "
+                         "facts, which --read-facts vocabulary refuses: add --read-facts free")
     nav_gate, pick_gate = skill_rule_gates(args.skill_rules)
     ask_on_termination = ask_on_termination_for(args)
     if args.method == "oracle":
+        if args.translator_noise or args.translator_phrasing != "vocabulary":
+            raise ValueError("--translator-noise / --translator-phrasing: the oracle's "
+                             "lookahead runs the expert translator; drop the flags")
         return _evaluate_oracle(args, engine, schedule, planner_cfg, nav_gate, pick_gate)
     if args.policy is not None:
         policy = user_policy(args.policy, args.deterministic)
@@ -105,6 +113,8 @@ def _evaluate(args: argparse.Namespace) -> int:
                          MediatorConfig(split=args.split, penalty=args.penalty,
                                         mode="options" if never else "ask",
                                         ask_on_termination=ask_on_termination,
+                                        translator_noise=args.translator_noise,
+                                        translator_phrasing=args.translator_phrasing,
                                         skill_definitions=skill_rule_definitions(
                                             args.skill_rules), **sizes),
                          actor=args.actor, engine=engine,
@@ -124,6 +134,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     report["actor"] = args.actor
     report["skill_rules"] = regime_label(args.actor, args.skill_rules)
     report["ask_on_termination"] = ask_on_termination
+    report["translator_noise"] = args.translator_noise
+    report["translator_phrasing"] = args.translator_phrasing
     report["depth_size"] = env.config.depth_size
     report["planner"] = None if never else {
         "model": planner.model_name, "interactions": planner.interactions,
@@ -252,6 +264,7 @@ def _eval_skill(args: argparse.Namespace) -> int:
 
 def _evaluate_task(args: argparse.Namespace) -> int:
     """evaluate --task minigrid-...: the same methods and JSON schema on a MiniGrid room."""
+    from when2ask_manip.mediator.checkpoint import reads_option_status
     from when2ask_manip.mediator.grid_table import METHOD_ORDER as GRID_METHODS
     from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner, shipped_grid_policy
     from when2ask_manip.mediator.methods import make_policy, user_policy
@@ -278,8 +291,10 @@ def _evaluate_task(args: argparse.Namespace) -> int:
                          f"its MiniGrid adapter); --backend {planner_cfg.backend!r} / --model "
                          f"{planner_cfg.model!r} are Pick&Place only")
     planner = grid_planner(task, tuned=planner_cfg.tuned, threads=args.torch_threads)
+    meta = getattr(policy, "meta", None)  # a trained policy reads the status if it was trained so
     env = TaskMediatorEnv(task, planner, TaskMediatorConfig(
-        penalty=args.penalty, ask_on_termination=ask_on_termination_for(args)))
+        penalty=args.penalty, option_status=bool(meta) and reads_option_status(meta),
+        ask_on_termination=ask_on_termination_for(args)))
     report = evaluate_task(env, policy, args.episodes, args.seed)
     report["planner"] = planner.describe()
     report["ask_on_termination"] = env.config.ask_on_termination
@@ -371,6 +386,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "passes, whatever the policy says (default: on for when2ask, random and "
                     "--policy, as the authors' code; the other methods ask there by their "
                     "own rule)")
+    ev.add_argument("--translator-noise", type=float, default=0.0,
+                    help="p in [0, 1]: each fact, at each step, dropped or replaced by its "
+                    "negation with probability p (the paper's imperfect translator; "
+                    "MediatorConfig.translator_noise)")
+    ev.add_argument("--translator-phrasing", default="vocabulary",
+                    help="how the translator words its facts: vocabulary (its own), or the "
+                    "free-form set free, free_fresh or free_caption (paraphrases, negations, "
+                    "off-task facts; read them with --read-facts free; "
+                    "MediatorConfig.translator_phrasing)")
     add_engine_args(ev)
     add_planner_args(ev)
     ev.set_defaults(func=_evaluate)

@@ -9,19 +9,15 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
-from when2ask_manip.cli.args import nonneg_int, out_file, positive_int
+from when2ask_manip.cli.args import out_file
 from when2ask_manip.config_args import add_config_args, config_from_args
-from when2ask_manip.planner.local_model import DTYPES
-from when2ask_manip.planner.option_tree import SCORINGS
-from when2ask_manip.planner.planner import BACKENDS, CHOICES, HTTP_SCORING, PlannerConfig
+from when2ask_manip.planner.free_phrasings import TEMPLATES
+from when2ask_manip.planner.planner import PlannerConfig
 from when2ask_manip.planner.vocabulary import EVAL_PHRASINGS
 
-PLANNER_CHOICES = {"backend": BACKENDS, "choice": CHOICES, "scoring": SCORINGS,
-                   "http_scoring": HTTP_SCORING, "dtype": DTYPES}
 # The spellings these flags had before they were generated from PlannerConfig (docs use them).
-PLANNER_ALIASES = {"--untuned": ("tuned", False), "--lenient": ("strict", False),
+PLANNER_ALIASES = {"--untuned": ("tuned", False), "--lenient": ("read_facts", "free"),
                    "--cache": "cache_path", "--timeout": "timeout_s"}
-PLANNER_TYPES = {"threads": positive_int, "max_retries": nonneg_int, "http_retries": nonneg_int}
 SERVED_FIELDS = ("model", "tuned", "adapter", "scoring", "dtype", "threads")  # serve-llm's
 
 
@@ -30,8 +26,7 @@ def add_planner_args(p: argparse.ArgumentParser, only: tuple[str, ...] | None = 
     g = p.add_argument_group("planner (PlannerConfig)")
     aliases = {flag: target for flag, target in PLANNER_ALIASES.items()
                if only is None or (target if isinstance(target, str) else target[0]) in only}
-    add_config_args(g, PlannerConfig, only=only, choices=PLANNER_CHOICES, aliases=aliases,
-                    types=PLANNER_TYPES)
+    add_config_args(g, PlannerConfig, only=only, aliases=aliases, check_bounds=True)
 
 
 def planner_config(args: argparse.Namespace) -> PlannerConfig:
@@ -41,7 +36,7 @@ def planner_config(args: argparse.Namespace) -> PlannerConfig:
 def _plan(args: argparse.Namespace) -> int:
     from when2ask_manip.options import Option
     from when2ask_manip.planner import Planner
-    from when2ask_manip.planner.vocabulary import validate_facts
+    from when2ask_manip.planner.planner import read_planner_facts
 
     try:
         facts = json.loads(args.facts)
@@ -49,13 +44,16 @@ def _plan(args: argparse.Namespace) -> int:
         raise ValueError(f"--facts {args.facts!r} is not a JSON list of strings ({err})") from err
     current = Option.from_name(args.current) if args.current else None
     config = planner_config(args)
-    validate_facts(facts, strict=config.strict)  # before the model loads: fail fast
+    read = read_planner_facts(facts, config.read_facts)  # before the model loads: fail fast
     planner = Planner(config)
     result = planner.plan(facts, current)
     if config.log_prompts:
         print(result.prompt)
     record = result.to_dict()
     record["prompt"] = result.prompt if config.log_prompts else None
+    record["facts_read"] = read
+    if config.read_facts == "free" and not args.json:
+        print(f"read as: {read}")
     if args.json:
         print(json.dumps(record))
     else:
@@ -80,6 +78,11 @@ def _planner_eval(args: argparse.Namespace) -> int:
     phrasings = tuple(args.phrasings.split(","))
     eval_queries(phrasings)  # a bad wording name fails here, before the model loads
     config = planner_config(args)
+    free = [p for p in phrasings if p in TEMPLATES]
+    if free and config.read_facts == "vocabulary":
+        raise ValueError(f"--phrasings {','.join(free)} is free-form text, which "
+                         "--read-facts vocabulary refuses: add --read-facts free (the reader) "
+                         "or --read-facts raw (the LLM reads it as written)")
     with tempfile.TemporaryDirectory() as tmp:
         # A fresh cache file: the first pass must be uncached, the second all hits.
         planner = Planner(replace(config, cache_path=str(Path(tmp) / "cache.json")))
@@ -135,7 +138,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                        help="also write the report here")
     peval.add_argument("--phrasings", default=",".join(EVAL_PHRASINGS),
                        help="comma-separated fact wordings to ask in: train, heldout, fresh "
-                            "(fresh: written after the shipped adapter, never looked at to tune)")
+                            "(fresh: written after the shipped adapter, never looked at to "
+                            "tune); free, free_fresh, free_caption: 320 free-form lists each "
+                            "(negations, paraphrases, off-task facts; need --read-facts free "
+                            "or raw)")
     add_planner_args(peval)
     peval.set_defaults(func=_planner_eval)
 

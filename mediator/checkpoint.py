@@ -75,13 +75,17 @@ def _mediator_config(payload: dict) -> dict:
     return config.get("mediator", config)
 
 
+def reads_option_status(payload: dict) -> bool:
+    """Whether a policy (of any task) was trained with the option's status in its input."""
+    return "status" in payload["observation_shapes"]
+
+
 def mediator_sizes(payload: dict) -> dict[str, int | bool]:
     """The MediatorConfig observation fields a policy was trained with: its frames' side, the
     render the skills read (0: the same) and whether it reads the option's status."""
-    shapes = payload["observation_shapes"]
-    return {"depth_size": int(shapes["depth"][1]),
+    return {"depth_size": int(payload["observation_shapes"]["depth"][1]),
             "render_size": int(_mediator_config(payload).get("render_size", 0)),
-            "option_status": "status" in shapes}
+            "option_status": reads_option_status(payload)}
 
 
 class SB3AskingPolicy(AskingPolicy):

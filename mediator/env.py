@@ -14,8 +14,14 @@ from gymnasium import spaces
 from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.mediator.asks import AskHistogram, goal_distance
-from when2ask_manip.mediator.task_env import ASK, NOT_ASK
-from when2ask_manip.mediator.translator import translate
+from when2ask_manip.mediator.task_env import ASK, NOT_ASK, TaskMediatorConfig
+from when2ask_manip.mediator.translator import (
+    NOISE_STREAM,
+    TRANSLATOR_PHRASINGS,
+    noisy_facts,
+    paraphrased_facts,
+    translate,
+)
 from when2ask_manip.options import Option
 from when2ask_manip.skills.base import Skill
 from when2ask_manip.skills.chain import episode_end
@@ -47,12 +53,10 @@ def split_plan_record(result: Any) -> tuple[dict | None, dict | None]:
 
 
 @dataclass(frozen=True)
-class MediatorConfig:
-    """The mediator MDP's knobs."""
+class MediatorConfig(TaskMediatorConfig):
+    """The Pick&Place mediator MDP's knobs: the asking protocol's (penalty, frames,
+    option_status, ask_on_termination; task_env.TaskMediatorConfig) and these."""
 
-    penalty: float = setting(0.1, low=0)  # lambda of eq. 1: cost of an ask that returns the
-    # current option
-    frames: int = setting(5, low=1)  # stacked consecutive observations (the paper's five)
     depth_size: int = setting(64, low=1)  # side of the head depth frames the asking policy sees
     render_size: int = 0  # side of the rendered depth the skills read (0: depth_size); the
     # asking policy's frames are block-averaged from it
@@ -60,14 +64,15 @@ class MediatorConfig:
     max_episode_steps: int = setting(1500, low=1)  # PickPlaceEnv horizon
     mode: str = setting("ask", choices=MODES)  # "ask": {keep, ask the planner}; "options":
     # pick the option, no LLM (Never)
-    option_status: bool = False  # add obs["status"]: the running option's termination test
-    # (1 if it passed on the last step) and its steps as a fraction of its time limit
-    ask_on_termination: bool = False  # ask whenever the running option's termination test
-    # passed on the last step, whatever the policy says (the authors' code: When2Ask asks when
-    # its plan finishes and learns the asks in between)
     # whose definitions the skills follow (the scripted experts and Navigate's recorded
     # success): "benchmark" or "habitat" (skills/skill_env.py; set by --skill-rules)
     skill_definitions: str = setting("benchmark", choices=SKILL_DEFINITIONS)
+    translator_noise: float = setting(0.0, low=0, high=1)  # p: at each step each fact is,
+    # with probability p, dropped or replaced by its negation (mediator/translator.py:
+    # noisy_facts; seeded by the episode), for the planner, OnChange and the info alike
+    # how the translator words the facts: "vocabulary" (its own phrasings) or a free-form set
+    # of free_phrasings.TEMPLATES (mediator/translator.py: paraphrased_facts; after the noise)
+    translator_phrasing: str = setting("vocabulary", choices=TRANSLATOR_PHRASINGS)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -99,6 +104,7 @@ class MediatorCore:
                                 max_episode_steps=c.max_episode_steps)
         self.executor = OptionExecutor(self.env, skills, on_step, keep_frames=c.frames)
         self._pending: Segment | None = None
+        self._episodes = -1  # resets so far, for the noise of unseeded (training) episodes
 
     @property
     def option(self) -> Option | None:
@@ -118,6 +124,13 @@ class MediatorCore:
         self.trace: list[dict] = []
         self._done = False
         self.ask_hist = AskHistogram()  # where this episode asked (mediator/asks.py)
+        self._episodes += 1
+        # The noise draws from the episode alone: its seed, or (training's unseeded resets)
+        # its spec and how many episodes this core has run.
+        self._episode_key = (seed,) if seed is not None \
+            else (self.env.episode_spec.index, self._episodes, 1)
+        self._noise_rng = np.random.default_rng([NOISE_STREAM, *self._episode_key])
+        self._noisy: tuple[int, list[str]] | None = None
         return self.observation(), self._info(info, asked=False, plan=None, done_test=False)
 
     def get_state(self) -> dict:
@@ -129,7 +142,9 @@ class MediatorCore:
         return {"executor": self.executor.get_state(), "seed": self.seed,
                 "interactions": self.interactions, "steps": self.steps,
                 "done_now": self._done_now, "done": self._done,
-                "trace": copy.deepcopy(self.trace), "ask_hist": copy.deepcopy(self.ask_hist.counts)}
+                "trace": copy.deepcopy(self.trace), "ask_hist": copy.deepcopy(self.ask_hist.counts),
+                "noise": (copy.deepcopy(self._noise_rng.bit_generator.state), self._noisy),
+                "episode_key": self._episode_key}
 
     def set_state(self, state: dict) -> tuple[dict[str, np.ndarray], list[str]]:
         """Restores get_state's dict; returns the mediator observation and the facts."""
@@ -139,12 +154,28 @@ class MediatorCore:
         self.trace = copy.deepcopy(state["trace"])
         self.ask_hist = AskHistogram()
         self.ask_hist.counts = copy.deepcopy(state["ask_hist"])
+        rng_state, self._noisy = state["noise"]
+        self._episode_key = state["episode_key"]
+        # A fresh generator: the oracle restores onto cores that have never been reset.
+        self._noise_rng = np.random.default_rng()
+        self._noise_rng.bit_generator.state = copy.deepcopy(rng_state)
         self._pending = None
         return self.observation(), self.facts()
 
     def facts(self) -> list[str]:
-        """The translator's description of the current state (what the planner reads)."""
-        return translate(self.env.privileged_state(), self.config.skill_definitions)
+        """The translator's description of the current state (what the planner reads); with
+        translator_noise, one noisy draw per step, whoever asks; with translator_phrasing,
+        worded from a free-form set (the same facts read the same within an episode)."""
+        facts = translate(self.env.privileged_state(), self.config.skill_definitions)
+        if self.config.translator_noise:
+            if self._noisy is None or self._noisy[0] != self.steps:
+                self._noisy = (self.steps, noisy_facts(facts, self.config.translator_noise,
+                                                       self._noise_rng))
+            facts = list(self._noisy[1])
+        if self.config.translator_phrasing != "vocabulary":
+            facts = paraphrased_facts(facts, self.config.translator_phrasing,
+                                      self._episode_key)
+        return facts
 
     def must_ask(self) -> bool:
         """Whether this step asks whatever the policy says: no option runs yet, or (with

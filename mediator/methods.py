@@ -28,8 +28,9 @@ HEADROOM = ("best-of", "oracle")
 ASK_ON_TERMINATION = ("random", "when2ask")
 # The learned skills' regime of the mediator experiment (demo, evaluate, train-mediator): the
 # one with the largest oracle headroom over Hard-coded (best-of beside it), measured before any
-# When2Ask result (docs/headroom.md). The skills' own commands default to skills.names.SKILL_RULE.
-EXPERIMENT_SKILL_RULE = "network"
+# When2Ask result (docs/headroom.md: habitat's oracle +12.0 points, network's +3.0, gated's
+# +2.0). The skills' own commands default to skills.names.SKILL_RULE.
+EXPERIMENT_SKILL_RULE = "habitat"
 LEARNED = ("when2ask", "never")  # the methods with a trained checkpoint
 # The shipped checkpoint of each learned method, per actor it was trained with (its JSON says
 # how it was trained).
@@ -43,7 +44,8 @@ SHIPPED_FILES = {
 # When2Ask, trained with asks at termination); the other regimes use
 # SHIPPED_FILES[method, "learned"] (for When2Ask: the policy both were trained from).
 REGIME_FILES = {("when2ask", "network"): "when2ask_asking_policy_learned_network.pt",
-                ("when2ask", "gated"): "when2ask_asking_policy_learned_gated.pt"}
+                ("when2ask", "gated"): "when2ask_asking_policy_learned_gated.pt",
+                ("when2ask", "habitat"): "when2ask_asking_policy_learned_habitat.pt"}
 RUN_FILES = {"when2ask": "asking_policy.pt", "never": "never_policy.pt"}  # in a run's out dir
 
 

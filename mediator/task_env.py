@@ -72,15 +72,17 @@ class MediatorTask(abc.ABC):
 
 @dataclass(frozen=True)
 class TaskMediatorConfig:
-    """The task mediator MDP's knobs."""
+    """The asking protocol's knobs, the same for every task (a task's mediator config adds
+    its own fields to these: mediator.env.MediatorConfig for Pick&Place)."""
 
     penalty: float = setting(0.1, low=0)  # lambda of eq. 1: cost of an ask that returns the
     # current option
     frames: int = setting(5, low=1)  # stacked consecutive frames (the paper's five)
-    option_status: bool = True  # obs["status"]: the option's termination test passed on the
-    # last step, and its steps as a share of its time limit
+    option_status: bool = False  # add obs["status"]: the running option's termination test
+    # (1 if it passed on the last step) and its steps as a share of its time limit
     ask_on_termination: bool = False  # ask whenever the running option's termination test
-    # passed on the last step, whatever the policy says (the authors' code)
+    # passed on the last step, whatever the policy says (the authors' code: When2Ask asks when
+    # its plan finishes and learns the asks in between)
 
     def __post_init__(self) -> None:
         check_fields(self)

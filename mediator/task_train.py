@@ -20,9 +20,10 @@ class TrainTaskConfig:
 
     task: str = "minigrid-colored-door-key"  # evaluate --task name
     seed: int = 0  # PPO and environment seed
-    # the task mediator MDP it trains in (eq. 1's penalty, the frames, the option status, asks
-    # at termination: on, as the authors' code; the policy learns the asks in between)
-    mediator: TaskMediatorConfig = TaskMediatorConfig(ask_on_termination=True)
+    # the task mediator MDP it trains in (eq. 1's penalty, the frames, the option status: on,
+    # asks at termination: on, as the authors' code; the policy learns the asks in between)
+    mediator: TaskMediatorConfig = TaskMediatorConfig(option_status=True,
+                                                      ask_on_termination=True)
     total_steps: int = setting(50_000, low=1)  # mediator steps
     num_envs: int = setting(8, low=1)  # envs stepped together (in this process)
     n_steps: int = setting(128, low=1)  # rollout length per env
@@ -80,7 +81,8 @@ def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) ->
         return sha
 
     _, meta = ppo_loop(venv, new_model, out, config.total_steps, config.checkpoint_every,
-                       config.resume, TASK_MEASURES, export, f"train {config.task}")
+                       config.resume, TASK_MEASURES, export, f"train {config.task}",
+                       config.mediator.ask_on_termination)
     meta = {"config": asdict(config), **meta}
     write_json_atomic(out / "training.json", meta)
     return meta

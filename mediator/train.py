@@ -111,26 +111,39 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
 
     model, meta = ppo_loop(venv, new_model, out, config.total_steps, config.checkpoint_every,
                            config.resume, ("stage1", "stage2", "stage3", "interactions"),
-                           lambda m: export_policy(m, config, out), f"train {config.method}")
+                           lambda m: export_policy(m, config, out), f"train {config.method}",
+                           config.mediator.ask_on_termination)
     meta = {"config": asdict(config), **meta}
     _write_json(out / "training.json", meta)
     return meta
 
 
+# The diagnostics that go to TensorBoard too (every one goes to diagnostics.json).
+DIAGNOSTICS_LOGGED = ("explained_variance", "forced_share", "ask_rate_free",
+                      "ask_changed_adv", "ask_unchanged_adv", "keep_changed_adv")
+
+
 def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int,
-             resume: bool, measures: tuple[str, ...], export, desc: str) -> tuple:
+             resume: bool, measures: tuple[str, ...], export, desc: str,
+             ask_on_termination: bool = False) -> tuple:
     """PPO on `venv` to `total_steps`: from out/last.zip if `resume` and it exists, else
-    new_model(); atomic checkpoints (last.zip, curves.json, progress.json and export(model),
-    the self-describing policy) every `checkpoint_every` steps, between rollouts; curves.png.
-    `measures`: the info keys averaged per rollout over its finished episodes. Returns
+    new_model(); atomic checkpoints (last.zip, curves.json, diagnostics.json, progress.json
+    and export(model), the self-describing policy) every `checkpoint_every` steps, between
+    rollouts; curves.png. `measures`: the info keys averaged per rollout over its finished
+    episodes; diagnostics.json: per rollout, the critic's fit and the advantages of the asks
+    (ask_diagnostics.py; `ask_on_termination` says which decisions were forced). Returns
     (model, {steps, updates, wall_time_s, git_sha})."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
 
+    from when2ask_manip.mediator.ask_diagnostics import AskDiagnostics
+
     last = out / "last.zip"
-    curves_path = out / "curves.json"
+    curves_path, diag_path = out / "curves.json", out / "diagnostics.json"
     curves: list[dict] = json.loads(curves_path.read_text()) if (
         resume and curves_path.is_file()) else []
+    diagnostics: list[dict] = json.loads(diag_path.read_text()) if (
+        resume and diag_path.is_file()) else []
     # Training wall time of the segments before this one (written with every checkpoint).
     progress_path = out / "progress.json"
     wall_before = float(json.loads(progress_path.read_text())["wall_s"]) if (
@@ -145,8 +158,10 @@ def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int
             self.episodes: list[dict] = []
             self.next_save = model.num_timesteps + checkpoint_every
             self.bar = tqdm(desc=desc, unit="ep")
+            self.diag = AskDiagnostics(venv.num_envs, ask_on_termination)
 
         def _on_step(self) -> bool:
+            self.diag.on_step(self.locals["infos"], self.locals["dones"])
             for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
                 if done:
                     self.episodes.append({k: float(info.get(k, 0)) for k in measures})
@@ -164,6 +179,12 @@ def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int
                     self.next_save += checkpoint_every
 
         def _on_rollout_end(self) -> None:
+            buf = self.model.rollout_buffer  # its advantages are computed by now
+            row = self.diag.summary(buf.actions, buf.advantages, buf.values, buf.returns)
+            diagnostics.append({"step": int(self.num_timesteps), **row})
+            for k, v in row.items():
+                if isinstance(v, float) and k in DIAGNOSTICS_LOGGED:
+                    self.logger.record(f"asks/{k}", v)
             if self.episodes:
                 mean = {k: float(np.mean([e[k] for e in self.episodes])) for k in measures}
                 curves.append({"step": int(self.num_timesteps), "episodes": len(self.episodes),
@@ -175,6 +196,7 @@ def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int
         def _save(self) -> None:
             write_atomic(last, model.save, suffix=".zip")
             _write_json(curves_path, curves)
+            _write_json(diag_path, diagnostics)
             _write_json(progress_path, {"steps": int(model.num_timesteps),
                                         "updates": int(model._n_updates),
                                         "wall_s": wall_before + time.perf_counter() - start})

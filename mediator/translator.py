@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import random
+import zlib
+
 import numpy as np
 
 from when2ask_manip.planner import vocabulary as V
+from when2ask_manip.planner.free_phrasings import TEMPLATES, free_fact_list
 from when2ask_manip.specs import TABLE_HALF, TABLE_HEIGHT
 from when2ask_manip.task import SINK_REACH_RADIUS, PrivilegedState
 
@@ -18,6 +22,13 @@ ON_TABLE_TOLERANCE = 0.05  # m above resting height that still counts as "on the
 # heading within two of its standard deviations.
 HABITAT_REACH_DISTANCE = 2.0  # m, base pivot to the apple or the basin centre (xy)
 HABITAT_REACH_BEARING = 1.047  # rad either side of straight ahead (2 x 0.5236)
+NOISE_STREAM = 40  # the noisy translator's random stream: [NOISE_STREAM, episode seed]
+PHRASING_STREAM = 41  # the paraphrasing translator's: (PHRASING_STREAM, episode, the facts)
+# "vocabulary": the expert translator's own phrasings; the others write each fact list as a
+# user's translator might, in a free_phrasings.TEMPLATES set (the planner reads them with
+# --read-facts free)
+TRANSLATOR_PHRASINGS = ("vocabulary", *TEMPLATES)
+_NEGATION = {V.HOLDING: V.NOT_HOLDING, V.NOT_HOLDING: V.HOLDING}
 
 
 def _table_distance(state: PrivilegedState) -> float:
@@ -59,3 +70,29 @@ def translate(state: PrivilegedState, definitions: str = "benchmark") -> list[st
     if state.in_sink and not state.holding:
         facts.append(V.APPLE_IN_SINK)
     return facts
+
+
+def noisy_facts(facts: list[str], p: float, rng: np.random.Generator) -> list[str]:
+    """The paper's imperfect translator: each fact, with probability p, dropped (half the
+    time) or replaced by its negation (the other half). In the vocabulary's closed world the
+    negation of a fact other than holding is its absence, so those are dropped with
+    probability p, and holding and its negation swap with probability p / 2."""
+    out = []
+    for fact in facts:
+        if rng.random() >= p:
+            out.append(fact)
+        elif rng.random() >= 0.5 and fact in _NEGATION:
+            out.append(_NEGATION[fact])
+    return out
+
+
+def paraphrased_facts(facts: list[str], templates: str, episode: tuple[int, ...]) -> list[str]:
+    """The paraphrasing translator: `facts` worded from a free_phrasings.TEMPLATES set
+    (paraphrases, absent facts said negated half the time, up to two off-task facts, one
+    fact in three said twice; shuffled). The wording is drawn from the episode and the
+    facts alone, so the same state reads the same within an episode, as a deterministic
+    captioner writes it, and a change of wording means a change of facts."""
+    key = zlib.crc32("|".join((*map(str, episode), *facts)).encode())
+    rng = random.Random(PHRASING_STREAM * 2**32 + key)
+    return free_fact_list(tuple(facts), rng, negate_share=0.5, off_task=rng.randrange(3),
+                          redundant=rng.random() < 1 / 3, templates=templates)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.cli.args import nonneg_int, positive_int
 from when2ask_manip.mediator.env import MediatorConfig
 from when2ask_manip.mediator.evaluate import rule_planner
 
@@ -120,10 +121,11 @@ def bench_rollout(sizes: tuple[int, ...] = (2, 8, 16, 32), workers: int = 2,
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--sizes", default="2,8,16,32", help="engine num_envs to measure")
-    parser.add_argument("--workers", type=int, default=2, help="worker processes")
+    parser.add_argument("--workers", type=nonneg_int, default=2, help="worker processes")
     parser.add_argument("--seconds", type=float, default=30.0, help="measured time per figure")
-    parser.add_argument("--depth-size", type=int, default=64)
-    parser.add_argument("--torch-threads", type=int, default=2, help="main-process threads")
+    parser.add_argument("--depth-size", type=positive_int, default=64)
+    parser.add_argument("--torch-threads", type=positive_int, default=2,
+                        help="main-process threads")
     parser.add_argument("--out", type=Path, default=Path("results/bench_rollout.json"))
     parser.add_argument("--json", action="store_true", help="one JSON object as the last line")
     args = parser.parse_args()

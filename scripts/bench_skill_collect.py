@@ -9,15 +9,16 @@ from pathlib import Path
 from bench_skill import bench_collect  # the sibling script (scripts/ is on sys.path)
 
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.cli.args import nonneg_int, positive_int
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--skill", default="pick", help="navigate, pick or place")
-    parser.add_argument("--depth-size", type=int, default=128, help="rendered depth side")
-    parser.add_argument("--steps", type=int, default=512, help="env steps per case")
+    parser.add_argument("--depth-size", type=positive_int, default=128, help="rendered depth side")
+    parser.add_argument("--steps", type=positive_int, default=512, help="env steps per case")
     parser.add_argument("--pool-envs", default="8,16", help="engine env counts, comma-separated")
-    parser.add_argument("--workers", type=int, default=2, help="engine worker processes")
+    parser.add_argument("--workers", type=nonneg_int, default=2, help="engine worker processes")
     parser.add_argument("--labels", action="store_true", help="the expert labels each step")
     parser.add_argument("--out", type=Path, default=Path("results/bench_skill_collect.json"))
     args = parser.parse_args()

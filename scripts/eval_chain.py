@@ -10,6 +10,8 @@ from when2ask_manip.cli.args import (
     add_engine_args,
     add_skill_rules_arg,
     engine_config,
+    nonneg_int,
+    positive_int,
     skill_gates,
 )
 from when2ask_manip.mediator.env import MediatorConfig
@@ -25,9 +27,10 @@ def main() -> None:
     parser.add_argument("--actor", default="scripted", choices=ACTORS,
                         help="scripted experts or the shipped learned skills")
     parser.add_argument("--split", default="test", choices=sorted(SPLIT_SIZES))
-    parser.add_argument("--episodes", type=int, default=None, help="default: every spec")
-    parser.add_argument("--seed", type=int, default=0, help="reset seed of the first episode")
-    parser.add_argument("--depth-size", type=int, default=64,
+    parser.add_argument("--episodes", type=positive_int, default=None, help="default: every spec")
+    parser.add_argument("--seed", type=nonneg_int, default=0,
+                        help="reset seed of the first episode")
+    parser.add_argument("--depth-size", type=positive_int, default=64,
                         help="rendered depth side (the learned skills block-average it)")
     add_engine_args(parser)
     parser.add_argument("--checkpoint", action="append", default=[], metavar="SKILL=PATH",

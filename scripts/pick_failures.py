@@ -1,5 +1,6 @@
 """Traces a learned Pick on the test episodes it fails: was the apple ever held, how close the
-grip site came to it, and with which grip output, and where the apple ended."""
+grip site came to it, and with which grip output, where the apple ended, and (the habitat
+regime's mobile Pick) how near the base came to the standing point its drive should reach."""
 
 from __future__ import annotations
 
@@ -22,6 +23,8 @@ def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int) -> dict:
     obs, info = env.reset(seed=seed)
     stepper.reset([0])
     start = env.env.privileged_state()
+    stand = start.spec.table_approach()[:2]  # where the mobile (habitat) Pick's drive ends
+    base_closest = float("inf")
     first_held, in_reach, grip_in_reach, closest = None, 0, [], float("inf")
     steps = 0
     while True:
@@ -34,6 +37,7 @@ def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int) -> dict:
         obs, _, term, trunc, info = env.step(act)
         steps += 1
         state = env.env.privileged_state()
+        base_closest = min(base_closest, float(np.linalg.norm(state.base_pose[:2] - stand)))
         if state.holding and first_held is None:
             first_held = steps
         if term or trunc:
@@ -45,13 +49,19 @@ def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int) -> dict:
             "steps_in_grasp_reach_not_held": in_reach,
             "max_grip_output_in_reach": round(max(grip_in_reach), 3) if grip_in_reach else None,
             "apple_moved_xy": round(float(np.linalg.norm(state.apple_pos[:2]
-                                                         - start.apple_pos[:2])), 3)}
+                                                         - start.apple_pos[:2])), 3),
+            "base_start_to_standing_point": round(float(np.linalg.norm(
+                start.base_pose[:2] - stand)), 3),
+            "base_closest_to_standing_point": round(base_closest, 3),
+            "base_end_to_standing_point": round(float(np.linalg.norm(
+                state.base_pose[:2] - stand)), 3)}
 
 
 def main() -> None:
     args, report = parse_failure_replay_args("pick", __doc__)
     policy, payload = load_skill_policy(args.checkpoint)
-    env = SkillEnv(SkillEnvConfig(skill="pick", split="test",
+    definitions = report.get("definitions", "benchmark")  # habitat: the mobile Pick
+    env = SkillEnv(SkillEnvConfig(skill="pick", split="test", definitions=definitions,
                                   depth_size=skill_depth_size(payload)))
     # The replay grips as the report's episodes did (reports before the grip gate: none).
     stepper = SkillStepper(policy, "pick", 1,

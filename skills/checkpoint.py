@@ -11,7 +11,7 @@ import torch
 from when2ask_manip.atomic import torch_save_atomic
 from when2ask_manip.checkpoint_io import read_checkpoint
 from when2ask_manip.options import Option
-from when2ask_manip.skills.learned import LearnedSkill
+from when2ask_manip.skills.learned import ComposedSkillPolicy, LearnedSkill
 from when2ask_manip.skills.policy import SkillPolicy
 from when2ask_manip.skills.skill_env import SKILL_OPTIONS, skill_action_index
 from when2ask_manip.task import SENSOR_DIM
@@ -106,14 +106,42 @@ def save_skill(path: Path, payload: dict) -> None:
     torch_save_atomic(Path(path), payload)
 
 
-def load_skill_policy(path: Path) -> tuple[SkillPolicy, dict]:
-    """Rebuilds the policy from a checkpoint (fp16 or fp32 weights), without the trainer."""
+def load_skill_policy(path: Path) -> tuple[SkillPolicy | ComposedSkillPolicy, dict]:
+    """Rebuilds the policy from a checkpoint (int8, fp16 or fp32 weights), without the
+    trainer; a composed checkpoint (composed_payload) gives a ComposedSkillPolicy."""
     path = Path(path)
     payload = read_checkpoint(path, KIND, FORMAT_VERSION, "skill")
+    if "composed" in payload:  # the two files it names, beside it
+        parts = {k: read_checkpoint(path.parent / name, KIND, FORMAT_VERSION, "skill")
+                 for k, name in payload["composed"].items()}
+        return ComposedSkillPolicy(_policy_of(parts["drive"]), _policy_of(parts["arm"]),
+                                   payload["skill"]), payload
+    return _policy_of(payload), payload
+
+
+def _policy_of(payload: dict) -> SkillPolicy:
     policy = build_policy(payload["skill"], **payload["model_kwargs"])
     policy.load_state_dict(_dequantize(payload))
     policy.eval()
-    return policy, payload
+    return policy
+
+
+def composed_payload(drive: Path, arm: Path, git_sha: str) -> dict:
+    """A mobile Pick or Place checkpoint that names a Navigate checkpoint (the drive) and an
+    arm-only Pick or Place (the arm), both in the folder it is saved to (their weights are
+    not copied): skills.learned.ComposedSkillPolicy. It reads depth as the arm does."""
+    parts = {"drive": read_checkpoint(drive, KIND, FORMAT_VERSION, "skill"),
+             "arm": read_checkpoint(arm, KIND, FORMAT_VERSION, "skill")}
+    if parts["drive"]["skill"] != "navigate" or parts["arm"]["skill"] not in ("pick", "place") \
+            or any("composed" in p for p in parts.values()):
+        raise ValueError(f"a composed skill takes a navigate and a pick or place checkpoint, "
+                         f"not {parts['drive']['skill']!r} and {parts['arm']['skill']!r}")
+    composed = ComposedSkillPolicy(_policy_of(parts["drive"]), _policy_of(parts["arm"]),
+                                   parts["arm"]["skill"])
+    return {"format_version": FORMAT_VERSION, "kind": KIND, "skill": parts["arm"]["skill"],
+            "depth_size": skill_depth_size(parts["arm"]), "model_kwargs": composed.kwargs,
+            "composed": {"drive": Path(drive).name, "arm": Path(arm).name},
+            "config": {"definitions": "habitat"}, "step": None, "git_sha": git_sha}
 
 
 def skill_depth_size(payload: dict) -> int:

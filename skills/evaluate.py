@@ -13,7 +13,7 @@ import torch
 from when2ask_manip.options import Option
 from when2ask_manip.skills.chain import wilson_interval
 from when2ask_manip.skills.checkpoint import check_render_size, load_skill_policy, skill_depth_size
-from when2ask_manip.skills.learned import SkillStepper
+from when2ask_manip.skills.learned import ComposedStepper, SkillStepper, make_stepper
 from when2ask_manip.skills.names import NAV_STOP_GATE, PICK_GRIP_GATE
 from when2ask_manip.skills.skill_env import SkillEnv, SkillEnvConfig, skill_action_index
 from when2ask_manip.worker_pool import SlotFactory, WorkerError, WorkerPool
@@ -77,7 +77,7 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
         if policy.action_dim != wanted:
             raise ValueError(f"{actor} drives {policy.action_dim} action dims; the {skill} "
                              f"skill under definitions={definitions!r} takes {wanted}")
-        stepper = SkillStepper(policy, skill, min(num_envs, episodes),
+        stepper = make_stepper(policy, skill, min(num_envs, episodes),
                                nav_stop_gate=nav_stop_gate, pick_grip_gate=pick_grip_gate)
     config = SkillEnvConfig(skill=skill, split=split, depth_size=render,
                             nav_handoff_prob=nav_handoff_prob, definitions=definitions)
@@ -106,8 +106,8 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
             "ms_per_step": 1000 * wall / max(1, steps_total), "episodes": records}
 
 
-def _run(pool: WorkerPool, n: int, stepper: SkillStepper | None, actor, a_dim: int,
-         episodes: int, seed: int, progress) -> list[dict]:
+def _run(pool: WorkerPool, n: int, stepper: SkillStepper | ComposedStepper | None, actor,
+         a_dim: int, episodes: int, seed: int, progress) -> list[dict]:
     """Episodes seed .. seed + episodes - 1 over n slots; records in episode order."""
     queue = list(range(episodes))
     current: dict[int, dict] = {}  # slot -> the running episode's bookkeeping

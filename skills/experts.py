@@ -277,17 +277,20 @@ MOBILE_DRIFT_POS, MOBILE_DRIFT_YAW = 0.25, 0.35
 class MobileExpert(Skill):
     """habitat-lab's Pick and Place, which drive the base as well as the arm (its pick.yaml and
     place.yaml: arm_action + base_velocity): Navigate's expert to the standing point, then
-    the arm's expert from there; back to driving if the base drifts off before the arm's work
-    has begun (a learner being relabelled)."""
+    the arm's expert from there, the base still; back to driving if the base drifts off before
+    the arm's work has begun (a learner being relabelled), unless `settle`: then the arm's
+    expert finishes from wherever the base is, so a DAgger label never says "drive back"
+    once the arm has started. funnel: Pick's arm expert is PickExpert(funnel=True)."""
 
-    def __init__(self, option: Option) -> None:
+    def __init__(self, option: Option, funnel: bool = False, settle: bool = False) -> None:
         if option not in (Option.PICK, Option.PLACE):
             raise ValueError(f"MobileExpert runs Pick or Place, not {option}")
         super().__init__(option)
         self._nav = NavigateExpert(Option.NAVIGATE_TABLE if option is Option.PICK
                                    else Option.NAVIGATE_SINK)
-        self._arm: PickExpert | PlaceExpert = PickExpert() if option is Option.PICK \
+        self._arm: PickExpert | PlaceExpert = PickExpert(funnel) if option is Option.PICK \
             else PlaceExpert()
+        self.settle = settle
         self.driving = True
 
     def reset(self, env: PickPlaceEnv) -> None:
@@ -309,7 +312,7 @@ class MobileExpert(Skill):
                     or abs(_wrap(s.base_pose[2] - goal[2])) > MOBILE_DRIFT_YAW)
 
     def act(self, obs: dict[str, np.ndarray], env: PickPlaceEnv) -> np.ndarray:
-        if not self.driving and self._drifted(env):
+        if not self.driving and not self.settle and self._drifted(env):
             self.reset(env)
         if self.driving:
             a = self._nav.act(obs, env)

@@ -14,7 +14,9 @@ from when2ask_manip.skills.names import NAV_STOP_GATE, PICK_GRIP_GATE
 from when2ask_manip.skills.policy import SkillPolicy
 from when2ask_manip.skills.rollout import pool_depth
 from when2ask_manip.skills.skill_env import (
+    MOBILE_ACTION_INDEX,
     NAV_STOP_DIM,
+    SKILL_ACTION_INDEX,
     SKILL_OPTIONS,
     grip_dim,
     option_one_hot,
@@ -117,6 +119,100 @@ class SkillStepper:
         return act
 
 
+class ComposedSkillPolicy:
+    """A mobile Pick or Place (habitat-lab's, which drive the base) made of two trained
+    networks: Navigate's drives to the object until it stops (its stop output, or its sensed
+    success test with the base commanded still: the shipped Navigate's "halt" rule, part of
+    this skill whatever the regime), then the arm-only skill's works from where the base
+    stopped, base still. (A single network trained for it did not learn the reach after the
+    drive: docs/habitat_regime.md.)"""
+
+    def __init__(self, drive: SkillPolicy, arm: SkillPolicy, skill: str) -> None:
+        if skill not in ("pick", "place"):
+            raise ValueError(f"a composed skill is pick or place, not {skill!r}")
+        if drive.action_dim != len(SKILL_ACTION_INDEX["navigate"]) or \
+                arm.action_dim != len(SKILL_ACTION_INDEX[skill]):
+            raise ValueError(f"a composed {skill} takes a Navigate network (4 actions) and an "
+                             f"arm-only {skill} network (8); got {drive.action_dim} and "
+                             f"{arm.action_dim}")
+        if drive.kwargs["input_size"] != arm.kwargs["input_size"]:
+            raise ValueError("the composed networks read depth of different sizes: "
+                             f"{drive.kwargs['input_size']} and {arm.kwargs['input_size']}")
+        self.drive, self.arm, self.skill = drive, arm, skill
+        self.action_dim = len(MOBILE_ACTION_INDEX)
+        self.kwargs = {**arm.kwargs, "action_dim": self.action_dim}
+
+
+class ComposedStepper:
+    """SkillStepper's interface over a ComposedSkillPolicy: per slot a phase, "drive" (the
+    Navigate network towards the option's object, grip kept) until it stops (its stop output
+    or the shipped Navigate's stop gate), a still step, then "arm" (the arm network from a
+    fresh recurrent state). Actions (B, 11): base, arm, grip, as a mobile skill's."""
+
+    # where the arm network's outputs go among the 11 mobile dims
+    _ARM_DIMS = {k: [MOBILE_ACTION_INDEX.index(d) for d in SKILL_ACTION_INDEX[k]]
+                 for k in ("pick", "place")}
+    _GRIP = MOBILE_ACTION_INDEX.index(10)
+
+    def __init__(self, policy: ComposedSkillPolicy, n: int = 1,
+                 deterministic: bool = True) -> None:
+        self.policy, self.skill = policy, policy.skill
+        # the drive's stop is the composed skill's own rule; the regime's gates are not its
+        self.drive = SkillStepper(policy.drive, "navigate", n, deterministic, NAV_STOP_GATE)
+        self.arm = SkillStepper(policy.arm, policy.skill, n, deterministic,
+                                pick_grip_gate="none")
+        self.nav_stop_gate, self.pick_grip_gate = "none", "none"
+        self.target = Option.NAVIGATE_TABLE if policy.skill == "pick" else Option.NAVIGATE_SINK
+        self._arm_phase = torch.zeros(n, dtype=torch.bool)
+
+    def get_slot(self, slot: int) -> dict:
+        return {"drive": self.drive.get_slot(slot), "arm": self.arm.get_slot(slot),
+                "arm_phase": self._arm_phase[slot].clone()}
+
+    def set_slot(self, slot: int, state: dict) -> None:
+        self.drive.set_slot(slot, state["drive"])
+        self.arm.set_slot(slot, state["arm"])
+        self._arm_phase[slot] = state["arm_phase"]
+
+    def reset(self, slots: Sequence[int]) -> None:
+        self.drive.reset(slots)
+        self.arm.reset(slots)
+        self._arm_phase[torch.as_tensor(list(slots), dtype=torch.long)] = False
+
+    def act(self, slots: Sequence[int], depth: np.ndarray, sensors: np.ndarray,
+            options: Sequence[Option]) -> np.ndarray:
+        """As SkillStepper.act, (B, 11) in MOBILE_ACTION_INDEX order."""
+        out = np.zeros((len(slots), self.policy.action_dim))
+        arm = [i for i, s in enumerate(slots) if self._arm_phase[s]]
+        drive = [i for i, s in enumerate(slots) if not self._arm_phase[s]]
+        if drive:
+            a = self.drive.act([slots[i] for i in drive], depth[drive], sensors[drive],
+                               [self.target] * len(drive))  # (k, 4): base (3), stop
+            holding = sensors[drive, HOLDING_SENSOR] > 0.5
+            stopped = a[:, NAV_STOP_DIM] > 0
+            out[drive, :NAV_STOP_DIM] = np.where(stopped[:, None], 0.0, a[:, :NAV_STOP_DIM])
+            out[drive, self._GRIP] = np.where(holding, 1.0, -1.0)  # the grip as it is
+            done = [slots[i] for i, st in zip(drive, stopped, strict=True) if st]
+            if done:  # the arm starts on the next step, from a fresh state
+                self.arm.reset(done)
+                self._arm_phase[torch.as_tensor(done, dtype=torch.long)] = True
+        if arm:
+            a = self.arm.act([slots[i] for i in arm], depth[arm], sensors[arm],
+                             [options[i] for i in arm])  # (k, 8): arm (7), grip
+            out[np.ix_(arm, self._ARM_DIMS[self.skill])] = a
+        return out
+
+
+def make_stepper(policy: SkillPolicy | ComposedSkillPolicy, skill: str, n: int = 1,
+                 deterministic: bool = True, nav_stop_gate: str = NAV_STOP_GATE,
+                 pick_grip_gate: str = PICK_GRIP_GATE) -> SkillStepper | ComposedStepper:
+    """The stepper of a skill's policy: a SkillStepper, or a ComposedStepper for a composed
+    one (which takes no gates: its drive stops by its own rule, its arm has no grip gate)."""
+    if isinstance(policy, ComposedSkillPolicy):
+        return ComposedStepper(policy, n, deterministic)
+    return SkillStepper(policy, skill, n, deterministic, nav_stop_gate, pick_grip_gate)
+
+
 class BatchedActor:
     """The learned actor of `n` envs: per skill one SkillStepper; `act` groups the requests
     by skill so that each skill runs one forward per step."""
@@ -124,7 +220,7 @@ class BatchedActor:
     def __init__(self, policies: dict[str, SkillPolicy], n: int, deterministic: bool = True,
                  nav_stop_gate: str = NAV_STOP_GATE,
                  pick_grip_gate: str = PICK_GRIP_GATE) -> None:
-        self.steppers = {name: SkillStepper(p, name, n, deterministic, nav_stop_gate,
+        self.steppers = {name: make_stepper(p, name, n, deterministic, nav_stop_gate,
                                             pick_grip_gate)
                          for name, p in policies.items()}
         self.n = n
@@ -174,7 +270,7 @@ class LearnedSkill(Skill):
                              f"not {option.value}")
         super().__init__(option)
         self.policy, self.skill, self.deterministic = policy, skill, deterministic
-        self._stepper = SkillStepper(policy, skill, 1, deterministic, nav_stop_gate,
+        self._stepper = make_stepper(policy, skill, 1, deterministic, nav_stop_gate,
                                      pick_grip_gate)
 
     def reset(self, env: PickPlaceEnv | None) -> None:

@@ -30,6 +30,7 @@ from when2ask_manip.specs import PRE_APPROACH_STANDOFF, SPLIT_SIZES
 from when2ask_manip.task import SENSOR_DIM, PrivilegedState
 
 PICK_TEACHERS = ("phased", "funnel")  # see PickExpert
+MOBILE_TEACHERS = ("relabel", "settle")  # see MobileExpert
 NAV_HANDOFF_TARGETS = ("both", "sink")
 OPTIONS = list(Option)
 # Which slices of the 12-d env action each skill drives (the rest is held: no base motion for
@@ -129,8 +130,12 @@ class SkillEnvConfig:
     # is then near and ahead wherever the robot is, and no sensor says where the table is: the
     # expert's drive to the table cannot be followed from what the policy senses.
     stop_label_in_hand: bool = False
-    # Pick's DAgger labels: "phased" (the expert) or "funnel"
+    # Pick's DAgger labels: "phased" (the expert) or "funnel" (habitat's mobile Pick too)
     pick_teacher: str = setting("phased", choices=PICK_TEACHERS)
+    # habitat's mobile Pick and Place labels once the arm has started: "relabel" (drive back
+    # to the standing point if the base drifts off before the arm's work begins) or "settle"
+    # (the arm finishes from where the base is, the base labelled still)
+    mobile_teacher: str = setting("relabel", choices=MOBILE_TEACHERS)
     # whose skill definitions: "benchmark" or "habitat" (SKILL_DEFINITIONS; habitat: Navigate
     # succeeds and its labels stop where habitat-lab's NavToObjSuccess holds, Pick and Place
     # drive the base and start up to 2 m from their object, start_* then unused)
@@ -360,7 +365,8 @@ class SkillEnv(gym.Env):
             self._expert = {"navigate": lambda: NavigateExpert(self.option, habitat, share),
                             "pick": lambda: PickExpert(self.config.pick_teacher == "funnel"),
                             "place": PlaceExpert}[self.skill]() if not mobile \
-                else MobileExpert(self.option)
+                else MobileExpert(self.option, funnel=self.config.pick_teacher == "funnel",
+                                  settle=self.config.mobile_teacher == "settle")
             self._expert.reset(env)
         elif self._steps % 10 == 0:  # the learner may have left the expert's path
             if self.skill == "navigate" and not self._expert._final:

@@ -129,6 +129,36 @@ def test_the_oracle_refuses_the_scripted_actor_and_minigrid(argv, message, capsy
     assert message in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("argv, message", [
+    (["planner-eval", "--phrasings", "free"], "add --read-facts free"),
+    (["planner-eval", "--phrasings", "loose"], "allowed are"),
+    (["evaluate", "--method", "oracle", "--actor", "learned", "--translator-noise", "0.1"],
+     "the oracle's lookahead runs the expert translator"),
+    (["evaluate", "--method", "hardcoded", "--translator-noise", "1.5"],
+     "translator_noise=1.5 is not allowed"),
+    (["evaluate", "--method", "hardcoded", "--translator-phrasing", "poetry"],
+     "translator_phrasing='poetry' is not allowed; use one of ('vocabulary', 'free'"),
+    (["evaluate", "--method", "hardcoded", "--translator-phrasing", "free_caption"],
+     "add --read-facts free"),
+    (["evaluate", "--method", "oracle", "--actor", "learned", "--translator-phrasing", "free",
+      "--read-facts", "free"], "the oracle's lookahead runs the expert translator"),
+])
+def test_free_form_and_noisy_translator_flags_refuse_what_they_cannot_run(argv, message,
+                                                                         capsys):
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_translator_phrasing_help_names_every_set(capsys):
+    from when2ask_manip.mediator.translator import TRANSLATOR_PHRASINGS
+
+    with pytest.raises(SystemExit):
+        main(["evaluate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    help_text = text.split("--translator-phrasing TRANSLATOR_PHRASING how", 1)[1][:400]
+    assert all(name in help_text for name in TRANSLATOR_PHRASINGS)
+
+
 def test_render_scene(tmp_path):
     out = tmp_path / "scene.png"
     assert main(["render-scene", "--width", "320", "--height", "240", "--out", str(out)]) == 0

@@ -61,6 +61,35 @@ def test_fields_become_typed_flags_with_their_docs():
         parse(["--count", "many"])
 
 
+@dataclass(frozen=True)
+class Extended(Example):
+    """A config with its base's fields and one of its own."""
+
+    depth: int = 2  # its own field
+
+
+def test_an_inherited_field_keeps_its_docs_and_its_flag():
+    docs = _field_docs(Extended)
+    assert docs["count"] == "how many, with a doc that goes on below its line"
+    assert docs["depth"] == "its own field"
+    p = argparse.ArgumentParser()
+    add_config_args(p, Extended)
+    assert config_from_args(Extended, p.parse_args(["--count", "4", "--depth", "5"])) == \
+        Extended(count=4, depth=5)
+
+
+def test_the_asking_protocol_is_declared_once_for_every_task():
+    """Pick&Place's mediator config inherits eq. 1's penalty, the frames, the option status and
+    asks at termination from the task-independent one instead of declaring them again."""
+    from when2ask_manip.mediator.env import MediatorConfig
+    from when2ask_manip.mediator.task_env import TaskMediatorConfig
+
+    shared = set(TaskMediatorConfig.__annotations__)
+    assert shared == {"penalty", "frames", "option_status", "ask_on_termination"}
+    assert issubclass(MediatorConfig, TaskMediatorConfig)
+    assert not shared & set(MediatorConfig.__annotations__)
+
+
 def test_aliases_choices_and_a_subset():
     cfg, _ = parse(["--quiet", "--n", "2"], aliases={"--quiet": ("loud", False), "--n": "count"})
     assert cfg.loud is False and cfg.count == 2
@@ -81,7 +110,8 @@ def test_every_planner_field_is_a_flag_of_plan_and_the_old_spellings_still_work(
     args = plan.parse_args(["--facts", "[]", "--untuned", "--lenient", "--cache", "c.json",
                             "--timeout", "3"])
     cfg = config_from_args(PlannerConfig, args)
-    assert (cfg.tuned, cfg.strict, cfg.cache_path, cfg.timeout_s) == (False, False, "c.json", 3.0)
+    assert (cfg.tuned, cfg.read_facts, cfg.cache_path, cfg.timeout_s) == (False, "free", "c.json",
+                                                                          3.0)
 
 
 @dataclass(frozen=True)
@@ -154,6 +184,7 @@ class Checked:
 
     count: int = setting(2, low=1)  # at least one
     share: float = setting(0.5, low=0, high=1)  # a share
+    rate: float = setting(2.0, above=0)  # a rate, not 0
     kind: str = setting("a", choices=("a", "b"))  # one of two
     limit: int | None = None  # none, or an int
     sizes: tuple[int, ...] = (1, 2)  # not a scalar: only its annotation's origin is checked
@@ -168,6 +199,9 @@ class Checked:
     ({"count": True}, "count=True is not allowed; it must be an int"),
     ({"count": 1.5}, "count=1.5 is not allowed; it must be an int"),
     ({"share": 1.5}, "share=1.5 is not allowed; it must be a number in [0, 1]"),
+    ({"share": float("nan")}, "share=nan is not allowed; it must be a number in [0, 1]"),
+    ({"rate": 0.0}, "rate=0.0 is not allowed; it must be a number > 0"),
+    ({"rate": float("inf")}, "rate=inf is not allowed; it must be a number > 0"),
     ({"kind": "c"}, "kind='c' is not allowed; use one of ('a', 'b')"),
     ({"limit": "x"}, "limit='x' is not allowed; it must be an int"),
     ({"inner": 3}, "inner=3 is not allowed; it must be of type Inner"),
@@ -177,6 +211,18 @@ def test_check_fields_names_the_field_the_value_and_what_is_allowed(kwargs, mess
         Checked(**kwargs)
     assert str(err.value) == message
     assert Checked(count=1, share=1, limit=None) == Checked(count=1, share=1.0)  # ints are numbers
+
+
+def test_bounded_flags_refuse_what_the_config_refuses(capsys):
+    p = argparse.ArgumentParser()
+    add_config_args(p, Checked, exclude=("inner.size", "inner.rate"), check_bounds=True)
+    assert p.parse_args(["--rate", "0.5", "--count", "3"]).rate == 0.5
+    for argv, message in ((["--rate", "0"], "--rate: 0.0 is not allowed; it must be a number > 0"),
+                          (["--count", "0"], "--count: 0 is not a positive int"),
+                          (["--share", "nan"], "--share: nan is not allowed")):
+        with pytest.raises(SystemExit):
+            p.parse_args(argv)
+        assert message in capsys.readouterr().err
 
 
 def test_a_settings_choices_become_its_flags_choices(capsys):

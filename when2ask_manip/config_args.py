@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import ast
 import inspect
+import math
 import shlex
 import types
 import typing
@@ -22,7 +23,17 @@ _SCALARS = {"int": int, "float": float, "str": str}
 def _field_docs(cls: type) -> dict[str, str]:
     """Each field's `# comment`, used as its flag's help: the comment after the field on its
     line, with the comment lines below it; or, for a field with none on its line, the comment
-    lines just above it."""
+    lines just above it. Inherited fields keep their base class's docs."""
+    docs: dict[str, str] = {}
+    for base in reversed(cls.__mro__[1:]):
+        if is_dataclass(base):
+            docs.update(_field_docs(base))
+    docs.update(_own_field_docs(cls))
+    return docs
+
+
+def _own_field_docs(cls: type) -> dict[str, str]:
+    """_field_docs of the fields written in `cls`'s own source."""
     docs: dict[str, str] = {}
     last, block = None, []  # the last field with a trailing doc; comment lines since a field
     for raw in inspect.getsource(cls).splitlines():
@@ -68,20 +79,33 @@ def _converter(kind: str):
 
 
 def setting(default: Any, *, low: float | None = None, high: float | None = None,
-            choices: Sequence[Any] | None = None) -> Any:
+            above: float | None = None, choices: Sequence[Any] | None = None) -> Any:
     """A config field with what its values may be, checked by check_fields (and `choices`
-    offered by its flag): `low` / `high` bound a number (inclusive), `choices` lists the
-    allowed values."""
-    meta = {k: v for k, v in (("low", low), ("high", high), ("choices", choices))
-            if v is not None}
+    offered by its flag): `low` / `high` bound a number (inclusive), `above` from below
+    (exclusive: a rate or a size that must not be 0), `choices` lists the allowed values. A
+    bounded number must be finite."""
+    meta = {k: v for k, v in (("low", low), ("high", high), ("above", above),
+                              ("choices", choices)) if v is not None}
     return field(default=default, metadata=meta)
 
 
-def _bound_text(low: float | None, high: float | None) -> str:
-    """A setting()'s bounds in words: "in [0, 1]", ">= 1" or "<= 5"."""
-    if low is not None and high is not None:
-        return f"in [{low}, {high}]"
-    return f">= {low}" if low is not None else f"<= {high}"
+def _bound_text(meta: Mapping[str, Any]) -> str:
+    """A setting()'s bounds in words: "in [0, 1]", "in (0, 10]", ">= 1", "> 0" or "<= 5"."""
+    low, high, above = meta.get("low"), meta.get("high"), meta.get("above")
+    if (low is not None or above is not None) and high is not None:
+        return f"in [{low}, {high}]" if above is None else f"in ({above:g}, {high:g}]"
+    if low is not None or above is not None:
+        return f">= {low}" if above is None else f"> {above:g}"
+    return f"<= {high}"
+
+
+def _out_of_bounds(value: Any, meta: Mapping[str, Any]) -> bool:
+    """Whether a number breaks its setting()'s bounds (non-finite breaks any bound)."""
+    low, high, above = meta.get("low"), meta.get("high"), meta.get("above")
+    if low is None and high is None and above is None:
+        return False
+    return (not math.isfinite(value) or (low is not None and value < low)
+            or (above is not None and value <= above) or (high is not None and value > high))
 
 
 def check_fields(config: Any) -> None:
@@ -109,10 +133,9 @@ def check_fields(config: Any) -> None:
         if "choices" in meta and value not in meta["choices"]:
             raise ValueError(f"{f.name}={value!r} is not allowed; use one of "
                              f"{tuple(meta['choices'])}")
-        low, high = meta.get("low"), meta.get("high")
-        if (low is not None and value < low) or (high is not None and value > high):
+        if _out_of_bounds(value, meta):
             raise ValueError(f"{f.name}={value!r} is not allowed; it must be "
-                             f"{what.get(base, 'a value')} {_bound_text(low, high)}")
+                             f"{what.get(base, 'a value')} {_bound_text(meta)}")
 
 
 def nested_configs(cls: type) -> dict[str, type]:
@@ -180,23 +203,25 @@ def add_config_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup, c
     for flag, target in aliases.items():
         if not isinstance(target, str):
             name, value = target
+            spelled = name.replace("_", "-")
+            same = (f"--{'' if value else 'no-'}{spelled}" if isinstance(value, bool)
+                    else f"--{spelled} {value}")
             parser.add_argument(flag, dest=name, action="store_const", const=value,
-                                help=f"the same as --{'' if value else 'no-'}"
-                                     f"{name.replace('_', '-')}")
+                                help=f"the same as {same}")
 
 
-def _bounded(convert, low: float | None, high: float | None):
+def _bounded(convert, meta: Mapping[str, Any]):
     """`convert` that also refuses a value outside a setting()'s bounds, as the flag parses
     (the message argparse prints after the flag's name)."""
     def parse(text: str):
         value = convert(text)
-        if value is not None and ((low is not None and value < low)
-                                  or (high is not None and value > high)):
-            if low == 1 and high is None and isinstance(value, int):
+        if value is not None and _out_of_bounds(value, meta):
+            if meta.get("low") == 1 and not meta.keys() & {"high", "above"} \
+                    and isinstance(value, int):
                 raise argparse.ArgumentTypeError(f"{value} is not a positive int")
             what = "an int" if isinstance(value, int) else "a number"
             raise argparse.ArgumentTypeError(f"{value} is not allowed; it must be {what} "
-                                             f"{_bound_text(low, high)}")
+                                             f"{_bound_text(meta)}")
         return value
 
     parse.__name__ = getattr(convert, "__name__", "value")
@@ -213,8 +238,8 @@ def _add_flag(parser, flags: list[str], dest: str, kind: str, default: Any, doc:
                             default=default, help=doc)
     else:
         meta = meta or {}
-        if kind_type is None and ("low" in meta or "high" in meta):
-            kind_type = _bounded(_converter(kind), meta.get("low"), meta.get("high"))
+        if kind_type is None and meta.keys() & {"low", "high", "above"}:
+            kind_type = _bounded(_converter(kind), meta)
         parser.add_argument(*flags, dest=dest, type=kind_type or _converter(kind),
                             default=default, choices=choices, metavar=metavar,
                             help=f"{doc} (default: {default})")

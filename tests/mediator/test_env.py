@@ -193,3 +193,84 @@ def test_habitat_definitions_run_habitats_experts_and_facts():
         assert all(t["success"] for t in trace), trace
     finally:
         env.close()
+
+
+def _assert_a_saved_state_replays_the_facts(env):
+    state = env.core.get_state()
+    after = env.core.facts()
+    env.step(NOT_ASK)
+    env.core.set_state(state)
+    assert env.core.facts() == after
+
+
+def test_noisy_translator_drops_and_negates_seeded_and_once_a_step():
+    """MediatorConfig.translator_noise: the planner reads the noisy facts; the noise is drawn
+    once a step (the same facts for every reader of that step), from the episode's seed, and
+    a saved state replays it."""
+    from when2ask_manip.mediator.translator import noisy_facts, translate
+    from when2ask_manip.planner import vocabulary as V
+
+    rng = np.random.default_rng(0)
+    facts = [V.APPLE_VISIBLE, V.APPLE_IN_REACH, V.NOT_HOLDING, V.NEAR_TABLE]
+    assert noisy_facts(facts, 0.0, rng) == facts
+    drawn = [noisy_facts(facts, 1.0, rng) for _ in range(200)]
+    assert all(d in ([], [V.HOLDING]) for d in drawn)  # others dropped, holding dropped/negated
+    assert 60 < sum(d == [V.HOLDING] for d in drawn) < 140
+
+    def run(seed):
+        planner = ScriptedPlanner()
+        env = MediatorEnv(planner, MediatorConfig(depth_size=32, split="test",
+                                                  translator_noise=0.3))
+        try:
+            env.reset(seed=seed)
+            seen, changed = [], 0
+            for _ in range(30):
+                _, _, term, trunc, info = env.step(ASK)
+                assert info["facts"] == env.core.facts()  # one draw a step, whoever reads
+                clean = translate(env.core.env.privileged_state())
+                assert set(info["facts"]) - set(clean) <= {V.HOLDING, V.NOT_HOLDING}
+                changed += info["facts"] != clean
+                seen.append(info["facts"])
+                if term or trunc:
+                    break
+            _assert_a_saved_state_replays_the_facts(env)
+            return seen, [f for f, _ in planner.calls], changed
+        finally:
+            env.close()
+
+    first = run(3)
+    assert first[2] > 0  # p = 0.3 over 30 steps changes some fact
+    assert run(3) == first
+
+
+def test_paraphrasing_translator_reads_back_to_the_expert_facts():
+    """MediatorConfig.translator_phrasing: each step's facts are a free-form wording of the
+    expert translator's (the free reader gets them back exactly), the same facts read the
+    same within an episode and differ between episodes, and a saved state replays them."""
+    from when2ask_manip.mediator.translator import translate
+    from when2ask_manip.planner.free_facts import read_free_facts
+
+    def planner(facts, current):  # the ground truth, read as --read-facts free reads
+        return _Plan(correct_option(list(read_free_facts(facts).facts)))
+
+    def run(seed):
+        env = MediatorEnv(planner, MediatorConfig(
+            depth_size=32, split="test", translator_phrasing="free_caption"))
+        try:
+            env.reset(seed=seed)
+            wording: dict[tuple, list] = {}
+            for _ in range(40):
+                _, _, term, trunc, info = env.step(ASK)
+                clean = translate(env.core.env.privileged_state())
+                assert info["facts"] != clean
+                assert list(read_free_facts(info["facts"]).facts) == clean
+                assert wording.setdefault(tuple(clean), info["facts"]) == info["facts"]
+                if term or trunc:
+                    break
+            _assert_a_saved_state_replays_the_facts(env)
+            return wording
+        finally:
+            env.close()
+
+    first = run(3)
+    assert run(3) == first and run(4) != first

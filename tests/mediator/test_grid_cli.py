@@ -62,7 +62,7 @@ def test_ppo_trains_a_few_hundred_steps_and_the_policy_loads(tmp_path, planner):
     curves = json.loads((tmp_path / "run" / "curves.json").read_text())
     assert curves and {"success", "interactions"} <= set(curves[-1])
     policy = make_policy("when2ask", 0, tmp_path / "run" / "asking_policy.pt")
-    env = TaskMediatorEnv(task, planner, TaskMediatorConfig())
+    env = TaskMediatorEnv(task, planner, TaskMediatorConfig(option_status=True))
     report = evaluate_task(env, policy, episodes=2, progress=False)
     assert report["checkpoint"].endswith("asking_policy.pt")
     assert all(e["interactions"] >= 1 for e in report["episodes"])

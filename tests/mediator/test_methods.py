@@ -45,7 +45,7 @@ def test_every_method_builds_and_the_learned_ones_ship():
         assert learned["actor"] == "learned" and shipped_policy(method, "learned") != \
             shipped_policy(method, "scripted")
     # A regime with its own learned-actor policy ships it, trained in that regime.
-    for rules in ("network", "gated"):
+    for rules in ("network", "gated", "habitat"):
         own = shipped_policy("when2ask", "learned", rules)
         assert own.is_file() and own != shipped_policy("when2ask", "learned")
         assert json.loads(own.with_suffix(".json").read_text())["skill_rules"] == rules
@@ -53,8 +53,8 @@ def test_every_method_builds_and_the_learned_ones_ship():
         shipped_policy("when2ask", "learned", "gated")
     assert shipped_policy("never", "learned", "network") == shipped_policy("never", "learned")
     assert shipped_policy("when2ask", "scripted", "network") == shipped_policy("when2ask")
-    # a regime without its own policy (habitat, so far) runs the learned actor's default one
-    assert shipped_policy("when2ask", "learned", "habitat") == shipped_policy("when2ask", "learned")
+    assert shipped_policy("when2ask", "learned", "habitat") != \
+        shipped_policy("when2ask", "learned", "network")
     with pytest.raises(ValueError, match="skill_rules='paper' is not allowed"):
         shipped_policy("when2ask", "learned", "paper")
     with pytest.raises(ValueError, match="actor='oracle' is not allowed"):

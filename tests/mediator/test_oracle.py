@@ -51,17 +51,20 @@ def test_env_state_replays_the_same_steps_exactly():
         b.close()
 
 
-@pytest.mark.parametrize("actor", ["scripted", "learned"])
-def test_mediator_state_replays_the_same_steps_exactly(actor):
+@pytest.mark.parametrize(("actor", "b_was_reset"),
+                         [("scripted", True), ("scripted", False), ("learned", True)])
+def test_mediator_state_replays_the_same_steps_exactly(actor, b_was_reset):
     """MediatorCore.get_state after 60 Hard-coded steps, set_state on a second mediator env
-    (its own skills, mid another episode): the same 60 steps follow, observation for
-    observation (the skills' recurrent states and the experts' plans are part of it)."""
+    (its own skills, mid another episode, or never reset: the oracle restores onto such
+    cores): the same 60 steps follow, observation for observation (the skills' recurrent
+    states and the experts' plans are part of it)."""
     a = MediatorEnv(rule_planner, SMALL, skills=make_actor(actor))
     b = MediatorEnv(rule_planner, SMALL, skills=make_actor(actor))
     policy = HardCodedMediator()
     try:
         obs, info = a.reset(seed=3, options={"spec_index": 3})
-        b.reset(seed=8, options={"spec_index": 8})
+        if b_was_reset:
+            b.reset(seed=8, options={"spec_index": 8})
         for _ in range(60):
             obs, _, _, _, info = a.step(policy.act(obs, info))
         state = a.core.get_state()

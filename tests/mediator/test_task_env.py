@@ -38,6 +38,7 @@ class RulePlanner:
 
 def _env(room="simple-door-key", **kw):
     planner = RulePlanner()
+    kw = {"option_status": True, **kw}  # as TrainTaskConfig trains
     return TaskMediatorEnv(MiniGridTask(room), planner, TaskMediatorConfig(**kw)), planner
 
 

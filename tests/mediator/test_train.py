@@ -36,6 +36,12 @@ def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
     assert mediator.act(obs, {}) in (0, 1)
     assert isinstance(json.loads((tmp_path / "curves.json").read_text()), list)
     assert (tmp_path / "curves.png").is_file()
+    diag = json.loads((tmp_path / "diagnostics.json").read_text())
+    # one row a rollout (64 steps each), kept across the resume
+    assert [r["step"] for r in diag] == list(range(64, resumed["steps"] + 1, 64))
+    for r in diag:  # every free decision of the rollout is an ask or a keep, changed or not
+        free = sum(r[f"{a}_{w}_n"] for a in ("ask", "keep") for w in ("changed", "unchanged"))
+        assert free == round((1 - r["forced_share"]) * 64) > 0
 
 
 def test_never_baseline_trains_and_loads(tmp_path):

@@ -252,6 +252,31 @@ def test_habitat_mobile_expert_drives_then_manipulates(habitat_envs, skill):
     assert env._expert.driving is False  # it drove to the standing point, then used the arm
 
 
+@pytest.mark.parametrize("settle", [False, True])
+def test_habitat_mobile_teacher_settles_or_drives_back(settle):
+    """The base pushed 0.4 m off once the arm has started, apple not yet held: the relabelling
+    teacher drives back (a base label), the settling one goes on with the arm, base still."""
+    from when2ask_manip.skills.experts import MobileExpert
+
+    env = SkillEnv(SkillEnvConfig(skill="pick", depth_size=32, definitions="habitat"))
+    try:
+        obs, _ = env.reset(seed=1)
+        expert = MobileExpert(Option.PICK, funnel=True, settle=settle)
+        expert.reset(env.env)
+        for _ in range(400):
+            env.env.step(expert.act(env.env._last_obs, env.env))
+            if not expert.driving:
+                break
+        assert not expert.driving and not env.env.privileged_state().holding
+        pose = env.env.privileged_state().base_pose.copy()
+        env.env.sim.set_base_pose(pose + np.array([0.4, 0.0, 0.0]))
+        label = expert.act(env.env._last_obs, env.env)
+        assert expert.driving is not settle
+        assert (np.abs(label[:3]).max() > 0) is not settle  # base dims: forward, lateral, yaw
+    finally:
+        env.close()
+
+
 def test_habitat_navigate_stops_where_nav_to_obj_success_first_holds(habitat_envs):
     from when2ask_manip.skills.termination import (
         HABITAT_STOP_MARGIN,

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from when2ask_manip.options import Option
+from when2ask_manip.planner.free_phrasings import TEMPLATES, free_queries
 from when2ask_manip.planner.planner import Planner
 from when2ask_manip.planner.vocabulary import (
     EVAL_PHRASINGS,
@@ -20,14 +21,17 @@ from when2ask_manip.planner.vocabulary import (
 def eval_queries(phrasings: tuple[str, ...] = EVAL_PHRASINGS
                  ) -> list[tuple[list[str], Option, str]]:
     """(facts, right answer, phrasing) for every situation, in each phrasing and three fact
-    orders (as listed, reversed, rotated by one), duplicates removed."""
-    unknown = [p for p in phrasings if p not in PHRASINGS]
+    orders (as listed, reversed, rotated by one), duplicates removed; a free-form phrasing
+    (a key of free_phrasings.TEMPLATES) adds its own 320 lists."""
+    allowed = sorted((*PHRASINGS, *TEMPLATES))
+    unknown = [p for p in phrasings if p not in allowed]
     if unknown or not phrasings:
-        raise ValueError(f"phrasings {list(phrasings)!r}: allowed are {sorted(PHRASINGS)}, "
-                         "at least one")
+        raise ValueError(f"phrasings {list(phrasings)!r}: allowed are {allowed}, at least one")
     out, seen = [], set()
+    for phrasing in (p for p in phrasings if p in TEMPLATES):
+        out += [(facts, answer, phrasing) for facts, answer in free_queries(templates=phrasing)]
     for situation in consistent_situations():
-        for phrasing in phrasings:
+        for phrasing in (p for p in phrasings if p in PHRASINGS):
             facts = rephrase(situation.facts, phrasing)
             for order in (facts, facts[::-1], facts[1:] + facts[:1]):
                 if tuple(order) not in seen:
@@ -50,11 +54,23 @@ def evaluate_planner(planner: Planner, training_facts: set[tuple[str, ...]] | No
     correct, uncached, cached = [], [], []
     by_phrasing: dict[str, list[bool]] = {p: [] for p in phrasings}
     unseen: list[bool] = []
+    refused: list[list[str]] = []  # and as tuples, to skip them in the cached pass
+    refused_keys: set[tuple[str, ...]] = set()
     for facts, answer, phrasing in queries:
-        result = planner.plan(facts)
-        if result.cache_hit:
+        try:
+            result = planner.plan(facts)
+        except ValueError:  # the free-form reader refused a fact: wrong, never a guess
+            if phrasing not in TEMPLATES:
+                raise
+            refused.append(facts)
+            refused_keys.add(tuple(facts))
+            correct.append(False)
+            by_phrasing[phrasing].append(False)
+            continue
+        if result.cache_hit and phrasing not in TEMPLATES:
             raise RuntimeError("planner-eval needs an empty cache: give it a fresh cache file")
-        uncached.append(result.latency_s)
+        if not result.cache_hit:  # free-form lists that read alike share one prompt
+            uncached.append(result.latency_s)
         ok = result.option is answer
         correct.append(ok)
         by_phrasing[phrasing].append(ok)
@@ -62,11 +78,13 @@ def evaluate_planner(planner: Planner, training_facts: set[tuple[str, ...]] | No
             unseen.append(ok)
         confusion[answer.value][result.option.value] += 1
     for facts, _, _ in queries:
-        cached.append(planner.plan(facts).latency_s)
+        if tuple(facts) not in refused_keys:
+            cached.append(planner.plan(facts).latency_s)
     report = {
         "n": len(queries), "accuracy": float(np.mean(correct)),
         "accuracy_by_phrasing": {p: float(np.mean(v)) for p, v in by_phrasing.items()},
-        "confusion": confusion, "latency_uncached": _latency(uncached),
+        "confusion": confusion, "refused": len(refused), "refused_examples": refused[:5],
+        "read_facts": planner.config.read_facts, "latency_uncached": _latency(uncached),
         "latency_cached": _latency(cached), "model": planner.model_name,
         "template": planner.template.name, "choice": planner.config.choice,
         "scoring": planner.scoring, "mode": planner.mode,
@@ -95,6 +113,8 @@ def format_report(report: dict) -> str:
     if report.get("accuracy_unseen") is not None:
         lines.append(f"accuracy on {report['n_unseen']} queries unseen in fine-tuning: "
                      f"{report['accuracy_unseen']:.1%}")
+    if report.get("refused"):
+        lines.append(f"refused by the free-form reader (counted wrong): {report['refused']}")
     lines.append(f"mode: {report['mode']}; fallbacks (no option named, the default kept and "
                  f"counted as its answer): {report['fallbacks']} of {report['n']} uncached asks")
     corner = "truth / chosen"

@@ -9,9 +9,11 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 
+from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.options import TASK_ORDER, Option
 from when2ask_manip.paths import assets_dir
 from when2ask_manip.planner.cache import ResponseCache, cache_key
+from when2ask_manip.planner.free_facts import read_free_facts
 from when2ask_manip.planner.grammar import choice_grammar
 from when2ask_manip.planner.local_model import DTYPES
 from when2ask_manip.planner.option_tree import SCORINGS
@@ -27,6 +29,7 @@ from when2ask_manip.planner.vocabulary import validate_facts
 BACKENDS = ("transformers", "http")
 CHOICES = ("score", "generate")
 HTTP_SCORING = ("guided_choice", "grammar", "logprobs")
+FACT_READINGS = ("vocabulary", "free", "raw")
 ADAPTER_DIR = "planner/smollm2_lora_v3"  # under assets/: the shipped fine-tuned adapter
 OPTION_NAMES = [o.value for o in Option]
 log = logging.getLogger(__name__)
@@ -45,48 +48,45 @@ def shipped_adapter() -> str | None:
 class PlannerConfig:
     """How the planner reaches its LLM and decides."""
 
-    backend: str = "transformers"  # "transformers" (local) or "http" (OpenAI-compatible server)
+    backend: str = setting("transformers", choices=BACKENDS)  # "transformers" (local) or
+    # "http" (an OpenAI-compatible server)
     model: str | None = None  # local model folder / server model name; None = bundled SmolLM2
     tuned: bool = True  # with the bundled model: load the shipped LoRA adapter and its prompt
     adapter: str | None = None  # a LoRA adapter folder to apply instead of the shipped one
     template: str | None = None  # prompt file under assets/prompts/; None = the model's default
-    choice: str = "score"  # "score": likelihood over the options; "generate": parse free text
-    scoring: str = "branch"  # transformers + score: "branch" (constrained-decoding probability,
-    # read at the tokens where the options part ways) or "sequence" (full log-likelihood)
-    max_retries: int = 2  # re-asks after a reply that names no option, then the fallback
-    strict: bool = True  # reject facts outside the vocabulary (False: pass them through)
+    choice: str = setting("score", choices=CHOICES)  # "score": likelihood over the options;
+    # "generate": parse free text
+    scoring: str = setting("branch", choices=SCORINGS)  # transformers + score: "branch"
+    # (constrained-decoding probability, read at the tokens where the options part ways) or
+    # "sequence" (full log-likelihood)
+    max_retries: int = setting(2, low=0)  # re-asks after a reply that names no option, then
+    # the fallback
+    read_facts: str = setting("vocabulary", choices=FACT_READINGS)  # "vocabulary": refuse
+    # facts outside its phrasings; "free": map free-form facts (negations, paraphrases) onto
+    # it, drop off-task ones, refuse what it cannot read (free_facts.py); "raw": pass the
+    # facts to the LLM as written
     cache_path: str | None = None  # JSON file shared by processes; None = in memory only
     log_prompts: bool = False  # log (and return) the exact prompt of every query
     base_url: str | None = None  # http: server URL; default $WHEN2ASK_LLM_URL
     api_key: str | None = None  # http: bearer token; default $WHEN2ASK_LLM_API_KEY
-    timeout_s: float = 30.0  # http: per-request timeout
-    http_retries: int = 2  # http: retries after a transport error or HTTP 5xx
-    http_scoring: str = "guided_choice"  # http + score: vLLM's guided_choice, "grammar"
-    # (llama.cpp's GBNF grammar field) or "logprobs" (/v1/completions echo log-probabilities)
-    dtype: str = "bfloat16"  # transformers: weight dtype
-    threads: int | None = None  # transformers: torch threads (None = torch's default)
+    timeout_s: float = setting(30.0, low=1e-3, high=1e6)  # http: per-request timeout
+    http_retries: int = setting(2, low=0)  # http: retries after a transport error or HTTP 5xx
+    http_scoring: str = setting("guided_choice", choices=HTTP_SCORING)  # http + score: vLLM's
+    # guided_choice, "grammar" (llama.cpp's GBNF grammar field) or "logprobs"
+    # (/v1/completions echo log-probabilities)
+    dtype: str = setting("bfloat16", choices=DTYPES)  # transformers: weight dtype
+    threads: int | None = setting(None, low=1)  # transformers: torch threads (None = torch's
+    # default)
 
     def __post_init__(self) -> None:
-        if self.backend not in BACKENDS:
-            raise ValueError(f"backend={self.backend!r}; allowed: {BACKENDS}")
-        if self.choice not in CHOICES:
-            raise ValueError(f"choice={self.choice!r}; allowed: {CHOICES}")
-        if self.scoring not in SCORINGS:
-            raise ValueError(f"scoring={self.scoring!r}; allowed: {SCORINGS}")
-        if self.http_scoring not in HTTP_SCORING:
-            raise ValueError(f"http_scoring={self.http_scoring!r}; allowed: {HTTP_SCORING}")
-        for name in ("max_retries", "http_retries"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise ValueError(f"{name}={value!r}; it must be an int >= 0")
-        if self.threads is not None and (isinstance(self.threads, bool) or
-                                         not isinstance(self.threads, int) or self.threads < 1):
-            raise ValueError(f"threads={self.threads!r}; it must be an int >= 1 or None")
-        if isinstance(self.timeout_s, bool) or not isinstance(self.timeout_s, (int, float)) or \
-                not 0 < self.timeout_s < float("inf"):
-            raise ValueError(f"timeout_s={self.timeout_s!r}; it must be a finite number > 0")
-        if self.dtype not in DTYPES:
-            raise ValueError(f"dtype={self.dtype!r}; allowed: {DTYPES}")
+        check_fields(self)
+
+
+def read_planner_facts(facts: list[str], reading: str) -> list[str]:
+    """The facts the LLM is shown, read as `reading` says (PlannerConfig.read_facts)."""
+    if reading == "free":
+        return list(read_free_facts(facts).facts)
+    return validate_facts(facts, strict=reading == "vocabulary")
 
 
 @dataclass(frozen=True)
@@ -170,7 +170,7 @@ class Planner:
         max_retries times; then the current option is kept (Navigate(table) before any) and
         the result says fallback=True."""
         start = time.perf_counter()
-        facts = validate_facts(facts, strict=self.config.strict)
+        facts = read_planner_facts(facts, self.config.read_facts)
         with self._lock:
             self.interactions += 1
         messages = self.template.messages(facts)

@@ -147,16 +147,22 @@ def consistent_situations() -> list[Situation]:
     return out
 
 
-def validate_facts(facts: list[str], strict: bool = True) -> list[str]:
-    """Checks facts against the vocabulary (any phrasing); strict mode rejects unknown ones."""
+def check_fact_list(facts: object) -> None:
+    """A ValueError unless `facts` is a list (or tuple) of strings, whatever the task."""
     if not isinstance(facts, (list, tuple)) or not all(isinstance(f, str) for f in facts):
         raise ValueError(f"facts must be a list of strings, got {facts!r}")
+
+
+def validate_facts(facts: list[str], strict: bool = True) -> list[str]:
+    """Checks facts against the vocabulary (any phrasing); strict mode rejects unknown ones."""
+    check_fact_list(facts)
     known = {p for table in PHRASINGS.values() for p in table.values()}
     known |= {p for options in AUGMENT_PHRASINGS.values() for p in options}
     unknown = [f for f in facts if f not in known]
     if unknown and strict:
         raise ValueError(f"unknown fact(s) {unknown}; the vocabulary is {list(FACTS)} "
-                         "(pass strict=False / --lenient to send them anyway)")
+                         "(--read-facts free / --lenient reads free-form facts, "
+                         "--read-facts raw sends them as written)")
     return list(facts)
 
 
