@@ -23,6 +23,7 @@ from when2ask_manip.mediator.translator import (
     translate,
 )
 from when2ask_manip.options import Option
+from when2ask_manip.planner.vocabulary import FACTS
 from when2ask_manip.skills.base import Skill
 from when2ask_manip.skills.chain import episode_end
 from when2ask_manip.skills.executor import OptionExecutor, Segment
@@ -73,6 +74,8 @@ class MediatorConfig(TaskMediatorConfig):
     # how the translator words the facts: "vocabulary" (its own phrasings) or a free-form set
     # of free_phrasings.TEMPLATES (mediator/translator.py: paraphrased_facts; after the noise)
     translator_phrasing: str = setting("vocabulary", choices=TRANSLATOR_PHRASINGS)
+    fact_input: bool = False  # add obs["facts"]: the translator's facts now and at the last
+    # ask, each a multi-hot over the vocabulary (FACTS), so the policy sees what changed
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -131,6 +134,7 @@ class MediatorCore:
             else (self.env.episode_spec.index, self._episodes, 1)
         self._noise_rng = np.random.default_rng([NOISE_STREAM, *self._episode_key])
         self._noisy: tuple[int, list[str]] | None = None
+        self._asked_facts = np.zeros(len(FACTS), np.float32)  # no ask yet: no facts read
         return self.observation(), self._info(info, asked=False, plan=None, done_test=False)
 
     def get_state(self) -> dict:
@@ -144,7 +148,7 @@ class MediatorCore:
                 "done_now": self._done_now, "done": self._done,
                 "trace": copy.deepcopy(self.trace), "ask_hist": copy.deepcopy(self.ask_hist.counts),
                 "noise": (copy.deepcopy(self._noise_rng.bit_generator.state), self._noisy),
-                "episode_key": self._episode_key}
+                "episode_key": self._episode_key, "asked_facts": self._asked_facts.copy()}
 
     def set_state(self, state: dict) -> tuple[dict[str, np.ndarray], list[str]]:
         """Restores get_state's dict; returns the mediator observation and the facts."""
@@ -156,6 +160,7 @@ class MediatorCore:
         self.ask_hist.counts = copy.deepcopy(state["ask_hist"])
         rng_state, self._noisy = state["noise"]
         self._episode_key = state["episode_key"]
+        self._asked_facts = state["asked_facts"].copy()
         # A fresh generator: the oracle restores onto cores that have never been reset.
         self._noise_rng = np.random.default_rng()
         self._noise_rng.bit_generator.state = copy.deepcopy(rng_state)
@@ -166,16 +171,26 @@ class MediatorCore:
         """The translator's description of the current state (what the planner reads); with
         translator_noise, one noisy draw per step, whoever asks; with translator_phrasing,
         worded from a free-form set (the same facts read the same within an episode)."""
+        facts = self._vocabulary_facts()
+        if self.config.translator_phrasing != "vocabulary":
+            facts = paraphrased_facts(facts, self.config.translator_phrasing,
+                                      self._episode_key)
+        return facts
+
+    def _vocabulary_facts(self) -> list[str]:
+        """The translator's facts in its own vocabulary, after the noise, before any
+        paraphrase (what obs["facts"] encodes)."""
         facts = translate(self.env.privileged_state(), self.config.skill_definitions)
         if self.config.translator_noise:
             if self._noisy is None or self._noisy[0] != self.steps:
                 self._noisy = (self.steps, noisy_facts(facts, self.config.translator_noise,
                                                        self._noise_rng))
             facts = list(self._noisy[1])
-        if self.config.translator_phrasing != "vocabulary":
-            facts = paraphrased_facts(facts, self.config.translator_phrasing,
-                                      self._episode_key)
         return facts
+
+    def _fact_vector(self) -> np.ndarray:
+        present = set(self._vocabulary_facts())
+        return np.array([f in present for f in FACTS], np.float32)  # (len(FACTS),)
 
     def must_ask(self) -> bool:
         """Whether this step asks whatever the policy says: no option runs yet, or (with
@@ -200,6 +215,8 @@ class MediatorCore:
                               goal_distance(self.option, self.env.privileged_state()), asked)
         if asked:
             self.interactions += 1
+            if self.config.fact_input:
+                self._asked_facts = self._fact_vector()
             if planned is self.option:  # eq. 1: the answer repeats the running option
                 seg.reward -= self.config.penalty
         if starts_option(planned, self.option, self._done_now):
@@ -259,6 +276,8 @@ class MediatorCore:
             limit = self.executor.skills[self.option].time_limit if self.option else 1
             obs["status"] = np.array([float(self._done_now),
                                       min(1.0, self.executor.option_steps / limit)], np.float32)
+        if self.config.fact_input:  # (2 * len(FACTS),): the facts now, then at the last ask
+            obs["facts"] = np.concatenate([self._fact_vector(), self._asked_facts])
         return obs
 
     def close(self) -> None:
@@ -308,6 +327,8 @@ def observation_space(config: MediatorConfig) -> spaces.Dict:
     }
     if c.option_status:  # (termination test passed, option steps / time limit)
         keys["status"] = spaces.Box(0.0, 1.0, (2,), np.float32)
+    if c.fact_input:  # (the facts now, the facts at the last ask), multi-hot over FACTS
+        keys["facts"] = spaces.Box(0.0, 1.0, (2 * len(FACTS),), np.float32)
     return spaces.Dict(keys)
 
 

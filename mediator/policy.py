@@ -25,9 +25,10 @@ class AskingFeatures(BaseFeaturesExtractor):
         )
         with torch.no_grad():
             flat = self.cnn(torch.zeros(1, frames, size, size)).shape[1]
-        # The vector inputs, in this order: sensors, option one-hot, and (if the env gives it)
-        # the option's status; a status column appended last keeps older weights' layout.
-        self.vector_keys = [k for k in ("sensors", "option", "status")
+        # The vector inputs, in this order: sensors, option one-hot, and (if the env gives
+        # them) the option's status and the facts; columns appended last keep older weights'
+        # layout.
+        self.vector_keys = [k for k in ("sensors", "option", "status", "facts")
                             if k in observation_space.spaces]
         n_vector = sum(observation_space[k].shape[0] for k in self.vector_keys)
         self.vector = nn.Sequential(nn.Linear(n_vector, sensor_dim), nn.ReLU())

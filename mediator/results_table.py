@@ -210,3 +210,53 @@ def ends_table(reports: dict[str, dict]) -> str:
     lines += [f"| {end} | " + " | ".join(str(c[end]) for c in counts.values()) + " |"
               for end in ends]
     return "\n".join(lines)
+
+
+# Keys a report's parts may differ in: the seed range, its episodes and the counts summed.
+_PART_KEYS = ("seed", "episodes", "summary", "planner", "oracle", "parts")
+
+
+def merge_reports(parts: list[dict]) -> dict:
+    """One report from evaluations of the same method and settings over consecutive episode
+    ranges (`evaluate --seed 100 --episodes 150` extends a 100-episode run to 250): the
+    episodes in seed order, the summary recomputed, the planner's and oracle's counts summed.
+    A ValueError names the key the parts disagree on, or the episodes missing or run twice."""
+    if not parts:
+        raise ValueError("no reports to merge")
+    first = parts[0]
+    for k, part in enumerate(parts[1:], start=1):
+        for key in sorted(set(first) | set(part)):
+            same = first.get(key) == part.get(key)
+            if key in ("planner", "oracle") and isinstance(first.get(key), dict):
+                same = _settings(first[key]) == _settings(part.get(key) or {})
+            if key not in _PART_KEYS[:3] and not same:
+                raise ValueError(f"report {k} differs from report 0 in {key!r}: "
+                                 f"{part.get(key)!r} against {first.get(key)!r}; only runs "
+                                 "of the same method and settings merge")
+    episodes = sorted((e for p in parts for e in p["episodes"]), key=lambda e: e["seed"])
+    seeds = [e["seed"] for e in episodes]
+    twice = sorted({s for s in seeds if seeds.count(s) > 1})
+    if twice:
+        raise ValueError(f"episode seeds {twice[:5]} are in more than one report")
+    expected = list(range(seeds[0], seeds[0] + len(seeds)))
+    if seeds != expected:
+        gaps = sorted(set(expected) - set(seeds))
+        raise ValueError(f"episode seeds {gaps[:5]} are missing: the parts must cover one "
+                         f"range of seeds ({seeds[0]}..{seeds[-1]})")
+    from when2ask_manip.mediator.evaluate import summarize_episodes
+
+    merged = {**first, "seed": seeds[0], "episodes": episodes,
+              "summary": summarize_episodes(episodes),
+              "parts": [{"seed": p["seed"], "episodes": len(p["episodes"])} for p in parts]}
+    for key in ("planner", "oracle"):
+        if key in first:
+            merged[key] = {f: (sum(p[key][f] for p in parts)
+                               if isinstance(v, (int, float)) and f != "check_every" else v)
+                           for f, v in first[key].items()}
+    return merged
+
+
+def _settings(counts: dict) -> dict:
+    """The fields of a planner or oracle record that name settings, not counts."""
+    return {f: v for f, v in counts.items()
+            if not isinstance(v, (int, float)) or f == "check_every"}

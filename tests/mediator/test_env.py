@@ -195,6 +195,50 @@ def test_habitat_definitions_run_habitats_experts_and_facts():
         env.close()
 
 
+def test_fact_input_encodes_the_facts_now_and_at_the_last_ask():
+    """obs["facts"]: the translator's facts as a multi-hot over FACTS, then those it said at
+    the last ask (zeros before any); a saved state restores both halves."""
+    from when2ask_manip.planner.vocabulary import FACTS
+
+    env = MediatorEnv(ScriptedPlanner(), MediatorConfig(depth_size=32, split="test",
+                                                        fact_input=True))
+    try:
+        obs, info = env.reset(seed=4, options={"spec_index": 4})
+        assert env.observation_space.contains(obs) and obs["facts"].shape == (2 * len(FACTS),)
+        assert obs["facts"][len(FACTS):].sum() == 0  # no ask yet
+
+        def multi_hot(facts):
+            return [float(f in facts) for f in FACTS]
+
+        policy = HardCodedMediator()
+        asked_facts = None
+        changed = 0
+        terminated = truncated = False
+        while not (terminated or truncated) and changed < 3:
+            before = env.core.facts()
+            action = policy.act(obs, info)
+            obs, _, terminated, truncated, info = env.step(action)
+            if info["asked"]:
+                asked_facts = multi_hot(before)  # what the planner read at this ask
+            assert obs["facts"][:len(FACTS)].tolist() == multi_hot(info["facts"])
+            assert obs["facts"][len(FACTS):].tolist() == asked_facts
+            changed += bool(info["asked"]) and info["option_steps"] == 1
+        assert changed >= 2  # several asks seen, each with its own facts
+        state = env.core.get_state()
+        saved = obs["facts"].copy()
+        for _ in range(5):
+            env.step(ASK)
+        restored, _ = env.core.set_state(state)
+        assert restored["facts"].tolist() == saved.tolist()
+    finally:
+        env.close()
+
+
+def test_fact_input_off_adds_no_key():
+    space = MediatorEnv(ScriptedPlanner(), MediatorConfig(depth_size=32)).observation_space
+    assert "facts" not in space.spaces
+
+
 def _assert_a_saved_state_replays_the_facts(env):
     state = env.core.get_state()
     after = env.core.facts()
