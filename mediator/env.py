@@ -62,6 +62,8 @@ class MediatorConfig(TaskMediatorConfig):
     render_size: int = 0  # side of the rendered depth the skills read (0: depth_size); the
     # asking policy's frames are block-averaged from it
     split: str = setting("train", choices=tuple(SPLIT_SIZES))  # episode specs
+    spec_pool: int = setting(0, low=0)  # unseeded resets draw from the split's first N
+    # specs (0: all; PickPlaceConfig.spec_pool)
     max_episode_steps: int = setting(1500, low=1)  # PickPlaceEnv horizon
     mode: str = setting("ask", choices=MODES)  # "ask": {keep, ask the planner}; "options":
     # pick the option, no LLM (Never)
@@ -79,6 +81,10 @@ class MediatorConfig(TaskMediatorConfig):
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if self.spec_pool > SPLIT_SIZES[self.split]:
+            raise ValueError(f"spec_pool={self.spec_pool!r} is not allowed for split "
+                             f"{self.split!r}; use 0 (all) or at most "
+                             f"{SPLIT_SIZES[self.split]}")
         r = self.render_size
         if r < 0 or r % self.depth_size:
             raise ValueError(f"render_size={r!r} is not allowed; use 0 (render at depth_size) "
@@ -103,7 +109,7 @@ class MediatorCore:
     def __init__(self, config: MediatorConfig, skills: dict[Option, Skill],
                  on_step=None) -> None:
         self.config = c = config
-        self.env = PickPlaceEnv(split=c.split, depth_size=c.render,
+        self.env = PickPlaceEnv(split=c.split, depth_size=c.render, spec_pool=c.spec_pool,
                                 max_episode_steps=c.max_episode_steps)
         self.executor = OptionExecutor(self.env, skills, on_step, keep_frames=c.frames)
         self._pending: Segment | None = None

@@ -15,6 +15,7 @@ from when2ask_manip.config_args import check_fields, config_from_dict, setting
 from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.env import MediatorConfig
 from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE, LEARNED, RUN_FILES
+from when2ask_manip.mediator.validation import TRAIN_SPEC_POOL, HeldOutValidation
 from when2ask_manip.paths import git_sha
 from when2ask_manip.skills.names import (
     ACTORS,
@@ -25,7 +26,8 @@ from when2ask_manip.skills.names import (
 
 # TrainMediatorConfig's fields that no flag sets: the run's own choices (the training specs,
 # the MDP's mode, which its method decides).
-DERIVED = ("mediator.split", "mediator.mode", "mediator.skill_definitions")
+DERIVED = ("mediator.split", "mediator.mode", "mediator.skill_definitions",
+           "mediator.spec_pool")
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,10 @@ class TrainMediatorConfig:
     skill_rules: str = setting(EXPERIMENT_SKILL_RULE, choices=tuple(SKILL_RULES))
     init_from: str = ""  # start from this policy's weights (asking_policy.pt or a PPO .zip);
     # inputs it lacks (e.g. the option status) start with zero weight
+    val_every: int = setting(0, low=0)  # steps between held-out evaluations of the argmax
+    # policy (0: none); with them, training draws from the first 900 training specs and the
+    # last 100 are the validation episodes' (mediator/validation.py)
+    val_episodes: int = setting(50, low=1)  # episodes per held-out evaluation
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -69,21 +75,23 @@ class TrainMediatorConfig:
         object.__setattr__(self, "mediator", replace(
             self.mediator, mode="options" if never else "ask",
             ask_on_termination=self.mediator.ask_on_termination and not never,
-            skill_definitions=skill_rule_definitions(self.skill_rules)))
+            skill_definitions=skill_rule_definitions(self.skill_rules),
+            spec_pool=TRAIN_SPEC_POOL if self.val_every else 0))
 
 
-def make_training_env(config: TrainMediatorConfig):
-    """The rollout engine on the training specs, one planner in this process."""
+def make_training_env(config: TrainMediatorConfig, planner=None, mediator=None):
+    """The rollout engine on the training specs (or on `mediator`, the validation's), with
+    `planner` or a new one in this process (none for Never)."""
     from when2ask_manip.mediator.vec_env import VecMediatorEnv
     from when2ask_manip.planner import Planner, PlannerConfig
 
     never = config.method == "never"
-    planner = None if never else Planner(PlannerConfig(threads=config.engine.torch_threads))
-    mediator = config.mediator
+    if planner is None and not never:
+        planner = Planner(PlannerConfig(threads=config.engine.torch_threads))
     nav_gate, pick_gate = skill_rule_gates(config.skill_rules)
     # SB3 reseeds it with PPO's seed (episode k of env training: reset seed seed + k).
-    return VecMediatorEnv(None if never else planner.plan, mediator, actor=config.actor,
-                          engine=config.engine, seed=config.seed,
+    return VecMediatorEnv(None if never else planner.plan, mediator or config.mediator,
+                          actor=config.actor, engine=config.engine, seed=config.seed,
                           plan_many=None if never else planner.plan_many,
                           nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
 
@@ -98,6 +106,12 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     _write_json(out / "run_config.json", asdict(config))
     venv = make_training_env(config)
+    validate = None
+    if config.val_every:  # an engine of its own, sharing the training env's planner
+        planner = getattr(venv.planner, "__self__", None)  # the bound Planner.plan's owner
+        validate = HeldOutValidation(
+            lambda mediator: make_training_env(config, planner, mediator), config.mediator,
+            config.val_episodes)
 
     def new_model():
         model = PPO("MultiInputPolicy", venv, n_steps=config.n_steps,
@@ -112,7 +126,7 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
     model, meta = ppo_loop(venv, new_model, out, config.total_steps, config.checkpoint_every,
                            config.resume, ("stage1", "stage2", "stage3", "interactions"),
                            lambda m: export_policy(m, config, out), f"train {config.method}",
-                           config.mediator.ask_on_termination)
+                           config.mediator.ask_on_termination, validate, config.val_every)
     meta = {"config": asdict(config), **meta}
     _write_json(out / "training.json", meta)
     return meta
@@ -125,14 +139,16 @@ DIAGNOSTICS_LOGGED = ("explained_variance", "forced_share", "ask_rate_free",
 
 def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int,
              resume: bool, measures: tuple[str, ...], export, desc: str,
-             ask_on_termination: bool = False) -> tuple:
+             ask_on_termination: bool = False, validate=None, val_every: int = 0) -> tuple:
     """PPO on `venv` to `total_steps`: from out/last.zip if `resume` and it exists, else
     new_model(); atomic checkpoints (last.zip, curves.json, diagnostics.json, progress.json
     and export(model), the self-describing policy) every `checkpoint_every` steps, between
     rollouts; curves.png. `measures`: the info keys averaged per rollout over its finished
     episodes; diagnostics.json: per rollout, the critic's fit and the advantages of the asks
-    (ask_diagnostics.py; `ask_on_termination` says which decisions were forced). Returns
-    (model, {steps, updates, wall_time_s, git_sha})."""
+    (ask_diagnostics.py; `ask_on_termination` says which decisions were forced);
+    validation.json: `validate(model)` (held-out episodes, mediator/validation.py) before the
+    first update, every `val_every` steps and at the end. Returns (model, {steps, updates,
+    wall_time_s, git_sha, validation})."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -144,6 +160,9 @@ def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int
         resume and curves_path.is_file()) else []
     diagnostics: list[dict] = json.loads(diag_path.read_text()) if (
         resume and diag_path.is_file()) else []
+    val_path = out / "validation.json"
+    validation: list[dict] = json.loads(val_path.read_text()) if (
+        resume and val_path.is_file()) else []
     # Training wall time of the segments before this one (written with every checkpoint).
     progress_path = out / "progress.json"
     wall_before = float(json.loads(progress_path.read_text())["wall_s"]) if (
@@ -159,18 +178,34 @@ def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int
             self.next_save = model.num_timesteps + checkpoint_every
             self.bar = tqdm(desc=desc, unit="ep")
             self.diag = AskDiagnostics(venv.num_envs, ask_on_termination)
+            self.train_episodes = sum(c["episodes"] for c in curves)
+            self.next_val = validation[-1]["step"] + val_every if validation else 0
 
         def _on_step(self) -> bool:
             self.diag.on_step(self.locals["infos"], self.locals["dones"])
             for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
                 if done:
                     self.episodes.append({k: float(info.get(k, 0)) for k in measures})
+                    self.train_episodes += 1
                     self.bar.update()
             if self.num_timesteps % 256 < len(self.locals["dones"]):
                 self.bar.set_postfix(steps=self.num_timesteps, refresh=False)
             return True
 
+        def validate(self) -> None:
+            """One held-out evaluation of the policy as it is now, kept and written."""
+            row = {"step": int(model.num_timesteps), "train_episodes": self.train_episodes,
+                   **validate(model)}
+            validation.append(row)
+            _write_json(val_path, validation)
+            for k in ("stage3", "interactions"):
+                self.logger.record(f"validation/{k}", row[k])
+
         def _on_rollout_start(self) -> None:
+            if validate is not None and self.num_timesteps >= self.next_val:
+                self.validate()
+                while self.next_val <= self.num_timesteps:
+                    self.next_val += val_every
             # Only here, after the last rollout's update: a checkpoint taken inside a rollout
             # counts steps that no update used, and a resume from it would skip them.
             if self.num_timesteps >= self.next_save:
@@ -208,14 +243,20 @@ def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int
     remaining = max(0, total_steps - model.num_timesteps)
     try:
         model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=False)
+        if validate is not None and (not validation or
+                                     validation[-1]["step"] < model.num_timesteps):
+            callback.validate()
         callback._save()
     finally:
         callback.bar.close()
         venv.close()
+        if validate is not None:
+            validate.close()
     sha = export(model)
-    plot_curves(curves, out / "curves.png", measures=measures)
+    plot_curves(curves, out / "curves.png", measures=measures, validation=validation)
     return model, {"steps": int(model.num_timesteps), "updates": int(model._n_updates),
-                   "wall_time_s": wall_before + time.perf_counter() - start, "git_sha": sha}
+                   "wall_time_s": wall_before + time.perf_counter() - start, "git_sha": sha,
+                   "validation": validation}
 
 
 def init_weights(policy, source: str | Path) -> None:
@@ -310,10 +351,12 @@ def smoothed_curves(curves: list[dict], window: int = 50,
 
 
 def plot_curves(curves: list[dict], path: Path, window: int = 50, title: str = "",
-                measures: tuple[str, ...] = STAGE_MEASURES) -> None:
+                measures: tuple[str, ...] = STAGE_MEASURES,
+                validation: list[dict] | None = None) -> None:
     """Stage1/2/3 success and interactions per episode against training episodes (the
     paper's Fig. 4), each a running mean over the last `window` episodes. The stage lines
-    differ in style as well as colour: where two stages coincide both stay visible."""
+    differ in style as well as colour: where two stages coincide both stay visible. With
+    `validation` rows, the held-out argmax policy's Stage3 and interactions as markers."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -329,6 +372,14 @@ def plot_curves(curves: list[dict], path: Path, window: int = 50, title: str = "
             ylim=(0, 1.05))
     ax1.legend()
     ax2.plot(sm["episodes"], sm["interactions"], color="tab:red")
+    if validation:
+        x = [v["train_episodes"] for v in validation]
+        ax1.plot(x, [v["stage3"] for v in validation], "o-", color="black", markersize=4,
+                 linewidth=1, label=f"Stage3, held-out argmax ({validation[0]['episodes']})")
+        ax1.legend()
+        ax2.plot(x, [v["interactions"] for v in validation], "o-", color="black",
+                 markersize=4, linewidth=1, label="held-out argmax")
+        ax2.legend()
     ax2.set(xlabel="training episodes", ylabel="interactions / episode")
     if title:
         fig.suptitle(title, fontsize=9)

@@ -60,6 +60,20 @@ def test_reset_seed_controls_spec_and_start_pose(physics_env):
     assert not np.allclose(poses[0][1], poses[2][1])
 
 
+def test_spec_pool_keeps_drawn_specs_to_the_first_n_and_names_no_other():
+    env = PickPlaceEnv(split="train", use_depth=False, spec_pool=3)
+    try:
+        drawn = set()
+        for seed in range(30):
+            env.reset(seed=seed)
+            drawn.add(env.episode_spec.index)
+        assert drawn == {0, 1, 2}
+        env.reset(seed=0, options={"spec_index": 950})  # a named spec is still allowed
+        assert env.episode_spec.index == 950
+    finally:
+        env.close()
+
+
 def test_observation_in_space_and_sensor_layout(small_env):
     obs, _ = small_env.reset(seed=0)
     assert small_env.observation_space.contains(obs)
@@ -123,6 +137,8 @@ def test_depth_matches_distance_to_a_wall(small_env):
     ({"depth_size": 64.0}, "depth_size=64.0"),
     ({"split": "val"}, "split='val'"),
     ({"split": "train", "spec_index": 1000}, "spec_index=1000"),
+    ({"split": "test", "spec_pool": 101}, "spec_pool=101"),
+    ({"spec_pool": -1}, "spec_pool=-1"),
     ({"render_mode": "human"}, "render_mode='human'"),
     ({"physics_timestep": 0.003}, "physics_timestep=0.003"),
     ({"colour": "red"}, "colour"),

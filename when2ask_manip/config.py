@@ -26,6 +26,8 @@ class PickPlaceConfig:
     # episode spec split: "train" (1,000 specs) or "test" (100 held out)
     split: str = setting("train", choices=SPLITS)
     spec_index: int | None = None  # fixed spec; None draws one per reset from the reset seed
+    spec_pool: int = setting(0, low=0)  # a drawn spec is one of the split's first N (0: any);
+    # training holds the rest out for validation (mediator/validation.py)
     grasp_assist: bool = True  # attach the apple when the closed fingers hold it (magic grasp)
     # None or "rgb_array" (third-person RGB with visual meshes)
     render_mode: str | None = setting(None, choices=RENDER_MODES)
@@ -54,6 +56,9 @@ class PickPlaceConfig:
         if self.spec_index is not None and not 0 <= self.spec_index < n:
             raise ValueError(f"spec_index={self.spec_index!r} is not allowed for split "
                              f"{self.split!r}; use None or an int in [0, {n - 1}]")
+        if self.spec_pool > n:
+            raise ValueError(f"spec_pool={self.spec_pool!r} is not allowed for split "
+                             f"{self.split!r}; use 0 (any spec) or at most {n}")
         substeps = 1.0 / (self.control_hz * self.physics_timestep)
         if abs(substeps - round(substeps)) > 1e-6:
             raise ValueError(f"physics_timestep={self.physics_timestep!r} does not divide the "

@@ -90,7 +90,7 @@ class PickPlaceEnv(gym.Env):
             raise ValueError(f"unknown reset option(s) {unknown}; allowed: ['spec_index']")
         index = options.get("spec_index", self.config.spec_index)
         if index is None:
-            index = int(self.np_random.integers(len(self.specs)))
+            index = int(self.np_random.integers(self.config.spec_pool or len(self.specs)))
         elif isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not (
                 0 <= index < len(self.specs)):
             raise ValueError(f"spec_index={index!r} is not allowed for split "

@@ -28,7 +28,8 @@ def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
     assert 192 <= resumed["steps"] < 128 + 192  # continued, not restarted
     payload = torch.load(tmp_path / "asking_policy.pt", weights_only=True)
     assert payload["kind"] == "when2ask_asking_policy" and payload["step"] == resumed["steps"]
-    assert mediator_sizes(payload) == {"depth_size": 32, "render_size": 0, "option_status": False}
+    assert mediator_sizes(payload) == {"depth_size": 32, "render_size": 0, "option_status": False,
+                                       "fact_input": False}
     assert json.loads((tmp_path / "run_config.json").read_text())["total_steps"] == 192
     mediator = WhenToAskMediator(tmp_path / "asking_policy.pt")
     obs = {"depth": np.zeros((5, 32, 32), np.float32), "sensors": np.zeros(120, np.float32),
@@ -58,6 +59,31 @@ def test_never_baseline_trains_and_loads(tmp_path):
 
     with pytest.raises(ValueError, match="not a Never option policy"):
         NeverMediator(shipped_policy("when2ask"))
+
+
+def test_held_out_validation_runs_the_argmax_policy_on_specs_training_never_draws(tmp_path):
+    """val_every: the argmax policy on the held-out training specs before the first update,
+    every val_every steps and at the end, in validation.json, training.json and curves.png;
+    training then draws only from the other specs."""
+    from dataclasses import replace
+
+    from when2ask_manip.mediator.validation import TRAIN_SPEC_POOL, validation_schedule
+
+    config = TrainMediatorConfig(total_steps=128, engine=ONE_ENV, n_steps=64, batch_size=32,
+                                 mediator=replace(SMALL, max_episode_steps=150),
+                                 skill_rules="gated", out_dir=str(tmp_path), val_every=64,
+                                 val_episodes=2)
+    assert config.mediator.spec_pool == TRAIN_SPEC_POOL == 900
+    assert TrainMediatorConfig().mediator.spec_pool == 0  # without validation: every spec
+    meta = train_mediator(config)
+    rows = json.loads((tmp_path / "validation.json").read_text())
+    assert [r["step"] for r in rows] == [0, 64, 128] and meta["validation"] == rows
+    for r in rows:
+        assert r["episodes"] == 2 and 0.0 <= r["stage3"] <= r["stage1"] <= 1.0
+        assert r["interactions"] >= 1  # the forced first ask at least
+    assert [o["spec_index"] for _, o in validation_schedule(102)][:2] == [900, 901]
+    assert validation_schedule(102)[100][1]["spec_index"] == 900  # cycles over the 100
+    assert (tmp_path / "curves.png").is_file()
 
 
 def test_smoothed_curves_average_the_last_episodes():
