@@ -154,3 +154,25 @@ def test_every_rule_baseline_reaches_every_consumer_from_its_one_registry_line()
         policy = make_policy(name, seed=3)
         assert isinstance(policy, AskingPolicy) and policy.name == name
         assert type(factory(3)) is type(policy)
+
+
+def test_the_onchange_in_pick_probe_loads_as_a_user_policy_and_asks_only_inside_pick(
+        monkeypatch):
+    from pathlib import Path
+
+    from when2ask_manip.mediator.baselines import ASK, NOT_ASK
+    from when2ask_manip.mediator.methods import user_policy
+
+    monkeypatch.chdir(Path(__file__).parents[2] / "scripts")
+    probe = user_policy("rule_probes:onchange_in_pick")
+    probe.reset(0)
+
+    def act(facts, option, done=False):
+        return probe.act({}, {"facts": facts, "option": option, "option_done": done})
+
+    assert act(["a"], None) == ASK  # no option yet
+    assert act(["b"], "Navigate(table)") == NOT_ASK  # the facts changed outside Pick
+    assert act(["b"], "Navigate(table)", done=True) == ASK  # its termination test passed
+    assert act(["b"], "Pick(apple)") == NOT_ASK  # the same facts as at the last ask
+    assert act(["b", "robot is holding the apple"], "Pick(apple)") == ASK
+    assert act(["c"], "Navigate(sink)") == NOT_ASK
