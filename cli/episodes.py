@@ -127,8 +127,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         env.close()
         if log is not None:
             log.close()
-    if meta and args.deterministic:
-        report["method"] += " (argmax)"
+    if meta:  # a trained policy: which of its two readings ran
+        report["method"] += " (argmax)" if args.deterministic else " (sampled)"
     if args.policy is not None:
         report["policy"] = args.policy
     report["actor"] = args.actor
@@ -375,9 +375,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="write episodes and summary here")
     ev.add_argument("--checkpoint", type=Path, default=None,
                     help="when2ask / never: policy checkpoint (default: the shipped one)")
-    ev.add_argument("--deterministic", action="store_true",
-                    help="when2ask, never, --policy .zip: most likely action instead of a "
-                         "seeded sample")
+    ev.add_argument("--deterministic", action=argparse.BooleanOptionalAction, default=True,
+                    help="when2ask, never, --policy .zip: the most likely action, as the "
+                         "authors evaluate their mediator (default); --no-deterministic "
+                         "(or --sampled): a seeded sample, as in training")
+    ev.add_argument("--sampled", dest="deterministic", action="store_false",
+                    help="the same as --no-deterministic")
     ev.add_argument("--actor", default="scripted", choices=ACTORS,
                     help="skills: scripted experts or the shipped learned checkpoints")
     add_skill_rules_arg(ev, default=EXPERIMENT_SKILL_RULE)

@@ -162,7 +162,8 @@ def _handoff_video(out: Path, reports: dict, config: DemoConfig, planner) -> dic
     chosen = pick_handoff_failure(reports["hardcoded"]["episodes"],
                                   reports["when2ask"]["episodes"])
     h = chosen or reports["hardcoded"]["episodes"][0]
-    when2ask = WhenToAskMediator(shipped_policy("when2ask", config.actor, config.skill_rules))
+    when2ask = WhenToAskMediator(shipped_policy("when2ask", config.actor, config.skill_rules),
+                                 deterministic=True)  # as the table ran it: the argmax
     nav_gate, pick_gate = skill_rule_gates(config.skill_rules)
     definitions = skill_rule_definitions(config.skill_rules)
     env = MediatorEnv(planner.plan, MediatorConfig(split="test", ask_on_termination=True,

@@ -50,7 +50,9 @@ def run_table1(config: Table1Config, log=print) -> str:
                     reports.append(json.loads(path.read_text()))
                     continue
                 checkpoint = run / "asking_policy.pt" if method == "when2ask" else None
-                policy = make_policy(method, seed, checkpoint)
+                # sampled, as Table 1's records were made (the MiniGrid issue moves it to
+                # the argmax with the sampled beside it)
+                policy = make_policy(method, seed, checkpoint, deterministic=False)
                 env = TaskMediatorEnv(task, planner, replace(
                     train.mediator, ask_on_termination=method in ASK_ON_TERMINATION))
                 report = evaluate_task(env, policy, config.episodes, seed, progress=False)

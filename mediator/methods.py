@@ -71,11 +71,11 @@ def shipped_policy(method: str, actor: str = "scripted", skill_rules: str | None
 
 
 def make_policy(method: str, seed: int = 0, checkpoint: str | Path | None = None,
-                deterministic: bool = False, actor: str = "scripted",
+                deterministic: bool = True, actor: str = "scripted",
                 skill_rules: str | None = None) -> AskingPolicy:
     """The asking policy of a built-in method; the learned ones load `checkpoint` (default:
-    the file shipped for `actor`'s skills in `skill_rules`) and sample their actions unless
-    `deterministic`."""
+    the file shipped for `actor`'s skills in `skill_rules`) and take their most likely
+    action, as the authors evaluate their mediator (deterministic=False: a seeded sample)."""
     from when2ask_manip.mediator.checkpoint import NeverMediator, WhenToAskMediator
 
     check_method(method)
@@ -90,7 +90,7 @@ def make_policy(method: str, seed: int = 0, checkpoint: str | Path | None = None
     return cls(path, deterministic)
 
 
-def user_policy(spec: str, deterministic: bool = False) -> AskingPolicy:
+def user_policy(spec: str, deterministic: bool = True) -> AskingPolicy:
     """A user's asking policy: `package.module:factory` (factory() returns an AskingPolicy) or
     the path of a stable-baselines3 `.zip` trained on the mediator env (ask/keep actions)."""
     from when2ask_manip.mediator.baselines import AskingPolicy

@@ -46,7 +46,8 @@ def main() -> None:
     planner = Planner(PlannerConfig())
     left = HardCodedMediator()
     right = WhenToAskMediator(args.checkpoint or shipped_policy("when2ask", args.actor,
-                                                                args.skill_rules))
+                                                                args.skill_rules),
+                              deterministic=True)  # its most likely action, as evaluate
     definitions = skill_rule_definitions(args.skill_rules)
     mediator = MediatorConfig(split="test", ask_on_termination=True,
                               skill_definitions=definitions, **mediator_sizes(right.meta))

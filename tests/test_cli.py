@@ -226,3 +226,15 @@ def test_table_names_the_bad_file(tmp_path, capsys, content, message):
     assert main(["table", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(path) in err[0] and message in err[0], err
+
+
+def test_evaluate_judges_learned_policies_by_their_most_likely_action_by_default():
+    from when2ask_manip.cli.main import build_parser
+
+    def parsed(*flags):
+        return build_parser().parse_args(["evaluate", "--method", "when2ask", *flags])
+
+    assert parsed().deterministic is True  # the authors' evaluation: the argmax
+    assert parsed("--sampled").deterministic is False
+    assert parsed("--no-deterministic").deterministic is False
+    assert parsed("--sampled", "--deterministic").deterministic is True  # the last one wins
