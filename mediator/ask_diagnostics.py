@@ -25,12 +25,14 @@ class AskDiagnostics:
     """Fed every vector step's infos and dones (in the order PPO collects them), then the
     rollout buffer at the rollout's end. A decision is *forced* where the mediator asks
     whatever the policy says (no option runs; with ask_on_termination, the running option's
-    test passed on the last step): PPO still credits the action it sampled there, so those
-    steps carry no signal. A decision's facts have *changed* where they differ from the facts
-    at that env's last ask (what OnChange asks on)."""
+    test passed on the last step) or keeps whatever it says (keep_unless_changed, the facts
+    unchanged): PPO still credits the action it sampled there, so those steps carry no
+    signal. A decision's facts have *changed* where they differ from the facts at that env's
+    last ask (what OnChange asks on)."""
 
-    def __init__(self, n_envs: int, ask_on_termination: bool) -> None:
-        self.aot = ask_on_termination
+    def __init__(self, n_envs: int, ask_on_termination: bool,
+                 keep_unless_changed: bool = False) -> None:
+        self.aot, self.keep = ask_on_termination, keep_unless_changed
         self._forced = np.ones(n_envs, dtype=bool)  # the next decision is forced
         self._facts: list[list[str] | None] = [None] * n_envs  # what the next decision sees
         self._asked: list[list[str] | None] = [None] * n_envs  # the facts at the last ask
@@ -51,7 +53,8 @@ class AskDiagnostics:
                 self._forced[e], self._facts[e], self._asked[e] = True, None, None
             else:
                 self._forced[e] = info.get("option") is None or (
-                    self.aot and bool(info.get("option_done")))
+                    self.aot and bool(info.get("option_done"))) or (
+                    self.keep and not info.get("facts_changed", True))  # a forced keep
                 self._facts[e] = facts
 
     def summary(self, actions: np.ndarray, advantages: np.ndarray, values: np.ndarray,

@@ -76,6 +76,9 @@ class MediatorConfig(TaskMediatorConfig):
     # how the translator words the facts: "vocabulary" (its own phrasings) or a free-form set
     # of free_phrasings.TEMPLATES (mediator/translator.py: paraphrased_facts; after the noise)
     translator_phrasing: str = setting("vocabulary", choices=TRANSLATOR_PHRASINGS)
+    keep_unless_changed: bool = False  # the policy's ask counts only on a step whose facts
+    # differ from the step before's (elsewhere the option is kept whatever it says: an ask
+    # with unchanged facts can only repeat the running option), so it decides once per change
     fact_input: bool = False  # add obs["facts"]: the translator's facts now and at the last
     # ask, each a multi-hot over the vocabulary (FACTS), so the policy sees what changed
 
@@ -141,6 +144,7 @@ class MediatorCore:
         self._noise_rng = np.random.default_rng([NOISE_STREAM, *self._episode_key])
         self._noisy: tuple[int, list[str]] | None = None
         self._asked_facts = np.zeros(len(FACTS), np.float32)  # no ask yet: no facts read
+        self._last_facts: frozenset[str] | None = None  # the facts the last step showed
         return self.observation(), self._info(info, asked=False, plan=None, done_test=False)
 
     def get_state(self) -> dict:
@@ -154,7 +158,8 @@ class MediatorCore:
                 "done_now": self._done_now, "done": self._done,
                 "trace": copy.deepcopy(self.trace), "ask_hist": copy.deepcopy(self.ask_hist.counts),
                 "noise": (copy.deepcopy(self._noise_rng.bit_generator.state), self._noisy),
-                "episode_key": self._episode_key, "asked_facts": self._asked_facts.copy()}
+                "episode_key": self._episode_key, "asked_facts": self._asked_facts.copy(),
+                "last_facts": self._last_facts}
 
     def set_state(self, state: dict) -> tuple[dict[str, np.ndarray], list[str]]:
         """Restores get_state's dict; returns the mediator observation and the facts."""
@@ -167,6 +172,7 @@ class MediatorCore:
         rng_state, self._noisy = state["noise"]
         self._episode_key = state["episode_key"]
         self._asked_facts = state["asked_facts"].copy()
+        self._last_facts = state["last_facts"]
         # A fresh generator: the oracle restores onto cores that have never been reset.
         self._noise_rng = np.random.default_rng()
         self._noise_rng.bit_generator.state = copy.deepcopy(rng_state)
@@ -197,11 +203,6 @@ class MediatorCore:
     def _fact_vector(self) -> np.ndarray:
         present = set(self._vocabulary_facts())
         return np.array([f in present for f in FACTS], np.float32)  # (len(FACTS),)
-
-    def must_ask(self) -> bool:
-        """Whether this step asks whatever the policy says: no option runs yet, or (with
-        ask_on_termination) the running option's termination test passed on the last step."""
-        return self.option is None or (self.config.ask_on_termination and self._done_now)
 
     def actor_obs(self) -> dict[str, np.ndarray]:
         """The latest PickPlaceEnv observation (what a skill policy reads)."""
@@ -300,10 +301,24 @@ class MediatorCore:
     def _info(self, info: dict, asked: bool, plan: dict | None, done_test: bool) -> dict:
         keys = ("stage1", "stage2", "stage3", "stage", "sim_error", "option_timeout")
         out = {k: info[k] for k in keys if k in info}
+        facts = self.facts()
+        changed = self._last_facts is None or frozenset(facts) != self._last_facts
+        self._last_facts = frozenset(facts)
         out.update(interactions=self.interactions, asked=asked, option_done=done_test,
                    option=None if self.option is None else self.option.value,
-                   option_steps=self.executor.option_steps, plan=plan, facts=self.facts())
+                   option_steps=self.executor.option_steps, plan=plan, facts=facts,
+                   facts_changed=changed)
         return out
+
+
+def asks(config: MediatorConfig, action: int, info: dict) -> bool:
+    """Whether a mediator step asks, given the policy's action and the last step's info: it
+    must where no option runs, or (ask_on_termination) the running option's test passed;
+    else on the policy's ASK, which keep_unless_changed counts only where the facts changed."""
+    if info.get("option") is None or (config.ask_on_termination and info.get("option_done")):
+        return True
+    return action == ASK and (not config.keep_unless_changed or
+                              bool(info.get("facts_changed", True)))
 
 
 def starts_option(planned: Option | None, running: Option | None, done: bool) -> bool:
@@ -391,14 +406,16 @@ class MediatorEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self.last_plan_cost = None
-        return self.core.reset(seed=seed, options=options)
+        obs, info = self.core.reset(seed=seed, options=options)
+        self._last_info = info  # what the next step's ask decision reads
+        return obs, info
 
     def step(self, action: int):
         check_action(self.config.mode, action)
         if self.config.mode == "options":
             asked, planned, plan = False, OPTIONS[int(action)], None
         else:
-            asked = bool(action == ASK) or self.core.must_ask()
+            asked = asks(self.config, action, self._last_info)
             planned = plan = None
             self.last_plan_cost = None
             if asked:
@@ -406,9 +423,9 @@ class MediatorEnv(gym.Env):
                 planned = result.option
                 plan, self.last_plan_cost = split_plan_record(result)
         ended = self.core.decide(asked, planned, plan)
-        if ended is not None:
-            return ended
-        return self.core.act()
+        out = ended if ended is not None else self.core.act()
+        self._last_info = out[4]
+        return out
 
     def close(self) -> None:
         self.core.close()

@@ -14,7 +14,6 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.engine_lanes import EngineLanes
 from when2ask_manip.mediator.env import (
-    ASK,
     OPTIONS,
     MediatorConfig,
     PlanFn,
@@ -24,6 +23,7 @@ from when2ask_manip.mediator.env import (
     split_plan_record,
     starts_option,
 )
+from when2ask_manip.mediator.env import asks as asks_now
 from when2ask_manip.mediator.slot import MediatorSlot, Reset
 from when2ask_manip.options import Option
 from when2ask_manip.skills.actor import ACTORS, load_learned_policies
@@ -219,8 +219,7 @@ class VecMediatorEnv(EngineLanes, VecEnv):
             t = self._tracks[k]
             if mode == "options":
                 decisions[k] = (False, OPTIONS[a], None)
-            elif a == ASK or t.option is None or (  # no option yet, or (ask_on_termination)
-                    self.config.ask_on_termination and t.info.get("option_done")):  # it ended
+            elif asks_now(self.config, a, t.info):  # the policy's ask, or a forced one
                 asks.append(k)
             else:
                 decisions[k] = (False, None, None)

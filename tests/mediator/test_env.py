@@ -234,6 +234,29 @@ def test_fact_input_encodes_the_facts_now_and_at_the_last_ask():
         env.close()
 
 
+def test_keep_unless_changed_counts_an_ask_only_where_the_facts_changed():
+    """Always under keep_unless_changed asks only where it must or where the last step's facts
+    differ from the step before's; those asks are the ones that can change the option."""
+    env = MediatorEnv(ScriptedPlanner(), MediatorConfig(depth_size=32, split="test",
+                                                        keep_unless_changed=True))
+    try:
+        obs, info = env.reset(seed=5, options={"spec_index": 5})
+        assert info["facts_changed"]  # the first step's facts are new
+        policy = AlwaysMediator()
+        terminated = truncated = False
+        steps = asks = 0
+        while not (terminated or truncated):
+            free = info["option"] is not None and not info["option_done"]
+            changed = info["facts_changed"]
+            obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
+            steps += 1
+            asks += info["asked"]
+            assert info["asked"] == (not free or changed)
+        assert info["stage3"] and asks < steps / 5  # Always, but only on changes
+    finally:
+        env.close()
+
+
 def test_fact_input_off_adds_no_key():
     space = MediatorEnv(ScriptedPlanner(), MediatorConfig(depth_size=32)).observation_space
     assert "facts" not in space.spaces

@@ -25,12 +25,17 @@ def _same_info(a: dict, b: dict) -> bool:
     return all(a.get(k) == b.get(k) for k in keys)
 
 
-def test_scripted_episode_is_step_for_step_mediator_envs():
-    """Env 0 of the engine (2 envs in 2 workers) against MediatorEnv, same seed and actions."""
+@pytest.mark.parametrize("keep_unless_changed", [False, True])
+def test_scripted_episode_is_step_for_step_mediator_envs(keep_unless_changed):
+    """Env 0 of the engine (2 envs in 2 workers) against MediatorEnv, same seed and actions
+    (with keep_unless_changed, both ignore the same asks)."""
+    from dataclasses import replace
+
+    config = replace(SMALL, keep_unless_changed=keep_unless_changed)
     rng = np.random.default_rng(0)
     actions = rng.random(200) < 0.3  # asks at random: switches, penalties, Reset Arm
-    single = MediatorEnv(rule_planner, SMALL)
-    venv = VecMediatorEnv(rule_planner, SMALL, engine=EngineConfig(num_envs=2, workers=2),
+    single = MediatorEnv(rule_planner, config)
+    venv = VecMediatorEnv(rule_planner, config, engine=EngineConfig(num_envs=2, workers=2),
                           seed=11)
     try:
         obs_a, _ = single.reset(seed=11)
