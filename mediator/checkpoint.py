@@ -173,3 +173,37 @@ class NeverMediator(WhenToAskMediator):
         super().__init__(path, deterministic)
         if self.meta.get("n_actions", 2) != 4:
             raise ValueError(f"{path} is an asking policy, not a Never option policy")
+
+
+def init_weights(policy, source: str | Path) -> None:
+    """Copies a trained policy's weights into `policy` (a fresh SB3 actor-critic): tensors of
+    the same shape as they are; a 2-D weight with more input columns here (inputs appended
+    after the source's, as AskingFeatures appends the option status) gets the source's columns
+    and zeros for the new ones, so the start behaves as the source policy does."""
+    source = Path(source)
+    if not source.is_file():
+        raise ValueError(f"init_from={str(source)!r}: no such file; give an asking_policy.pt "
+                         "or a stable-baselines3 PPO .zip")
+    if source.suffix == ".zip":
+        from stable_baselines3 import PPO
+
+        src = PPO.load(str(source), device="cpu").policy.state_dict()
+    else:
+        src = load_asking_policy(source)[0].state_dict()
+    dst = policy.state_dict()
+    for key, value in dst.items():
+        old = src.get(key)
+        if old is None:
+            raise ValueError(f"init_from={str(source)!r} has no {key!r}; it is not a policy "
+                             "of this architecture")
+        if old.shape == value.shape:
+            dst[key] = old.to(value.dtype)
+        elif old.dim() == 2 and value.dim() == 2 and old.shape[0] == value.shape[0] and \
+                old.shape[1] < value.shape[1]:
+            widened = torch.zeros_like(value)
+            widened[:, :old.shape[1]] = old
+            dst[key] = widened
+        else:
+            raise ValueError(f"init_from={str(source)!r}: {key} has shape {tuple(old.shape)}, "
+                             f"this policy {tuple(value.shape)}")
+    policy.load_state_dict(dst)

@@ -24,6 +24,17 @@ from when2ask_manip.skills.names import (
     skill_rule_gates,
 )
 
+ENT_SCHEDULES = ("constant", "linear")
+
+
+def entropy_schedule(ent_coef: float, schedule: str, total_steps: int):
+    """step -> the entropy coefficient of the update after `step` steps; None for a constant
+    one, which PPO keeps as it was built (ENT_SCHEDULES; the config checks the name)."""
+    if schedule == "constant":
+        return None
+    return lambda step: ent_coef * max(0.0, 1.0 - step / total_steps)
+
+
 # TrainMediatorConfig's fields that no flag sets: the run's own choices (the training specs,
 # the MDP's mode, which its method decides).
 DERIVED = ("mediator.split", "mediator.mode", "mediator.skill_definitions",
@@ -48,6 +59,9 @@ class TrainMediatorConfig:
     n_epochs: int = 4  # PPO passes per rollout (SB3's 10: updates were 80 % of a learned run)
     lr: float = 3e-4  # Adam learning rate
     ent_coef: float = 0.01  # entropy bonus
+    # constant: ent_coef throughout; linear: from ent_coef to 0 at total_steps, so that the
+    # policy may sharpen towards the deterministic one that is evaluated (issue 37's lever)
+    ent_schedule: str = setting("constant", choices=ENT_SCHEDULES)
     out_dir: str = "runs/mediator"  # checkpoints, TensorBoard logs, curves
     checkpoint_every: int = 4096  # steps between atomic checkpoints
     resume: bool = False  # continue from out_dir/last.zip
@@ -120,6 +134,8 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
                     policy_kwargs=POLICY_KWARGS, tensorboard_log=str(out / "tb"),
                     device="cpu", verbose=0)
         if config.init_from:
+            from when2ask_manip.mediator.checkpoint import init_weights
+
             init_weights(model.policy, config.init_from)
         return model
 
@@ -127,7 +143,9 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
                            config.resume, ("stage1", "stage2", "stage3", "interactions"),
                            lambda m: export_policy(m, config, out), f"train {config.method}",
                            config.mediator.ask_on_termination, validate, config.val_every,
-                           config.mediator.keep_unless_changed)
+                           config.mediator.keep_unless_changed,
+                           entropy_schedule(config.ent_coef, config.ent_schedule,
+                                            config.total_steps))
     meta = {"config": asdict(config), **meta}
     _write_json(out / "training.json", meta)
     return meta
@@ -141,7 +159,7 @@ DIAGNOSTICS_LOGGED = ("explained_variance", "forced_share", "ask_rate_free",
 def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int,
              resume: bool, measures: tuple[str, ...], export, desc: str,
              ask_on_termination: bool = False, validate=None, val_every: int = 0,
-             keep_unless_changed: bool = False) -> tuple:
+             keep_unless_changed: bool = False, ent_coef_at=None) -> tuple:
     """PPO on `venv` to `total_steps`: from out/last.zip if `resume` and it exists, else
     new_model(); atomic checkpoints (last.zip, curves.json, diagnostics.json, progress.json
     and export(model), the self-describing policy) every `checkpoint_every` steps, between
@@ -150,8 +168,9 @@ def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int
     (ask_diagnostics.py; `ask_on_termination` and `keep_unless_changed` say which decisions
     were forced);
     validation.json: `validate(model)` (held-out episodes, mediator/validation.py) before the
-    first update, every `val_every` steps and at the end. Returns (model, {steps, updates,
-    wall_time_s, git_sha, validation})."""
+    first update, every `val_every` steps and at the end; `ent_coef_at(step)`, if given,
+    sets each update's entropy coefficient (TensorBoard: train/ent_coef_now). Returns
+    (model, {steps, updates, wall_time_s, git_sha, validation})."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -217,6 +236,9 @@ def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int
                     self.next_save += checkpoint_every
 
         def _on_rollout_end(self) -> None:
+            if ent_coef_at is not None:  # SB3 reads model.ent_coef in the update that follows
+                self.model.ent_coef = float(ent_coef_at(self.num_timesteps))
+                self.logger.record("train/ent_coef_now", self.model.ent_coef)
             buf = self.model.rollout_buffer  # its advantages are computed by now
             row = self.diag.summary(buf.actions, buf.advantages, buf.values, buf.returns)
             diagnostics.append({"step": int(self.num_timesteps), **row})
@@ -260,44 +282,6 @@ def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int
     return model, {"steps": int(model.num_timesteps), "updates": int(model._n_updates),
                    "wall_time_s": wall_before + time.perf_counter() - start, "git_sha": sha,
                    "validation": validation}
-
-
-def init_weights(policy, source: str | Path) -> None:
-    """Copies a trained policy's weights into `policy` (a fresh SB3 actor-critic): tensors of
-    the same shape as they are; a 2-D weight with more input columns here (inputs appended
-    after the source's, as AskingFeatures appends the option status) gets the source's columns
-    and zeros for the new ones, so the start behaves as the source policy does."""
-    import torch
-
-    source = Path(source)
-    if not source.is_file():
-        raise ValueError(f"init_from={str(source)!r}: no such file; give an asking_policy.pt "
-                         "or a stable-baselines3 PPO .zip")
-    if source.suffix == ".zip":
-        from stable_baselines3 import PPO
-
-        src = PPO.load(str(source), device="cpu").policy.state_dict()
-    else:
-        from when2ask_manip.mediator.checkpoint import load_asking_policy
-
-        src = load_asking_policy(source)[0].state_dict()
-    dst = policy.state_dict()
-    for key, value in dst.items():
-        old = src.get(key)
-        if old is None:
-            raise ValueError(f"init_from={str(source)!r} has no {key!r}; it is not a policy "
-                             "of this architecture")
-        if old.shape == value.shape:
-            dst[key] = old.to(value.dtype)
-        elif old.dim() == 2 and value.dim() == 2 and old.shape[0] == value.shape[0] and \
-                old.shape[1] < value.shape[1]:
-            widened = torch.zeros_like(value)
-            widened[:, :old.shape[1]] = old
-            dst[key] = widened
-        else:
-            raise ValueError(f"init_from={str(source)!r}: {key} has shape {tuple(old.shape)}, "
-                             f"this policy {tuple(value.shape)}")
-    policy.load_state_dict(dst)
 
 
 def export_policy(model, config: TrainMediatorConfig, out: Path) -> str:

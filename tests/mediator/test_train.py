@@ -45,6 +45,24 @@ def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
         assert free == round((1 - r["forced_share"]) * 64) > 0
 
 
+def test_linear_entropy_schedule_anneals_each_update_to_zero_at_the_end(tmp_path):
+    from stable_baselines3 import PPO
+
+    from when2ask_manip.mediator.train import entropy_schedule
+
+    assert entropy_schedule(0.01, "constant", 100) is None  # PPO keeps its own
+    at = entropy_schedule(0.02, "linear", 100)
+    assert [at(s) for s in (0, 50, 100, 150)] == pytest.approx([0.02, 0.01, 0.0, 0.0])
+    config = TrainMediatorConfig(total_steps=128, engine=ONE_ENV, n_steps=64, batch_size=32,
+                                 mediator=SMALL, out_dir=str(tmp_path), ent_coef=0.02,
+                                 ent_schedule="linear")
+    train_mediator(config)
+    # the last update (after 128 of 128 steps) ran without the bonus; saved with the model
+    assert PPO.load(tmp_path / "last.zip", device="cpu").ent_coef == 0.0
+    with pytest.raises(ValueError, match="ent_schedule='cosine'"):
+        TrainMediatorConfig(ent_schedule="cosine")
+
+
 def test_never_baseline_trains_and_loads(tmp_path):
     from when2ask_manip.mediator.checkpoint import NeverMediator
 
@@ -135,10 +153,13 @@ def test_init_weights_widens_the_vector_layer_and_keeps_the_source_behaviour(tmp
     import gymnasium as gym
     from stable_baselines3.common.policies import MultiInputActorCriticPolicy
 
-    from when2ask_manip.mediator.checkpoint import load_asking_policy, save_asking_policy
+    from when2ask_manip.mediator.checkpoint import (
+        init_weights,
+        load_asking_policy,
+        save_asking_policy,
+    )
     from when2ask_manip.mediator.env import MediatorConfig, observation_space
     from when2ask_manip.mediator.policy import POLICY_KWARGS
-    from when2ask_manip.mediator.train import init_weights
 
     def fresh(status: bool):
         space = observation_space(MediatorConfig(depth_size=32, option_status=status))
