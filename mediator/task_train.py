@@ -8,6 +8,7 @@ from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.config_args import check_fields, setting
+from when2ask_manip.mediator.ppo import PPOConfig, entropy_schedule, make_ppo
 from when2ask_manip.mediator.task_env import MediatorTask, TaskMediatorConfig, TaskMediatorEnv
 from when2ask_manip.mediator.train import ppo_loop
 
@@ -26,11 +27,7 @@ class TrainTaskConfig:
                                                       ask_on_termination=True)
     total_steps: int = setting(50_000, low=1)  # mediator steps
     num_envs: int = setting(8, low=1)  # envs stepped together (in this process)
-    n_steps: int = setting(128, low=1)  # rollout length per env
-    batch_size: int = setting(256, low=1)  # PPO minibatch
-    n_epochs: int = setting(4, low=1)  # PPO passes per rollout
-    lr: float = 3e-4  # Adam learning rate
-    ent_coef: float = 0.01  # entropy bonus
+    ppo: PPOConfig = PPOConfig()  # PPO's settings (rollout, minibatch, lr, entropy, gamma)
     out_dir: str = "runs/minigrid"  # checkpoints, TensorBoard logs, curves
     checkpoint_every: int = setting(8192, low=1)  # steps between atomic checkpoints
     resume: bool = False  # continue from out_dir/last.zip
@@ -54,7 +51,6 @@ def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) ->
     """Trains (or resumes) the asking policy on `task` with `planner`; writes last.zip,
     asking_policy.pt, curves.json and curves.png under out_dir."""
     import torch
-    from stable_baselines3 import PPO
 
     from when2ask_manip.mediator.checkpoint import save_asking_policy
     from when2ask_manip.mediator.grid_policy import GRID_POLICY_KWARGS
@@ -68,11 +64,7 @@ def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) ->
     venv.seed(config.seed)
 
     def new_model():
-        return PPO("MultiInputPolicy", venv, n_steps=config.n_steps,
-                   batch_size=config.batch_size, n_epochs=config.n_epochs,
-                   learning_rate=config.lr, ent_coef=config.ent_coef, seed=config.seed,
-                   policy_kwargs=GRID_POLICY_KWARGS, tensorboard_log=str(out / "tb"),
-                   device="cpu", verbose=0)
+        return make_ppo(venv, config.ppo, config.seed, GRID_POLICY_KWARGS, out)
 
     def export(model) -> str:
         sha = git_sha()
@@ -82,7 +74,8 @@ def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) ->
 
     _, meta = ppo_loop(venv, new_model, out, config.total_steps, config.checkpoint_every,
                        config.resume, TASK_MEASURES, export, f"train {config.task}",
-                       config.mediator.ask_on_termination)
+                       config.mediator.ask_on_termination,
+                       ent_coef_at=entropy_schedule(config.ppo, config.total_steps))
     meta = {"config": asdict(config), **meta}
     write_json_atomic(out / "training.json", meta)
     return meta

@@ -15,6 +15,7 @@ from when2ask_manip.config_args import check_fields, config_from_dict, setting
 from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.env import MediatorConfig
 from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE, LEARNED, RUN_FILES
+from when2ask_manip.mediator.ppo import PPOConfig, entropy_schedule, make_ppo
 from when2ask_manip.mediator.validation import TRAIN_SPEC_POOL, HeldOutValidation
 from when2ask_manip.paths import git_sha
 from when2ask_manip.skills.names import (
@@ -23,17 +24,6 @@ from when2ask_manip.skills.names import (
     skill_rule_definitions,
     skill_rule_gates,
 )
-
-ENT_SCHEDULES = ("constant", "linear")
-
-
-def entropy_schedule(ent_coef: float, schedule: str, total_steps: int):
-    """step -> the entropy coefficient of the update after `step` steps; None for a constant
-    one, which PPO keeps as it was built (ENT_SCHEDULES; the config checks the name)."""
-    if schedule == "constant":
-        return None
-    return lambda step: ent_coef * max(0.0, 1.0 - step / total_steps)
-
 
 # TrainMediatorConfig's fields that no flag sets: the run's own choices (the training specs,
 # the MDP's mode, which its method decides).
@@ -54,14 +44,7 @@ class TrainMediatorConfig:
     # code), on the training specs; its mode follows `method`, its skill definitions
     # `skill_rules` (DERIVED)
     mediator: MediatorConfig = MediatorConfig(ask_on_termination=True)
-    n_steps: int = 128  # rollout length per env
-    batch_size: int = 256  # PPO minibatch
-    n_epochs: int = 4  # PPO passes per rollout (SB3's 10: updates were 80 % of a learned run)
-    lr: float = 3e-4  # Adam learning rate
-    ent_coef: float = 0.01  # entropy bonus
-    # constant: ent_coef throughout; linear: from ent_coef to 0 at total_steps, so that the
-    # policy may sharpen towards the deterministic one that is evaluated (issue 37's lever)
-    ent_schedule: str = setting("constant", choices=ENT_SCHEDULES)
+    ppo: PPOConfig = PPOConfig()  # PPO's settings (rollout, minibatch, lr, entropy, gamma)
     out_dir: str = "runs/mediator"  # checkpoints, TensorBoard logs, curves
     checkpoint_every: int = 4096  # steps between atomic checkpoints
     resume: bool = False  # continue from out_dir/last.zip
@@ -112,7 +95,6 @@ def make_training_env(config: TrainMediatorConfig, planner=None, mediator=None):
 
 def train_mediator(config: TrainMediatorConfig) -> dict:
     """Trains (or resumes) PPO; writes last.zip atomically, curves.json and curves.png."""
-    from stable_baselines3 import PPO
 
     from when2ask_manip.mediator.policy import POLICY_KWARGS
 
@@ -128,11 +110,7 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
             config.val_episodes)
 
     def new_model():
-        model = PPO("MultiInputPolicy", venv, n_steps=config.n_steps,
-                    batch_size=config.batch_size, n_epochs=config.n_epochs,
-                    learning_rate=config.lr, ent_coef=config.ent_coef, seed=config.seed,
-                    policy_kwargs=POLICY_KWARGS, tensorboard_log=str(out / "tb"),
-                    device="cpu", verbose=0)
+        model = make_ppo(venv, config.ppo, config.seed, POLICY_KWARGS, out)
         if config.init_from:
             from when2ask_manip.mediator.checkpoint import init_weights
 
@@ -144,8 +122,7 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
                            lambda m: export_policy(m, config, out), f"train {config.method}",
                            config.mediator.ask_on_termination, validate, config.val_every,
                            config.mediator.keep_unless_changed,
-                           entropy_schedule(config.ent_coef, config.ent_schedule,
-                                            config.total_steps))
+                           entropy_schedule(config.ppo, config.total_steps))
     meta = {"config": asdict(config), **meta}
     _write_json(out / "training.json", meta)
     return meta

@@ -10,6 +10,7 @@ import pytest
 from when2ask_manip.cli import main
 from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner
 from when2ask_manip.mediator.methods import make_policy
+from when2ask_manip.mediator.ppo import PPOConfig
 from when2ask_manip.mediator.task_env import TaskMediatorConfig, TaskMediatorEnv
 from when2ask_manip.mediator.task_evaluate import evaluate_task
 from when2ask_manip.mediator.task_train import TrainTaskConfig, train_task_mediator
@@ -55,8 +56,9 @@ def test_evaluate_task_refuses_a_remote_planner_by_name(capsys):
 
 def test_ppo_trains_a_few_hundred_steps_and_the_policy_loads(tmp_path, planner):
     task = MiniGridTask("colored-door-key")
-    config = TrainTaskConfig(task=task.name, total_steps=512, num_envs=2, n_steps=128,
-                             batch_size=128, checkpoint_every=256, out_dir=str(tmp_path / "run"))
+    config = TrainTaskConfig(task=task.name, total_steps=512, num_envs=2,
+                             ppo=PPOConfig(n_steps=128, batch_size=128), checkpoint_every=256,
+                             out_dir=str(tmp_path / "run"))
     meta = train_task_mediator(config, task, planner)
     assert meta["steps"] >= 512
     curves = json.loads((tmp_path / "run" / "curves.json").read_text())

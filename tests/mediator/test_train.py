@@ -12,14 +12,16 @@ from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
 from when2ask_manip.mediator.env import MediatorConfig
 from when2ask_manip.mediator.methods import shipped_policy
+from when2ask_manip.mediator.ppo import PPOConfig
 from when2ask_manip.mediator.train import TrainMediatorConfig, train_mediator
 
 ONE_ENV = EngineConfig(num_envs=1, workers=0)
+TINY = PPOConfig(n_steps=64, batch_size=32)  # two 64-step rollouts in a 128-step run
 SMALL = MediatorConfig(depth_size=32, ask_on_termination=True)  # 32-pixel frames
 
 
 def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
-    config = TrainMediatorConfig(total_steps=128, engine=ONE_ENV, n_steps=64, batch_size=32,
+    config = TrainMediatorConfig(total_steps=128, engine=ONE_ENV, ppo=TINY,
                                  mediator=SMALL, out_dir=str(tmp_path), checkpoint_every=64)
     meta = train_mediator(config)
     assert meta["steps"] >= 128 and (tmp_path / "last.zip").is_file()
@@ -48,25 +50,26 @@ def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
 def test_linear_entropy_schedule_anneals_each_update_to_zero_at_the_end(tmp_path):
     from stable_baselines3 import PPO
 
-    from when2ask_manip.mediator.train import entropy_schedule
+    from when2ask_manip.mediator.ppo import entropy_schedule
 
-    assert entropy_schedule(0.01, "constant", 100) is None  # PPO keeps its own
-    at = entropy_schedule(0.02, "linear", 100)
+    assert entropy_schedule(PPOConfig(), 100) is None  # PPO keeps its own
+    at = entropy_schedule(PPOConfig(ent_coef=0.02, ent_schedule="linear"), 100)
     assert [at(s) for s in (0, 50, 100, 150)] == pytest.approx([0.02, 0.01, 0.0, 0.0])
-    config = TrainMediatorConfig(total_steps=128, engine=ONE_ENV, n_steps=64, batch_size=32,
-                                 mediator=SMALL, out_dir=str(tmp_path), ent_coef=0.02,
-                                 ent_schedule="linear")
+    config = TrainMediatorConfig(total_steps=128, engine=ONE_ENV, mediator=SMALL,
+                                 ppo=PPOConfig(n_steps=64, batch_size=32, ent_coef=0.02,
+                                               ent_schedule="linear"),
+                                 out_dir=str(tmp_path))
     train_mediator(config)
     # the last update (after 128 of 128 steps) ran without the bonus; saved with the model
     assert PPO.load(tmp_path / "last.zip", device="cpu").ent_coef == 0.0
     with pytest.raises(ValueError, match="ent_schedule='cosine'"):
-        TrainMediatorConfig(ent_schedule="cosine")
+        PPOConfig(ent_schedule="cosine")
 
 
 def test_never_baseline_trains_and_loads(tmp_path):
     from when2ask_manip.mediator.checkpoint import NeverMediator
 
-    config = TrainMediatorConfig(total_steps=64, engine=ONE_ENV, n_steps=64, batch_size=32,
+    config = TrainMediatorConfig(total_steps=64, engine=ONE_ENV, ppo=TINY,
                                  mediator=SMALL, out_dir=str(tmp_path), method="never")
     assert (config.mediator.mode, config.mediator.ask_on_termination) == ("options", False)
     train_mediator(config)
@@ -87,7 +90,7 @@ def test_held_out_validation_runs_the_argmax_policy_on_specs_training_never_draw
 
     from when2ask_manip.mediator.validation import TRAIN_SPEC_POOL, validation_schedule
 
-    config = TrainMediatorConfig(total_steps=128, engine=ONE_ENV, n_steps=64, batch_size=32,
+    config = TrainMediatorConfig(total_steps=128, engine=ONE_ENV, ppo=TINY,
                                  mediator=replace(SMALL, max_episode_steps=150),
                                  skill_rules="gated", out_dir=str(tmp_path), val_every=64,
                                  val_episodes=2)
@@ -123,8 +126,8 @@ def test_a_run_killed_in_a_rollout_resumes_without_losing_or_repeating_updates(t
     training.json covers both segments."""
     from stable_baselines3 import PPO
 
-    base = dict(total_steps=192, engine=ONE_ENV, n_steps=64, batch_size=32, n_epochs=2,
-                mediator=SMALL, checkpoint_every=64)
+    base = dict(total_steps=192, engine=ONE_ENV, mediator=SMALL, checkpoint_every=64,
+                ppo=PPOConfig(n_steps=64, batch_size=32, n_epochs=2))
     whole = train_mediator(TrainMediatorConfig(**base, out_dir=str(tmp_path / "whole")))
     assert (whole["steps"], whole["updates"]) == (192, 3 * 2)  # rollouts x epochs (SB3 counts)
     real_train, calls = PPO.train, []
