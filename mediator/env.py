@@ -81,6 +81,9 @@ class MediatorConfig(TaskMediatorConfig):
     # with unchanged facts can only repeat the running option), so it decides once per change
     fact_input: bool = False  # add obs["facts"]: the translator's facts now and at the last
     # ask, each a multi-hot over the vocabulary (FACTS), so the policy sees what changed
+    mark_forced: bool = False  # add obs["forced"]: 1 where the next step's ask does not
+    # depend on the policy (forced_decision); the training policy pins its logits there, so
+    # PPO learns from the free decisions alone (mediator/policy.py: DecisionMaskedPolicy)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -145,6 +148,7 @@ class MediatorCore:
         self._noisy: tuple[int, list[str]] | None = None
         self._asked_facts = np.zeros(len(FACTS), np.float32)  # no ask yet: no facts read
         self._last_facts: frozenset[str] | None = None  # the facts the last step showed
+        self._facts_changed = True  # the first step's facts are new
         return self.observation(), self._info(info, asked=False, plan=None, done_test=False)
 
     def get_state(self) -> dict:
@@ -159,7 +163,7 @@ class MediatorCore:
                 "trace": copy.deepcopy(self.trace), "ask_hist": copy.deepcopy(self.ask_hist.counts),
                 "noise": (copy.deepcopy(self._noise_rng.bit_generator.state), self._noisy),
                 "episode_key": self._episode_key, "asked_facts": self._asked_facts.copy(),
-                "last_facts": self._last_facts}
+                "last_facts": self._last_facts, "facts_changed": self._facts_changed}
 
     def set_state(self, state: dict) -> tuple[dict[str, np.ndarray], list[str]]:
         """Restores get_state's dict; returns the mediator observation and the facts."""
@@ -173,6 +177,7 @@ class MediatorCore:
         self._episode_key = state["episode_key"]
         self._asked_facts = state["asked_facts"].copy()
         self._last_facts = state["last_facts"]
+        self._facts_changed = state["facts_changed"]
         # A fresh generator: the oracle restores onto cores that have never been reset.
         self._noise_rng = np.random.default_rng()
         self._noise_rng.bit_generator.state = copy.deepcopy(rng_state)
@@ -285,6 +290,9 @@ class MediatorCore:
                                       min(1.0, self.executor.option_steps / limit)], np.float32)
         if self.config.fact_input:  # (2 * len(FACTS),): the facts now, then at the last ask
             obs["facts"] = np.concatenate([self._fact_vector(), self._asked_facts])
+        if self.config.mark_forced:  # (1,)
+            obs["forced"] = np.array([float(forced_decision(self.config, self.decision_info()))],
+                                     np.float32)
         return obs
 
     def close(self) -> None:
@@ -308,7 +316,15 @@ class MediatorCore:
                    option=None if self.option is None else self.option.value,
                    option_steps=self.executor.option_steps, plan=plan, facts=facts,
                    facts_changed=changed)
+        self._facts_changed = changed
         return out
+
+    def decision_info(self) -> dict:
+        """What the next step's ask rule reads (asks()): the running option, whether its
+        test passed on the last step, whether the last step's facts were new. The core's
+        own state, so a restored state decides as the saved one would."""
+        return {"option": None if self.option is None else self.option.value,
+                "option_done": self._done_now, "facts_changed": self._facts_changed}
 
 
 def asks(config: MediatorConfig, action: int, info: dict) -> bool:
@@ -319,6 +335,15 @@ def asks(config: MediatorConfig, action: int, info: dict) -> bool:
         return True
     return action == ASK and (not config.keep_unless_changed or
                               bool(info.get("facts_changed", True)))
+
+
+def forced_decision(config: MediatorConfig, info: dict) -> bool:
+    """Whether the next step's ask is the same whatever the policy says (after a step whose
+    info is `info`): asks(config, ASK, info) == asks(config, NOT_ASK, info). In mode
+    "options" (Never) every choice is the policy's."""
+    if config.mode == "options":
+        return False
+    return asks(config, ASK, info) == asks(config, NOT_ASK, info)
 
 
 def starts_option(planned: Option | None, running: Option | None, done: bool) -> bool:
@@ -350,6 +375,8 @@ def observation_space(config: MediatorConfig) -> spaces.Dict:
         keys["status"] = spaces.Box(0.0, 1.0, (2,), np.float32)
     if c.fact_input:  # (the facts now, the facts at the last ask), multi-hot over FACTS
         keys["facts"] = spaces.Box(0.0, 1.0, (2 * len(FACTS),), np.float32)
+    if c.mark_forced:  # 1 where the next decision is forced (forced_decision)
+        keys["forced"] = spaces.Box(0.0, 1.0, (1,), np.float32)
     return spaces.Dict(keys)
 
 
@@ -406,16 +433,14 @@ class MediatorEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self.last_plan_cost = None
-        obs, info = self.core.reset(seed=seed, options=options)
-        self._last_info = info  # what the next step's ask decision reads
-        return obs, info
+        return self.core.reset(seed=seed, options=options)
 
     def step(self, action: int):
         check_action(self.config.mode, action)
         if self.config.mode == "options":
             asked, planned, plan = False, OPTIONS[int(action)], None
         else:
-            asked = asks(self.config, action, self._last_info)
+            asked = asks(self.config, action, self.core.decision_info())
             planned = plan = None
             self.last_plan_cost = None
             if asked:
@@ -423,9 +448,7 @@ class MediatorEnv(gym.Env):
                 planned = result.option
                 plan, self.last_plan_cost = split_plan_record(result)
         ended = self.core.decide(asked, planned, plan)
-        out = ended if ended is not None else self.core.act()
-        self._last_info = out[4]
-        return out
+        return ended if ended is not None else self.core.act()
 
     def close(self) -> None:
         self.core.close()

@@ -1,9 +1,10 @@
-"""The asking policy network (paper appendix) as an SB3 features extractor."""
+"""The asking policy network (paper appendix) as an SB3 features extractor; its masked policy."""
 
 from __future__ import annotations
 
 import gymnasium as gym
 import torch
+from stable_baselines3.common.policies import MultiInputActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
@@ -43,3 +44,40 @@ class AskingFeatures(BaseFeaturesExtractor):
 POLICY_KWARGS = {"features_extractor_class": AskingFeatures,
                  "features_extractor_kwargs": {"features_dim": 256},
                  "net_arch": {"pi": [64, 64], "vf": [64, 64]}}
+
+
+class DecisionMaskedPolicy(MultiInputActorCriticPolicy):
+    """SB3's actor-critic with the forced decisions pinned: where obs["forced"] is 1 (the
+    mediator asks, or keeps, whatever the policy says), the logits are zero whatever the
+    weights, so those steps add nothing to PPO's policy loss or its entropy bonus (their
+    probability ratio is 1 and their gradient 0); the value head still learns from every step.
+    Under keep_unless_changed about 98 % of steps are forced (docs/learner.md), and their
+    advantages, unrelated to the action, would otherwise drown the free decisions' signal."""
+
+    def _distribution(self, obs: dict[str, torch.Tensor], latent_pi: torch.Tensor):
+        logits = self.action_net(latent_pi)  # (B, n_actions)
+        forced = obs["forced"].reshape(-1, 1) > 0.5  # (B, 1)
+        logits = torch.where(forced, torch.zeros_like(logits), logits)
+        return self.action_dist.proba_distribution(action_logits=logits)
+
+    def _latents(self, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        if not self.share_features_extractor:
+            raise ValueError("DecisionMaskedPolicy needs share_features_extractor=True")
+        return self.mlp_extractor(self.extract_features(obs))  # (B, 64) each
+
+    def forward(self, obs, deterministic: bool = False):
+        latent_pi, latent_vf = self._latents(obs)
+        dist = self._distribution(obs, latent_pi)
+        actions = dist.get_actions(deterministic=deterministic)
+        log_prob = dist.log_prob(actions)
+        return actions.reshape((-1, *self.action_space.shape)), self.value_net(latent_vf), \
+            log_prob
+
+    def evaluate_actions(self, obs, actions: torch.Tensor):
+        latent_pi, latent_vf = self._latents(obs)
+        dist = self._distribution(obs, latent_pi)
+        return self.value_net(latent_vf), dist.log_prob(actions), dist.entropy()
+
+    def get_distribution(self, obs):
+        latent_pi, _ = self._latents(obs)
+        return self._distribution(obs, latent_pi)

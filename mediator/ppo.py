@@ -40,10 +40,16 @@ def entropy_schedule(config: PPOConfig, total_steps: int):
 
 
 def make_ppo(venv, config: PPOConfig, seed: int, policy_kwargs: dict, out: Path):
-    """A fresh SB3 PPO of the asking policy on `venv` (TensorBoard logs under out/tb)."""
+    """A fresh SB3 PPO of the asking policy on `venv` (TensorBoard logs under out/tb); where
+    the observation marks forced decisions (MediatorConfig.mark_forced), its policy learns
+    from the free ones alone (DecisionMaskedPolicy)."""
     from stable_baselines3 import PPO
 
-    return PPO("MultiInputPolicy", venv, n_steps=config.n_steps, batch_size=config.batch_size,
+    from when2ask_manip.mediator.policy import DecisionMaskedPolicy
+
+    policy = DecisionMaskedPolicy if "forced" in venv.observation_space.spaces else \
+        "MultiInputPolicy"
+    return PPO(policy, venv, n_steps=config.n_steps, batch_size=config.batch_size,
                n_epochs=config.n_epochs, learning_rate=config.lr, ent_coef=config.ent_coef,
                gamma=config.gamma, gae_lambda=config.gae_lambda, seed=seed,
                policy_kwargs=policy_kwargs, tensorboard_log=str(out / "tb"), device="cpu",

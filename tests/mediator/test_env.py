@@ -257,6 +257,34 @@ def test_keep_unless_changed_counts_an_ask_only_where_the_facts_changed():
         env.close()
 
 
+def test_mark_forced_is_one_exactly_where_the_policy_cannot_change_the_ask():
+    """obs["forced"] under asks at termination and keep_unless_changed: where it is 1 the
+    step asks (or keeps) whatever the action; where it is 0 the action decides."""
+    config = MediatorConfig(depth_size=32, split="test", keep_unless_changed=True,
+                            ask_on_termination=True, mark_forced=True)
+    env = MediatorEnv(ScriptedPlanner(), config)
+    assert env.observation_space["forced"].shape == (1,)
+    rng = np.random.default_rng(0)
+    try:
+        obs, info = env.reset(seed=5, options={"spec_index": 5})
+        terminated = truncated = False
+        free = forced_asks = 0
+        while not (terminated or truncated):
+            must_ask = info["option"] is None or info["option_done"]
+            action = int(rng.integers(2))
+            obs_before = obs
+            obs, _, terminated, truncated, info = env.step(action)
+            if obs_before["forced"][0]:
+                assert info["asked"] == must_ask  # the action did not matter
+                forced_asks += must_ask
+            else:
+                assert info["asked"] == (action == ASK)
+                free += 1
+        assert free > 0 and forced_asks > 0
+    finally:
+        env.close()
+
+
 def test_fact_input_off_adds_no_key():
     space = MediatorEnv(ScriptedPlanner(), MediatorConfig(depth_size=32)).observation_space
     assert "facts" not in space.spaces

@@ -31,7 +31,8 @@ def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
     payload = torch.load(tmp_path / "asking_policy.pt", weights_only=True)
     assert payload["kind"] == "when2ask_asking_policy" and payload["step"] == resumed["steps"]
     assert mediator_sizes(payload) == {"depth_size": 32, "render_size": 0, "option_status": False,
-                                       "fact_input": False, "keep_unless_changed": False}
+                                       "fact_input": False, "mark_forced": False,
+                                       "keep_unless_changed": False}
     assert json.loads((tmp_path / "run_config.json").read_text())["total_steps"] == 192
     mediator = WhenToAskMediator(tmp_path / "asking_policy.pt")
     obs = {"depth": np.zeros((5, 32, 32), np.float32), "sensors": np.zeros(120, np.float32),
@@ -64,6 +65,26 @@ def test_linear_entropy_schedule_anneals_each_update_to_zero_at_the_end(tmp_path
     assert PPO.load(tmp_path / "last.zip", device="cpu").ent_coef == 0.0
     with pytest.raises(ValueError, match="ent_schedule='cosine'"):
         PPOConfig(ent_schedule="cosine")
+
+
+def test_marked_forced_decisions_train_the_masked_policy_and_load_back(tmp_path):
+    from stable_baselines3 import PPO
+
+    from when2ask_manip.mediator.policy import DecisionMaskedPolicy
+
+    mediator = MediatorConfig(depth_size=32, ask_on_termination=True, keep_unless_changed=True,
+                              mark_forced=True)
+    config = TrainMediatorConfig(total_steps=64, engine=ONE_ENV, ppo=TINY, mediator=mediator,
+                                 out_dir=str(tmp_path))
+    train_mediator(config)
+    assert isinstance(PPO.load(tmp_path / "last.zip", device="cpu").policy,
+                      DecisionMaskedPolicy)
+    payload = torch.load(tmp_path / "asking_policy.pt", weights_only=True)
+    sizes = mediator_sizes(payload)
+    assert sizes["mark_forced"] and sizes["keep_unless_changed"]
+    obs = {"depth": np.zeros((5, 32, 32), np.float32), "sensors": np.zeros(120, np.float32),
+           "option": np.eye(5, dtype=np.float32)[0], "forced": np.zeros(1, np.float32)}
+    assert WhenToAskMediator(tmp_path / "asking_policy.pt").act(obs, {}) in (0, 1)
 
 
 def test_never_baseline_trains_and_loads(tmp_path):

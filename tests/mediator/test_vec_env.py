@@ -28,10 +28,11 @@ def _same_info(a: dict, b: dict) -> bool:
 @pytest.mark.parametrize("keep_unless_changed", [False, True])
 def test_scripted_episode_is_step_for_step_mediator_envs(keep_unless_changed):
     """Env 0 of the engine (2 envs in 2 workers) against MediatorEnv, same seed and actions
-    (with keep_unless_changed, both ignore the same asks)."""
+    (with keep_unless_changed, both ignore the same asks, and mark the same steps forced)."""
     from dataclasses import replace
 
-    config = replace(SMALL, keep_unless_changed=keep_unless_changed)
+    config = replace(SMALL, keep_unless_changed=keep_unless_changed,
+                     mark_forced=keep_unless_changed)
     rng = np.random.default_rng(0)
     actions = rng.random(200) < 0.3  # asks at random: switches, penalties, Reset Arm
     single = MediatorEnv(rule_planner, config)
