@@ -176,4 +176,7 @@ def _handoff_video(out: Path, reports: dict, config: DemoConfig, planner) -> dic
                                h["seed"], h["spec_index"], left_title=label)
     env.close()
     return {"path": info["video"], "seed": h["seed"], "spec_index": h["spec_index"],
-            "handoff_failure": chosen is not None, "hardcoded_end": h["end"]}
+            "handoff_failure": chosen is not None, "hardcoded_end": h["end"],
+            # what each ask did, as the video's overlay shows it (handoff_video.ask_label)
+            "ask_labels": {"hardcoded": info["hardcoded"]["ask_labels"],
+                           "when2ask": info[when2ask.name]["ask_labels"]}}

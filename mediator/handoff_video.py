@@ -10,6 +10,7 @@ from when2ask_manip.mediator.baselines import AskingPolicy
 from when2ask_manip.mediator.env import MediatorEnv
 from when2ask_manip.mediator.evaluate import run_episode
 from when2ask_manip.mediator.video import overlay, write_mp4
+from when2ask_manip.options import Option
 
 ASK_FLASH_FRAMES = 4  # recorded frames that show "ASK" after each query
 
@@ -18,39 +19,72 @@ def record_episode(env: MediatorEnv, policy: AskingPolicy, seed: int, spec_index
                    stride: int = 2, camera: str = "third_person", title: str = "",
                    hold: int = 10) -> tuple[list[np.ndarray], dict]:
     """Runs one episode and returns its frames (every `stride`-th env step, Reset Arm steps
-    included) with the method, option, interactions and stages drawn on, plus its record.
+    included) with the method, option, interactions and stages drawn on, each ask flashed
+    with what it did (ask_label), plus its record (with "ask_labels", one per ask).
     The episode's end state (its final stages and how it ended) closes it for `hold` frames:
     the last step is not always a recorded one, and its stages are counted after it."""
     frames: list[np.ndarray] = []
-    count = {"steps": 0, "asks_seen": 0, "flash": 0}
+    count = {"steps": 0, "flash": 0, "own": 0, "switched": 0}
+    labels: list[str] = []
+    mediator_step = env.step
+
+    def labelled_step(action: int):
+        """env.step, then the label of its ask (if it asked), known once the step is over:
+        a switch's Reset Arm runs inside the step, before the new option shows."""
+        before, decision, asks = env.option, env.core.decision_info(), env.interactions
+        out = mediator_step(action)
+        if env.interactions > asks:
+            label = ask_label(before, env.option, decision, env.config.ask_on_termination)
+            count["own"] += label.endswith("(policy)")
+            count["switched"] += " -> " in label
+            count["flash"] = ASK_FLASH_FRAMES
+            labels.append(label)
+        return out
 
     def grab() -> None:
         count["steps"] += 1
-        if env.interactions > count["asks_seen"]:
-            count["asks_seen"], count["flash"] = env.interactions, ASK_FLASH_FRAMES
         if count["steps"] % stride:
             return
         stages = env.env._stages.done
         lines = [title, f"option: {env.option.value if env.option else '-'}",
-                 f"interactions: {env.interactions}",
+                 f"interactions: {env.interactions} (policy's own {count['own']}, "
+                 f"switched {count['switched']})",
                  "stages: " + " ".join(f"S{k + 1}{'+' if d else '-'}"
                                        for k, d in enumerate(stages))]
-        if count["flash"] > 0:
-            lines.append(">> ASK")
+        if count["flash"] > 0 and labels:
+            lines.append(labels[-1])
             count["flash"] -= 1
         frames.append(overlay(env.env.render_camera(camera), lines))
 
-    env.on_env_step = grab
+    env.on_env_step, env.step = grab, labelled_step
     try:
         record = run_episode(env, policy, seed, spec_index)
     finally:
         env.on_env_step = None
+        del env.step  # the class's step again
     stages = [record["stage1"], record["stage2"], record["stage3"]]
     end = overlay(env.env.render_camera(camera), [
         title, f"end: {record['end']}", f"interactions: {record['interactions']}",
         "stages: " + " ".join(f"S{k + 1}{'+' if d else '-'}" for k, d in enumerate(stages))])
     frames += [end] * max(1, hold)
-    return frames, record
+    return frames, {**record, "ask_labels": labels}
+
+
+def ask_label(before: Option | None, after: Option | None, decision: dict,
+              ask_on_termination: bool) -> str:
+    """What an ask did, for the overlay: the option it switched from and to (or kept, or
+    restarted), and whose ask it was: forced (no option yet, or the option's termination
+    test passed, with asks at termination) or the policy's own. `decision` is the ask's
+    decision_info(), read before the step's own test updates it."""
+    forced = before is None or (ask_on_termination and bool(decision["option_done"]))
+    name = lambda o: o.value if o else "-"  # noqa: E731
+    if after is not before:
+        what = f"{name(before)} -> {name(after)}"
+    elif decision["option_done"]:
+        what = f"restarts {name(after)}"
+    else:
+        what = f"keeps {name(after)}"
+    return f">> ASK: {what} " + ("(forced)" if forced else "(policy)")
 
 
 def side_by_side(left: list[np.ndarray], right: list[np.ndarray]) -> list[np.ndarray]:

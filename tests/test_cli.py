@@ -31,6 +31,10 @@ def test_demo_compares_methods_and_writes_table_and_video(tmp_path, capsys):
     steps = max(json.loads((out / f"{m}.json").read_text())["episodes"][0]["steps"]
                 for m in ("hardcoded", "when2ask"))
     assert frames.shape[0] >= steps // 2 + 10  # every 2nd env step, then 1 s of the end state
+    labels = summary["video"]["ask_labels"]  # one per ask of each side, as overlaid
+    for method in ("hardcoded", "when2ask"):
+        assert len(labels[method]) == json.loads(
+            (out / f"{method}.json").read_text())["episodes"][0]["interactions"]
     assert summary["planner_warmup_s"] > 0 and "planner warm-up" in printed
     for name in ("results.png", "training_curves.png"):  # this run's plot, the shipped training
         assert (out / name).read_bytes()[:4] == b"\x89PNG"
