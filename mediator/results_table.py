@@ -212,8 +212,9 @@ def ends_table(reports: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
-# Keys a report's parts may differ in: the seed range, its episodes and the counts summed.
-_PART_KEYS = ("seed", "episodes", "summary", "planner", "oracle", "parts")
+# Keys a report's parts may differ in: the seed range, its episodes and the counts summed,
+# and how the engine ran them (its records do not depend on it: tests/mediator/test_vec_env).
+_MAY_DIFFER = ("seed", "episodes", "summary", "engine")
 
 
 def merge_reports(parts: list[dict]) -> dict:
@@ -229,7 +230,7 @@ def merge_reports(parts: list[dict]) -> dict:
             same = first.get(key) == part.get(key)
             if key in ("planner", "oracle") and isinstance(first.get(key), dict):
                 same = _settings(first[key]) == _settings(part.get(key) or {})
-            if key not in _PART_KEYS[:3] and not same:
+            if key not in _MAY_DIFFER and not same:
                 raise ValueError(f"report {k} differs from report 0 in {key!r}: "
                                  f"{part.get(key)!r} against {first.get(key)!r}; only runs "
                                  "of the same method and settings merge")
@@ -247,7 +248,8 @@ def merge_reports(parts: list[dict]) -> dict:
 
     merged = {**first, "seed": seeds[0], "episodes": episodes,
               "summary": summarize_episodes(episodes),
-              "parts": [{"seed": p["seed"], "episodes": len(p["episodes"])} for p in parts]}
+              "parts": [{"seed": p["seed"], "episodes": len(p["episodes"]),
+                         **({"engine": p["engine"]} if "engine" in p else {})} for p in parts]}
     for key in ("planner", "oracle"):
         if key in first:
             merged[key] = {f: (sum(p[key][f] for p in parts)

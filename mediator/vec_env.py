@@ -257,34 +257,60 @@ class VecMediatorEnv(EngineLanes, VecEnv):
                 if self._switches(k, decisions[k][1]):  # a new option, or one restarted
                     self.actor.start(k, option)
                 running[k] = (option, obs_for.get(k) or self._actor_obs(k))
-        acts = self.actor.act(running) if running else {}
-        calls = {}
-        for k in actions:
-            if k in staged:
-                continue
-            if k in obs_for:
-                calls[k] = ("act", (acts.get(k), nexts[k]))
-            else:
-                calls[k] = ("step", (*decisions[k], acts.get(k), nexts[k]))
+        # In lane groups: while the workers step one group, this process computes the next
+        # group's skill actions (engine.groups; one group: one forward, then every step).
+        tickets = []
+        for group in self._lane_groups([k for k in actions if k not in staged]):
+            mine = {k: running[k] for k in group if k in running}
+            acts = self.actor.act(mine) if mine else {}
+            calls = {k: ("act", (acts.get(k), nexts[k])) if k in obs_for else
+                     ("step", (*decisions[k], acts.get(k), nexts[k])) for k in group}
+            for method in ("act", "step"):
+                part = {k: args for k, (m, args) in calls.items() if m == method}
+                if part:
+                    tickets.append(self._submit(method, part))
         results: dict[int, tuple] = dict(staged)
-        for method in ("act", "step"):
-            group = {k: args for k, (m, args) in calls.items() if m == method}
-            if group:
-                results.update(self._call(method, group))
+        for ticket in tickets:
+            results.update(self._collect(ticket))
         return {k: self._absorb(k, results[k], nexts[k]) for k in actions}
 
-    def _call(self, method: str, args: dict[int, tuple], starting: dict | None = None
-              ) -> dict[int, Any]:
-        """pool.call, with a failure named by env index and the seed of its episode (the
-        pool has shut down by then: nothing waits on the broken worker)."""
+    def _lane_groups(self, lanes: list[int]) -> list[list[int]]:
+        """`lanes` in engine.groups groups, each worker's lanes dealt evenly over them (so
+        that every worker has work in every group); empty groups left out."""
+        n = self.engine.groups
+        if n == 1:
+            return [lanes] if lanes else []
+        by_worker: dict[int, list[int]] = {}
+        for k in lanes:
+            by_worker.setdefault(self.pool.owner(k), []).append(k)
+        groups: list[list[int]] = [[] for _ in range(n)]
+        for mine in by_worker.values():
+            for i, k in enumerate(mine):
+                groups[i * n // len(mine)].append(k)
+        return [g for g in groups if g]
+
+    def _submit(self, method: str, args: dict[int, tuple]):
+        return self._named(lambda: self.pool.submit(method, args), method)
+
+    def _collect(self, ticket) -> dict[int, Any]:
+        return self._named(lambda: self.pool.collect(ticket), ticket.method)
+
+    def _named(self, run: Callable[[], Any], method: str, starting: dict | None = None):
+        """run(), with a worker's failure named by env index and the seed of its episode
+        (the pool has shut down by then: nothing waits on the broken worker)."""
         try:
-            return self.pool.call(method, args)
+            return run()
         except WorkerError as err:
             k = err.slot
             reset = (starting or {}).get(k, (None, self._tracks[k].reset))[1]
             seed = None if reset is None else reset[0]
             raise WorkerError(k, f"env {k} (episode seed {seed}) failed in {method}: "
                                  f"{err}") from err
+
+    def _call(self, method: str, args: dict[int, tuple], starting: dict | None = None
+              ) -> dict[int, Any]:
+        """pool.call, with a failure named by env index and the seed of its episode."""
+        return self._named(lambda: self.pool.call(method, args), method, starting)
 
     def _switches(self, k: int, planned: Option | None) -> bool:
         t = self._tracks[k]

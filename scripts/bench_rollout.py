@@ -67,11 +67,14 @@ def _rate(step, actions, seconds: float, warmup: int) -> float:
 
 def bench_rollout(sizes: tuple[int, ...] = (2, 8, 16, 32), workers: int = 2,
                   seconds: float = 30.0, depth_size: int = 64, torch_threads: int = 2,
-                  seed: int = 0) -> dict:
+                  seed: int = 0, groups: tuple[int, ...] = (1, 2)) -> dict:
     """Learned-actor mediator steps/s with random ask / keep actions: today's path
     (MediatorEnv in SB3's SubprocVecEnv, one env per worker, its skill forward at batch 1
     there) and the engine at each N; and PickPlaceEnv alone with random actions in the same
-    workers (the limit: what stepping and rendering cost without any policy)."""
+    workers (the limit: what stepping and rendering cost without any policy). With several
+    `groups`, each N also runs in that many lane groups (engine.groups: one group's skill
+    forward while the workers step another's); "overlap_gain" is the best grouped figure
+    over the ungrouped one at the same N."""
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
@@ -98,20 +101,26 @@ def bench_rollout(sizes: tuple[int, ...] = (2, 8, 16, 32), workers: int = 2,
                                         seconds, 5)
     base.close()
 
-    out["engine"] = {}
+    out["engine"], out["groups"] = {}, list(groups)
     for n in sizes:
-        venv = VecMediatorEnv(rule_planner, MediatorConfig(split="train", depth_size=depth_size),
-                              actor="learned", seed=seed,
-                              engine=EngineConfig(num_envs=n, workers=workers,
-                                                  torch_threads=torch_threads))
-        venv.reset()
+        for g in groups:
+            venv = VecMediatorEnv(rule_planner,
+                                  MediatorConfig(split="train", depth_size=depth_size),
+                                  actor="learned", seed=seed,
+                                  engine=EngineConfig(num_envs=n, workers=workers,
+                                                      torch_threads=torch_threads, groups=g))
+            venv.reset()
 
-        def step(a, venv=venv, n=n):
-            venv.step(a)
-            return n
+            def step(a, venv=venv, n=n):
+                venv.step(a)
+                return n
 
-        out["engine"][str(n)] = _rate(step, lambda n=n: rng.integers(0, 2, n), seconds, 5)
-        venv.close()
+            key = str(n) if g == 1 else f"{n}/groups{g}"
+            out["engine"][key] = _rate(step, lambda n=n: rng.integers(0, 2, n), seconds, 5)
+            venv.close()
+    if len(groups) > 1 and 1 in groups:
+        out["overlap_gain"] = {str(n): max(out["engine"][f"{n}/groups{g}"] for g in groups
+                                           if g != 1) / out["engine"][str(n)] for n in sizes}
     best = max(out["engine"].values())
     out["best_ratio"] = best / out["baseline_steps_per_s"]
     out["engine_vs_env_only"] = best / out["env_only_steps_per_s"]
@@ -126,11 +135,14 @@ def main() -> None:
     parser.add_argument("--depth-size", type=positive_int, default=64)
     parser.add_argument("--torch-threads", type=positive_int, default=2,
                         help="main-process threads")
+    parser.add_argument("--groups", default="1,2",
+                        help="engine lane groups to measure at each N (1: no overlap)")
     parser.add_argument("--out", type=Path, default=Path("results/bench_rollout.json"))
     parser.add_argument("--json", action="store_true", help="one JSON object as the last line")
     args = parser.parse_args()
     result = bench_rollout(tuple(int(s) for s in args.sizes.split(",")), args.workers,
-                           args.seconds, args.depth_size, args.torch_threads)
+                           args.seconds, args.depth_size, args.torch_threads,
+                           groups=tuple(int(g) for g in args.groups.split(",")))
     write_json_atomic(args.out, result)
     print(json.dumps(result, indent=None if args.json else 1))
 

@@ -45,6 +45,22 @@ def test_calls_reach_their_slots_and_keep_state(workers):
         pool.close()
 
 
+@pytest.mark.parametrize("workers", [0, 2])
+def test_submitted_calls_run_while_this_process_works_and_collect_in_order(workers):
+    pool = WorkerPool(make_counter, 4, workers)
+    try:
+        first = pool.submit("add", {0: (1,), 2: (1,)})  # one slot on each worker
+        second = pool.submit("add", {0: (2,), 3: (4,)})  # queued behind the first on worker 0
+        assert pool.owner(0) == 0 and pool.owner(3) == (1 if workers else 0)
+        with pytest.raises(RuntimeError, match="out of order"):
+            pool.collect(second)
+        assert {s: r[1] for s, r in pool.collect(first).items()} == {0: 1, 2: 1}
+        assert {s: r[1] for s, r in pool.collect(second).items()} == {0: 3, 3: 4}
+        assert pool.call("add", {0: (0,)})[0][1] == 3  # nothing left in flight
+    finally:
+        pool.close()
+
+
 def test_a_raising_slot_is_named_and_the_pool_shuts_down():
     pool = WorkerPool(make_counter, 4, 2)
     with pytest.raises(WorkerError, match="slot 2: fail raised KeyError") as err:

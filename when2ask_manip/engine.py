@@ -15,10 +15,14 @@ class EngineConfig:
     workers: int = setting(2, low=0)  # worker processes holding the envs (2 for 2 cores; 0: here)
     torch_threads: int = setting(2, low=1)  # torch threads of the main process (batched forwards)
     worker_threads: int = setting(1, low=1)  # BLAS / torch threads of each worker
+    # lane groups stepped in turn: while the workers step one group, this process computes
+    # the next group's learned-skill actions (Sample Factory's double buffering); 1: none
+    groups: int = setting(1, low=1)
 
     def __post_init__(self) -> None:
         check_fields(self)
 
     def to_dict(self) -> dict:
         return {"num_envs": self.num_envs, "workers": self.workers,
-                "torch_threads": self.torch_threads, "worker_threads": self.worker_threads}
+                "torch_threads": self.torch_threads, "worker_threads": self.worker_threads,
+                "groups": self.groups}

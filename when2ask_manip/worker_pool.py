@@ -6,7 +6,7 @@ import multiprocessing as mp
 import os
 import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 # Threads of each worker's numerical libraries: a worker steps physics and renders; its BLAS
@@ -66,6 +66,16 @@ def _serve(conn, factory: Callable[[int], Any], slots: list[int], threads: int) 
         conn.send(("ok", out))
 
 
+@dataclass
+class Ticket:
+    """A call in flight (WorkerPool.submit): the workers that owe an answer, and the
+    results received (in-process slots: all of them at once)."""
+
+    method: str
+    workers: list[int] = field(default_factory=list)
+    done: dict[int, Any] = field(default_factory=dict)
+
+
 @dataclass(frozen=True)
 class SlotFactory:
     """The one slot factory: builds slot k in its worker as `cls(*args)`, or `cls(*args, k)`
@@ -101,6 +111,7 @@ class WorkerPool:
         self._conns: list = []
         self._procs: list = []
         self._owner: dict[int, int] = {}
+        self._pending: list[Ticket] = []  # submitted, not yet collected, oldest first
         self.closed = False
         if self.n_workers == 0:
             self._local = {s: factory(s) for s in range(n_slots)}
@@ -122,20 +133,29 @@ class WorkerPool:
 
     def call(self, method: str, args: dict[int, Sequence[Any]]) -> dict[int, Any]:
         """Runs `method` on the given slots; returns {slot: result} for exactly those slots."""
+        return self.collect(self.submit(method, args))
+
+    def submit(self, method: str, args: dict[int, Sequence[Any]]) -> Ticket:
+        """Starts `method` on the given slots and returns at once (in-process slots run now);
+        collect(ticket) waits for the results. While the workers run it, this process is
+        free: the engine computes another lane group's actions then. Tickets are collected
+        in the order they were submitted (each worker answers its commands in order)."""
         if self.closed:
             raise RuntimeError("the worker pool is closed")
         bad = [s for s in args if not 0 <= s < self.n_slots]
         if bad:
             raise ValueError(f"slots {bad} do not exist; the pool has 0-{self.n_slots - 1}")
+        ticket = Ticket(method)
+        self._pending.append(ticket)
         if self._local is not None:
-            out = {}
             for s, a in args.items():
                 try:
-                    out[s] = getattr(self._local[s], method)(*a)
+                    ticket.done[s] = getattr(self._local[s], method)(*a)
                 except Exception as err:
+                    self._pending.remove(ticket)
                     raise WorkerError(s, f"slot {s}: {method} raised {type(err).__name__}: "
                                          f"{err}") from err
-            return out
+            return ticket
         per_worker: dict[int, dict[int, Sequence[Any]]] = {}
         for s, a in args.items():
             per_worker.setdefault(self._owner[s], {})[s] = tuple(a)
@@ -145,10 +165,22 @@ class WorkerPool:
             except (BrokenPipeError, OSError):
                 self._fail(next(iter(payload)), f"worker {w} is gone (exit code "
                                                 f"{self._procs[w].exitcode}) before {method}")
-        out: dict[int, Any] = {}
-        for w in per_worker:
-            out.update(self._receive(w, method))
-        return out
+            ticket.workers.append(w)
+        return ticket
+
+    def collect(self, ticket: Ticket) -> dict[int, Any]:
+        """The results of a submitted call: {slot: result}."""
+        if not self._pending or self._pending[0] is not ticket:
+            raise RuntimeError(f"collect({ticket.method!r}) out of order: collect the "
+                               "calls in the order they were submitted")
+        self._pending.pop(0)
+        for w in ticket.workers:
+            ticket.done.update(self._receive(w, ticket.method))
+        return ticket.done
+
+    def owner(self, slot: int) -> int:
+        """The worker process that holds `slot` (0 for every slot of an in-process pool)."""
+        return self._owner.get(slot, 0)
 
     def call_all(self, method: str, *args: Any) -> list[Any]:
         """`method(*args)` on every slot; results in slot order."""

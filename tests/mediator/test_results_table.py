@@ -27,6 +27,13 @@ def test_merge_orders_episodes_recomputes_the_summary_and_sums_counts():
     assert merged["parts"] == [{"seed": 2, "episodes": 2}, {"seed": 0, "episodes": 2}]
 
 
+def test_parts_run_on_other_engines_merge_and_keep_their_engines():
+    old = _report(range(0, 2), [True, True], engine={"num_envs": 16, "workers": 2})
+    new = _report(range(2, 4), [True, False], engine={"num_envs": 8, "groups": 2})
+    merged = merge_reports([old, new])
+    assert [p["engine"] for p in merged["parts"]] == [old["engine"], new["engine"]]
+
+
 @pytest.mark.parametrize("parts, message", [
     ([_report(range(0, 2), [True] * 2), _report(range(1, 3), [True] * 2)], "more than one"),
     ([_report(range(0, 2), [True] * 2), _report(range(3, 5), [True] * 2)], "[2] are missing"),

@@ -61,9 +61,10 @@ def test_scripted_episode_is_step_for_step_mediator_envs(keep_unless_changed):
         venv.close()
 
 
-def _records(policy, n: int, workers: int, actor: str = "scripted", episodes: int = 3) -> list:
+def _records(policy, n: int, workers: int, actor: str = "scripted", episodes: int = 3,
+             groups: int = 1) -> list:
     venv = VecMediatorEnv(rule_planner, SMALL, actor=actor,
-                          engine=EngineConfig(num_envs=n, workers=workers))
+                          engine=EngineConfig(num_envs=n, workers=workers, groups=groups))
     try:
         records = evaluate(venv, policy, episodes, seed=4)["episodes"]
     finally:
@@ -99,6 +100,27 @@ def test_learned_actor_records_across_batch_sizes():
             assert sum(abs(x - y) for x, y in zip(counts["dist_n"], other["dist_n"],
                                                   strict=True)) <= 4
     assert _records(HardCodedMediator(), 3, 2, actor="learned") == batched
+
+
+def test_lane_groups_step_the_same_episodes():
+    """engine.groups 2 (one group's skill forward while the workers step the other's)
+    against one group: the scripted actor's records exactly; the learned actor's too on
+    these episodes (its forwards run over half the lanes, the rounding of test above)."""
+    assert _records(RandomMediator(0.3), 4, 2, groups=2) == _records(RandomMediator(0.3), 4, 2)
+    strip = lambda rs: [{k: v for k, v in r.items() if k != "ask_hist"} for r in rs]  # noqa: E731
+    assert strip(_records(HardCodedMediator(), 4, 2, actor="learned", groups=2)) == \
+        strip(_records(HardCodedMediator(), 4, 2, actor="learned"))
+
+
+def test_lane_groups_deal_each_workers_lanes_over_the_groups():
+    venv = VecMediatorEnv(rule_planner, SMALL, engine=EngineConfig(num_envs=6, workers=2,
+                                                                   groups=2))
+    try:
+        assert venv._lane_groups(list(range(6))) == [[0, 1, 3, 4], [2, 5]]  # 3 + 3 lanes
+        assert venv._lane_groups([0, 1]) == [[0], [1]]  # worker 0's two lanes, one a group
+        assert venv._lane_groups([4]) == [[4]]  # empty groups left out
+    finally:
+        venv.close()
 
 
 def test_a_failing_episode_names_env_and_seed_and_nothing_hangs():
