@@ -39,12 +39,12 @@ def out_file(*suffixes: str):
     return parse
 
 
-ENGINE_FLAGS = ("num_envs", "workers", "torch_threads")  # EngineConfig's fields a command sets
+ENGINE_FLAGS = ("num_envs", "workers", "torch_threads", "groups")  # the fields a command sets
 
 
 def add_engine_args(p: argparse.ArgumentParser, num_envs: int | None = None) -> None:
-    """--num-envs, --workers, --torch-threads: generated from EngineConfig (its defaults,
-    docs and bounds, checked as they parse; `num_envs` overrides that default)."""
+    """--num-envs, --workers, --torch-threads, --groups: generated from EngineConfig (its
+    defaults, docs and bounds, checked as they parse; `num_envs` overrides that default)."""
     from when2ask_manip.config_args import add_config_args
     from when2ask_manip.engine import EngineConfig
 
