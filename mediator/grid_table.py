@@ -58,4 +58,40 @@ def grid_table(reports: list[dict]) -> str:
                 f"{min(per_seed):.0%}-{max(per_seed):.0%} | "
                 f"{np.mean([e['interactions'] for e in eps]):.2f} | "
                 f"{np.mean([e['steps'] for e in eps]):.1f} | {paper_text} |")
+        best = best_of(groups, room)
+        if best is not None:
+            per_seed, n = best
+            hits = sum(sum(v) for v in per_seed.values())
+            lo, hi = wilson_interval(hits, n * len(per_seed))
+            rates = [np.mean(v) for v in per_seed.values()]
+            lines.append(f"| {room} | best-of | {len(per_seed)} x {n} | "
+                         f"{hits / (n * len(per_seed)):.1%} [{lo:.0%}, {hi:.0%}] | "
+                         f"{min(rates):.0%}-{max(rates):.0%} | - | - | - |")
     return "\n".join(lines)
+
+
+def best_of(groups: dict[tuple[str, str], list[dict]], room: str
+            ) -> tuple[dict[int, list[bool]], int] | None:
+    """The best-of row of a room (no new episodes): per training seed, an episode counts as
+    solved if any baseline solved it in that seed's runs; a baseline run only once (as
+    OnChange, whose rule draws nothing) stands for every seed. Returns ({seed: solved per
+    episode}, episodes) or None without two baselines on the same episodes."""
+    runs = {m: {r["seed"]: r for r in groups.get((room, m), [])} for m in BASELINES}
+    runs = {m: by_seed for m, by_seed in runs.items() if by_seed}
+    if len(runs) < 2:
+        return None
+    seeds = sorted({s for by_seed in runs.values() for s in by_seed})
+    episodes = None
+    per_seed: dict[int, list[bool]] = {}
+    for s in seeds:
+        chosen = [by_seed.get(s) or (next(iter(by_seed.values())) if len(by_seed) == 1
+                                     else None) for by_seed in runs.values()]
+        chosen = [r for r in chosen if r is not None]
+        keys = [[e["seed"] for e in r["episodes"]] for r in chosen]
+        if any(k != keys[0] for k in keys):
+            raise ValueError(f"{room}: the baselines of seed {s} ran different episodes; "
+                             "best-of needs the same ones")
+        episodes = len(keys[0])
+        per_seed[s] = [any(r["episodes"][i]["success"] for r in chosen)
+                       for i in range(episodes)]
+    return per_seed, episodes

@@ -40,6 +40,10 @@ def test_evaluate_task_json_and_table1(tmp_path, capsys):
     assert main(["table", *paths]) == 0
     out = capsys.readouterr().out
     assert "| simple-door-key | hardcoded | 1 x 4 |" in out and "100% / 25.78 / 25.8" in out
+    solved = sum(a["success"] or b["success"] for a, b in zip(
+        json.loads((tmp_path / "hardcoded.json").read_text())["episodes"], always["episodes"],
+        strict=True))
+    assert f"| simple-door-key | best-of | 1 x 4 | {solved / 4:.1%}" in out
 
 
 def test_evaluate_task_refuses_never_by_name(capsys):
