@@ -264,7 +264,7 @@ def _eval_skill(args: argparse.Namespace) -> int:
 
 def _evaluate_task(args: argparse.Namespace) -> int:
     """evaluate --task minigrid-...: the same methods and JSON schema on a MiniGrid room."""
-    from when2ask_manip.mediator.checkpoint import reads_option_status
+    from when2ask_manip.mediator.checkpoint import decision_settings, reads_option_status
     from when2ask_manip.mediator.grid_table import METHOD_ORDER as GRID_METHODS
     from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner, shipped_grid_policy
     from when2ask_manip.mediator.methods import make_policy, user_policy
@@ -294,7 +294,8 @@ def _evaluate_task(args: argparse.Namespace) -> int:
     meta = getattr(policy, "meta", None)  # a trained policy reads the status if it was trained so
     env = TaskMediatorEnv(task, planner, TaskMediatorConfig(
         penalty=args.penalty, option_status=bool(meta) and reads_option_status(meta),
-        ask_on_termination=ask_on_termination_for(args)))
+        ask_on_termination=ask_on_termination_for(args),
+        **(decision_settings(meta) if meta else {})))
     report = evaluate_task(env, policy, args.episodes, args.seed)
     report["planner"] = planner.describe()
     report["ask_on_termination"] = env.config.ask_on_termination

@@ -83,13 +83,18 @@ def reads_option_status(payload: dict) -> bool:
 def mediator_sizes(payload: dict) -> dict[str, int | bool]:
     """The MediatorConfig observation fields a policy was trained with: its frames' side, the
     render the skills read (0: the same), whether it reads the option's status and the
-    translator's facts and the forced-decision mark, and whether it decided only where the
-    facts changed."""
+    translator's facts, and its decision settings (decision_settings)."""
     return {"depth_size": int(payload["observation_shapes"]["depth"][1]),
             "render_size": int(_mediator_config(payload).get("render_size", 0)),
             "option_status": reads_option_status(payload),
             "fact_input": "facts" in payload["observation_shapes"],
-            "mark_forced": "forced" in payload["observation_shapes"],
+            **decision_settings(payload)}
+
+
+def decision_settings(payload: dict) -> dict[str, bool]:
+    """How a policy (of any task) was trained to decide: only where the facts changed
+    (keep_unless_changed), and with its forced decisions marked (mark_forced)."""
+    return {"mark_forced": "forced" in payload["observation_shapes"],
             "keep_unless_changed": bool(_mediator_config(payload).get("keep_unless_changed",
                                                                       False))}
 

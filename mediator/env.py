@@ -14,7 +14,13 @@ from gymnasium import spaces
 from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.mediator.asks import AskHistogram, goal_distance
-from when2ask_manip.mediator.task_env import ASK, NOT_ASK, TaskMediatorConfig
+from when2ask_manip.mediator.task_env import (
+    ASK,
+    NOT_ASK,
+    TaskMediatorConfig,
+    asks,
+    forced_decision,
+)
 from when2ask_manip.mediator.translator import (
     NOISE_STREAM,
     TRANSLATOR_PHRASINGS,
@@ -56,7 +62,8 @@ def split_plan_record(result: Any) -> tuple[dict | None, dict | None]:
 @dataclass(frozen=True)
 class MediatorConfig(TaskMediatorConfig):
     """The Pick&Place mediator MDP's knobs: the asking protocol's (penalty, frames,
-    option_status, ask_on_termination; task_env.TaskMediatorConfig) and these."""
+    option_status, ask_on_termination, keep_unless_changed, mark_forced;
+    task_env.TaskMediatorConfig) and these."""
 
     depth_size: int = setting(64, low=1)  # side of the head depth frames the asking policy sees
     render_size: int = 0  # side of the rendered depth the skills read (0: depth_size); the
@@ -76,14 +83,8 @@ class MediatorConfig(TaskMediatorConfig):
     # how the translator words the facts: "vocabulary" (its own phrasings) or a free-form set
     # of free_phrasings.TEMPLATES (mediator/translator.py: paraphrased_facts; after the noise)
     translator_phrasing: str = setting("vocabulary", choices=TRANSLATOR_PHRASINGS)
-    keep_unless_changed: bool = False  # the policy's ask counts only on a step whose facts
-    # differ from the step before's (elsewhere the option is kept whatever it says: an ask
-    # with unchanged facts can only repeat the running option), so it decides once per change
     fact_input: bool = False  # add obs["facts"]: the translator's facts now and at the last
     # ask, each a multi-hot over the vocabulary (FACTS), so the policy sees what changed
-    mark_forced: bool = False  # add obs["forced"]: 1 where the next step's ask does not
-    # depend on the policy (forced_decision); the training policy pins its logits there, so
-    # PPO learns from the free decisions alone (mediator/policy.py: DecisionMaskedPolicy)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -325,25 +326,6 @@ class MediatorCore:
         own state, so a restored state decides as the saved one would."""
         return {"option": None if self.option is None else self.option.value,
                 "option_done": self._done_now, "facts_changed": self._facts_changed}
-
-
-def asks(config: MediatorConfig, action: int, info: dict) -> bool:
-    """Whether a mediator step asks, given the policy's action and the last step's info: it
-    must where no option runs, or (ask_on_termination) the running option's test passed;
-    else on the policy's ASK, which keep_unless_changed counts only where the facts changed."""
-    if info.get("option") is None or (config.ask_on_termination and info.get("option_done")):
-        return True
-    return action == ASK and (not config.keep_unless_changed or
-                              bool(info.get("facts_changed", True)))
-
-
-def forced_decision(config: MediatorConfig, info: dict) -> bool:
-    """Whether the next step's ask is the same whatever the policy says (after a step whose
-    info is `info`): asks(config, ASK, info) == asks(config, NOT_ASK, info). In mode
-    "options" (Never) every choice is the policy's."""
-    if config.mode == "options":
-        return False
-    return asks(config, ASK, info) == asks(config, NOT_ASK, info)
 
 
 def starts_option(planned: Option | None, running: Option | None, done: bool) -> bool:

@@ -83,9 +83,35 @@ class TaskMediatorConfig:
     ask_on_termination: bool = False  # ask whenever the running option's termination test
     # passed on the last step, whatever the policy says (the authors' code: When2Ask asks when
     # its plan finishes and learns the asks in between)
+    keep_unless_changed: bool = False  # the policy's ask counts only on a step whose facts
+    # differ from the step before's (elsewhere the option is kept whatever it says: an ask
+    # with unchanged facts can only repeat the running option), so it decides once per change
+    mark_forced: bool = False  # add obs["forced"]: 1 where the next step's ask does not
+    # depend on the policy (forced_decision); the training policy pins its logits there, so
+    # PPO learns from the free decisions alone (mediator/policy.py: DecisionMaskedPolicy)
 
     def __post_init__(self) -> None:
         check_fields(self)
+
+
+def asks(config: TaskMediatorConfig, action: int, info: dict) -> bool:
+    """Whether a mediator step asks, given the policy's action and the last step's info (its
+    "option", "option_done", "facts_changed"): it must where no option runs, or
+    (ask_on_termination) the running option's test passed; else on the policy's ASK, which
+    keep_unless_changed counts only where the facts changed. One rule for every task."""
+    if info.get("option") is None or (config.ask_on_termination and info.get("option_done")):
+        return True
+    return action == ASK and (not config.keep_unless_changed or
+                              bool(info.get("facts_changed", True)))
+
+
+def forced_decision(config: TaskMediatorConfig, info: dict) -> bool:
+    """Whether the next step's ask is the same whatever the policy says (after a step whose
+    info is `info`): asks(config, ASK, info) == asks(config, NOT_ASK, info). In mode
+    "options" (Never, Pick&Place's) every choice is the policy's."""
+    if getattr(config, "mode", "ask") == "options":
+        return False
+    return asks(config, ASK, info) == asks(config, NOT_ASK, info)
 
 
 class TaskMediatorEnv(gym.Env):
@@ -111,6 +137,8 @@ class TaskMediatorEnv(gym.Env):
                 "option": spaces.Box(0.0, 1.0, (len(task.options) + 1,), np.float32)}
         if c.option_status:
             keys["status"] = spaces.Box(0.0, 1.0, (2,), np.float32)
+        if c.mark_forced:  # 1 where the next decision is forced (forced_decision)
+            keys["forced"] = spaces.Box(0.0, 1.0, (1,), np.float32)
         self.observation_space = spaces.Dict(keys)
         self.action_space = spaces.Discrete(2)
         self.option: str | None = None
@@ -126,17 +154,19 @@ class TaskMediatorEnv(gym.Env):
         self.option, self.skill = None, None
         self.interactions = self.steps = self.option_steps = 0
         self._done_test = False
+        self._last_facts: list[str] | None = None  # the facts the last step showed
+        self._facts_changed = True
         self.trace: list[dict] = []
         first = self.task.frame(self.env, obs)
         self._frames = deque([first] * self.config.frames, maxlen=self.config.frames)
+        self._see_facts()
         return self._obs(), self._info(info, asked=False, plan=None)
 
     def step(self, action: int):
         if action not in (NOT_ASK, ASK):
             raise ValueError(f"action {action!r}; allowed: 0 (not ask), 1 (ask)")
         reward, plan = 0.0, None
-        asked = bool(action == ASK) or self.option is None or (
-            self.config.ask_on_termination and self._done_test)
+        asked = asks(self.config, action, self._decision_info())
         if asked:
             self.interactions += 1
             facts = self.task.facts(self.env)
@@ -156,6 +186,7 @@ class TaskMediatorEnv(gym.Env):
         if self.option_steps >= self.skill.time_limit and not (terminated or truncated):
             truncated = True
             info = {**info, "option_timeout": self.option}
+        self._see_facts()
         self._frames.append(self.task.frame(self.env, obs))
         return self._obs(), reward, terminated, truncated, self._info(info, asked, plan)
 
@@ -185,12 +216,27 @@ class TaskMediatorEnv(gym.Env):
             limit = self.skill.time_limit if self.skill else 1
             obs["status"] = np.array([float(self._done_test),
                                       min(1.0, self.option_steps / limit)], np.float32)
+        if self.config.mark_forced:  # (1,)
+            obs["forced"] = np.array([float(forced_decision(self.config,
+                                                            self._decision_info()))], np.float32)
         return obs
 
+    def _see_facts(self) -> None:
+        """After a reset or step: whether the translator's facts differ from the last step's."""
+        facts = sorted(self.task.facts(self.env))
+        self._facts_changed = self._last_facts is None or facts != self._last_facts
+        self._last_facts = facts
+
+    def _decision_info(self) -> dict:
+        """What the next step's ask rule reads (asks())."""
+        return {"option": self.option, "option_done": self._done_test,
+                "facts_changed": self._facts_changed}
+
     def _info(self, info: dict, asked: bool, plan: dict | None) -> dict:
+        facts = self.task.facts(self.env)
         return {"success": self.task.success(info), "interactions": self.interactions,
                 "asked": asked, "option": self.option, "option_done": self._done_test,
                 "option_steps": self.option_steps, "plan": plan,
-                "facts": self.task.facts(self.env),
+                "facts": facts, "facts_changed": self._facts_changed,
                 **({"option_timeout": info["option_timeout"]} if "option_timeout" in info
                    else {})}

@@ -123,3 +123,30 @@ def test_frames_stack_oldest_first():
     np.testing.assert_array_equal(obs["frames"][-4:], env.task.frame(env.env, env.env.gen_obs()))
     assert obs["frames"].shape[0] == 12
     assert first.shape == (4, 10, 10)
+
+
+def test_keep_unless_changed_and_the_forced_mark_follow_the_one_ask_rule():
+    """MiniGrid under asks at termination, keep_unless_changed and mark_forced: where
+    obs["forced"] is 1 the step asks (or keeps) whatever the action; elsewhere the action
+    decides, and that happens only where the facts just changed."""
+    env, _ = _env("colored-door-key", ask_on_termination=True, keep_unless_changed=True,
+                  mark_forced=True)
+    check_env(env, skip_render_check=True)
+    rng = np.random.default_rng(1)
+    free = forced = 0
+    for seed in (10000, 10001, 10002):
+        obs, info = env.reset(seed=seed)
+        done = False
+        while not done:
+            action = int(rng.integers(2))
+            before, must_ask = obs["forced"][0], info["option"] is None or info["option_done"]
+            changed = info["facts_changed"]
+            obs, _, term, trunc, info = env.step(action)
+            done = term or trunc
+            if before:
+                assert info["asked"] == must_ask
+                forced += 1
+            else:
+                assert changed and info["asked"] == (action == ASK)
+                free += 1
+    assert free > 0 and forced > free  # most steps are forced
