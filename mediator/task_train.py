@@ -75,6 +75,7 @@ def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) ->
     _, meta = ppo_loop(venv, new_model, out, config.total_steps, config.checkpoint_every,
                        config.resume, TASK_MEASURES, export, f"train {config.task}",
                        config.mediator.ask_on_termination,
+                       keep_unless_changed=config.mediator.keep_unless_changed,
                        ent_coef_at=entropy_schedule(config.ppo, config.total_steps))
     meta = {"config": asdict(config), **meta}
     write_json_atomic(out / "training.json", meta)
