@@ -79,13 +79,15 @@ def test_an_inherited_field_keeps_its_docs_and_its_flag():
 
 
 def test_the_asking_protocol_is_declared_once_for_every_task():
-    """Pick&Place's mediator config inherits eq. 1's penalty, the frames, the option status and
-    asks at termination from the task-independent one instead of declaring them again."""
+    """Pick&Place's mediator config inherits eq. 1's penalty, the frames, the option status,
+    asks at termination and the decision rule's settings from the task-independent one
+    instead of declaring them again."""
     from when2ask_manip.mediator.env import MediatorConfig
     from when2ask_manip.mediator.task_env import TaskMediatorConfig
 
     shared = set(TaskMediatorConfig.__annotations__)
-    assert shared == {"penalty", "frames", "option_status", "ask_on_termination"}
+    assert shared == {"penalty", "frames", "option_status", "ask_on_termination",
+                      "keep_unless_changed", "mark_forced"}
     assert issubclass(MediatorConfig, TaskMediatorConfig)
     assert not shared & set(MediatorConfig.__annotations__)
 
