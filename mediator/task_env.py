@@ -223,7 +223,8 @@ class TaskMediatorEnv(gym.Env):
 
     def _see_facts(self) -> None:
         """After a reset or step: whether the translator's facts differ from the last step's."""
-        facts = sorted(self.task.facts(self.env))
+        self._facts = self.task.facts(self.env)  # _info reports these: one translation a step
+        facts = sorted(self._facts)
         self._facts_changed = self._last_facts is None or facts != self._last_facts
         self._last_facts = facts
 
@@ -233,7 +234,7 @@ class TaskMediatorEnv(gym.Env):
                 "facts_changed": self._facts_changed}
 
     def _info(self, info: dict, asked: bool, plan: dict | None) -> dict:
-        facts = self.task.facts(self.env)
+        facts = self._facts
         return {"success": self.task.success(info), "interactions": self.interactions,
                 "asked": asked, "option": self.option, "option_done": self._done_test,
                 "option_steps": self.option_steps, "plan": plan,
