@@ -268,7 +268,8 @@ def _evaluate_task(args: argparse.Namespace) -> int:
     from when2ask_manip.mediator.grid_table import METHOD_ORDER as GRID_METHODS
     from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner, shipped_grid_policy
     from when2ask_manip.mediator.methods import make_policy, user_policy
-    from when2ask_manip.mediator.task_env import TaskMediatorConfig, TaskMediatorEnv
+    from when2ask_manip.mediator.protocol import TaskMediatorConfig
+    from when2ask_manip.mediator.task_env import TaskMediatorEnv
     from when2ask_manip.mediator.task_evaluate import evaluate_task
 
     task = MiniGridTask.from_name(args.task)

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from when2ask_manip.mediator.task_env import ASK
+from when2ask_manip.mediator.protocol import ASK
 
 
 def explained_variance(values: np.ndarray, returns: np.ndarray) -> float:

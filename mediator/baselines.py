@@ -8,7 +8,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from when2ask_manip.mediator.task_env import ASK, NOT_ASK
+from when2ask_manip.mediator.protocol import ASK, NOT_ASK
 
 
 class AskingPolicy(abc.ABC):

@@ -22,7 +22,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from when2ask_manip.mediator.task_env import ASK, NOT_ASK
+from when2ask_manip.mediator.protocol import ASK, NOT_ASK
 from when2ask_manip.mediator.vec_env import Reset, VecMediatorEnv
 from when2ask_manip.options import Option
 

@@ -6,7 +6,8 @@ from typing import Any
 
 import numpy as np
 
-from when2ask_manip.mediator.env import OPTIONS, MediatorConfig, MediatorCore
+from when2ask_manip.mediator.core import OPTIONS, MediatorCore
+from when2ask_manip.mediator.env import MediatorConfig
 from when2ask_manip.options import Option
 from when2ask_manip.skills.executor import ExternalSkill
 from when2ask_manip.skills.experts import scripted_skill

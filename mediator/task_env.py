@@ -6,16 +6,25 @@ from __future__ import annotations
 import abc
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from when2ask_manip.config_args import check_fields, setting
+from when2ask_manip.mediator.protocol import (
+    ASK,
+    NOT_ASK,
+    FactsWatch,
+    TaskMediatorConfig,
+    ask_penalty,
+    asks,
+    forced_vector,
+    option_one_hot,
+    starts_option,
+    status_vector,
+)
 
-NOT_ASK, ASK = 0, 1
 # A planner maps (facts, current option, the options it may answer) to a result with .option
 # (and .to_dict() for the record): planner.choice_planner.ChoicePlanner, or a rule.
 TaskPlanFn = Callable[[list[str], str | None, list[str]], Any]
@@ -70,50 +79,6 @@ class MediatorTask(abc.ABC):
         return bool(info.get("success"))
 
 
-@dataclass(frozen=True)
-class TaskMediatorConfig:
-    """The asking protocol's knobs, the same for every task (a task's mediator config adds
-    its own fields to these: mediator.env.MediatorConfig for Pick&Place)."""
-
-    penalty: float = setting(0.1, low=0)  # lambda of eq. 1: cost of an ask that returns the
-    # current option
-    frames: int = setting(5, low=1)  # stacked consecutive frames (the paper's five)
-    option_status: bool = False  # add obs["status"]: the running option's termination test
-    # (1 if it passed on the last step) and its steps as a share of its time limit
-    ask_on_termination: bool = False  # ask whenever the running option's termination test
-    # passed on the last step, whatever the policy says (the authors' code: When2Ask asks when
-    # its plan finishes and learns the asks in between)
-    keep_unless_changed: bool = False  # the policy's ask counts only on a step whose facts
-    # differ from the step before's (elsewhere the option is kept whatever it says: an ask
-    # with unchanged facts can only repeat the running option), so it decides once per change
-    mark_forced: bool = False  # add obs["forced"]: 1 where the next step's ask does not
-    # depend on the policy (forced_decision); the training policy pins its logits there, so
-    # PPO learns from the free decisions alone (mediator/policy.py: DecisionMaskedPolicy)
-
-    def __post_init__(self) -> None:
-        check_fields(self)
-
-
-def asks(config: TaskMediatorConfig, action: int, info: dict) -> bool:
-    """Whether a mediator step asks, given the policy's action and the last step's info (its
-    "option", "option_done", "facts_changed"): it must where no option runs, or
-    (ask_on_termination) the running option's test passed; else on the policy's ASK, which
-    keep_unless_changed counts only where the facts changed. One rule for every task."""
-    if info.get("option") is None or (config.ask_on_termination and info.get("option_done")):
-        return True
-    return action == ASK and (not config.keep_unless_changed or
-                              bool(info.get("facts_changed", True)))
-
-
-def forced_decision(config: TaskMediatorConfig, info: dict) -> bool:
-    """Whether the next step's ask is the same whatever the policy says (after a step whose
-    info is `info`): asks(config, ASK, info) == asks(config, NOT_ASK, info). In mode
-    "options" (Never, Pick&Place's) every choice is the policy's."""
-    if getattr(config, "mode", "ask") == "options":
-        return False
-    return asks(config, ASK, info) == asks(config, NOT_ASK, info)
-
-
 class TaskMediatorEnv(gym.Env):
     """Observation: "frames" (frames * C, H, W), the last `frames` task frames stacked oldest
     first; "option", the current option one-hot (none + the task's options); with
@@ -154,8 +119,7 @@ class TaskMediatorEnv(gym.Env):
         self.option, self.skill = None, None
         self.interactions = self.steps = self.option_steps = 0
         self._done_test = False
-        self._last_facts: list[str] | None = None  # the facts the last step showed
-        self._facts_changed = True
+        self._watch = FactsWatch()  # whether the last step's facts were new
         self.trace: list[dict] = []
         first = self.task.frame(self.env, obs)
         self._frames = deque([first] * self.config.frames, maxlen=self.config.frames)
@@ -172,10 +136,10 @@ class TaskMediatorEnv(gym.Env):
             facts = self.task.facts(self.env)
             result = self.planner(facts, self.option, self.task.candidates(facts))
             plan = result.to_dict() if hasattr(result, "to_dict") else {"option": result.option}
-            if result.option == self.option:  # eq. 1: the answer repeats the running option
-                reward -= self.config.penalty
-            else:  # (an ended option named again goes on here: restarting MiniGrid's options
-                # at their end cut Hard-coded from 45 to 36 % in ColoredDoorKey, docs/headroom.md)
+            reward -= ask_penalty(self.config, result.option, self.option)  # eq. 1
+            # (an ended option named again goes on here: restarting MiniGrid's options at
+            # their end cut Hard-coded from 45 to 36 % in ColoredDoorKey, docs/headroom.md)
+            if starts_option(result.option, self.option, self._done_test, restart_ended=False):
                 self._switch(result.option)
         obs, env_reward, terminated, truncated, info = self.env.step(self.skill.act(self.env))
         reward += float(env_reward)
@@ -208,36 +172,30 @@ class TaskMediatorEnv(gym.Env):
         self.trace.append({"option": option, "steps": 0})
 
     def _obs(self) -> dict[str, np.ndarray]:
-        one_hot = np.zeros(len(self.task.options) + 1, np.float32)
-        one_hot[0 if self.option is None else 1 + self.task.options.index(self.option)] = 1.0
         obs = {"frames": np.concatenate(list(self._frames)).astype(np.float32),
-               "option": one_hot}
-        if self.config.option_status:
+               "option": option_one_hot(self.task.options, self.option)}
+        if self.config.option_status:  # (2,)
             limit = self.skill.time_limit if self.skill else 1
-            obs["status"] = np.array([float(self._done_test),
-                                      min(1.0, self.option_steps / limit)], np.float32)
+            obs["status"] = status_vector(self._done_test, self.option_steps, limit)
         if self.config.mark_forced:  # (1,)
-            obs["forced"] = np.array([float(forced_decision(self.config,
-                                                            self._decision_info()))], np.float32)
+            obs["forced"] = forced_vector(self.config, self._decision_info())
         return obs
 
     def _see_facts(self) -> None:
         """After a reset or step: whether the translator's facts differ from the last step's."""
         self._facts = self.task.facts(self.env)  # _info reports these: one translation a step
-        facts = sorted(self._facts)
-        self._facts_changed = self._last_facts is None or facts != self._last_facts
-        self._last_facts = facts
+        self._watch.see(self._facts)
 
     def _decision_info(self) -> dict:
         """What the next step's ask rule reads (asks())."""
         return {"option": self.option, "option_done": self._done_test,
-                "facts_changed": self._facts_changed}
+                "facts_changed": self._watch.changed}
 
     def _info(self, info: dict, asked: bool, plan: dict | None) -> dict:
         facts = self._facts
         return {"success": self.task.success(info), "interactions": self.interactions,
                 "asked": asked, "option": self.option, "option_done": self._done_test,
                 "option_steps": self.option_steps, "plan": plan,
-                "facts": facts, "facts_changed": self._facts_changed,
+                "facts": facts, "facts_changed": self._watch.changed,
                 **({"option_timeout": info["option_timeout"]} if "option_timeout" in info
                    else {})}

@@ -9,7 +9,8 @@ from pathlib import Path
 from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.mediator.ppo import PPOConfig, entropy_schedule, make_ppo
-from when2ask_manip.mediator.task_env import MediatorTask, TaskMediatorConfig, TaskMediatorEnv
+from when2ask_manip.mediator.protocol import TaskMediatorConfig
+from when2ask_manip.mediator.task_env import MediatorTask, TaskMediatorEnv
 from when2ask_manip.mediator.train import ppo_loop
 
 TASK_MEASURES = ("success", "interactions")

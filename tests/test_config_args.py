@@ -83,7 +83,7 @@ def test_the_asking_protocol_is_declared_once_for_every_task():
     asks at termination and the decision rule's settings from the task-independent one
     instead of declaring them again."""
     from when2ask_manip.mediator.env import MediatorConfig
-    from when2ask_manip.mediator.task_env import TaskMediatorConfig
+    from when2ask_manip.mediator.protocol import TaskMediatorConfig
 
     shared = set(TaskMediatorConfig.__annotations__)
     assert shared == {"penalty", "frames", "option_status", "ask_on_termination",

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from when2ask_manip.mediator.ask_diagnostics import AskDiagnostics, explained_variance
-from when2ask_manip.mediator.task_env import ASK, NOT_ASK
+from when2ask_manip.mediator.protocol import ASK, NOT_ASK
 
 
 def _info(option="Pick(apple)", facts=("a",), asked=False, done=False):

@@ -11,7 +11,8 @@ from when2ask_manip.cli import main
 from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner
 from when2ask_manip.mediator.methods import make_policy
 from when2ask_manip.mediator.ppo import PPOConfig
-from when2ask_manip.mediator.task_env import TaskMediatorConfig, TaskMediatorEnv
+from when2ask_manip.mediator.protocol import TaskMediatorConfig
+from when2ask_manip.mediator.task_env import TaskMediatorEnv
 from when2ask_manip.mediator.task_evaluate import evaluate_task
 from when2ask_manip.mediator.task_train import TrainTaskConfig, train_task_mediator
 

@@ -11,10 +11,10 @@ import pytest
 
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.mediator.baselines import HardCodedMediator, OnChangeMediator
-from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv, starts_option
+from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
 from when2ask_manip.mediator.evaluate import episode_schedule, rule_planner, run_episode
 from when2ask_manip.mediator.oracle import OracleSearch, stage_reached
-from when2ask_manip.mediator.task_env import ASK, NOT_ASK
+from when2ask_manip.mediator.protocol import ASK, NOT_ASK, starts_option
 from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
 from when2ask_manip.options import Option
 from when2ask_manip.skills.actor import make_actor

@@ -1,0 +1,104 @@
+"""The asking protocol every task's mediator follows: its actions and settings, when a step asks,
+eq. 1's penalty, when an answer starts an option, and the observation pieces the tasks share."""
+
+from __future__ import annotations
+
+from collections.abc import Hashable, Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from when2ask_manip.config_args import check_fields, setting
+
+NOT_ASK, ASK = 0, 1
+
+
+@dataclass(frozen=True)
+class TaskMediatorConfig:
+    """The asking protocol's knobs, the same for every task (a task's mediator config adds
+    its own fields to these: mediator.env.MediatorConfig for Pick&Place)."""
+
+    penalty: float = setting(0.1, low=0)  # lambda of eq. 1: cost of an ask that returns the
+    # current option
+    frames: int = setting(5, low=1)  # stacked consecutive frames (the paper's five)
+    option_status: bool = False  # add obs["status"]: the running option's termination test
+    # (1 if it passed on the last step) and its steps as a share of its time limit
+    ask_on_termination: bool = False  # ask whenever the running option's termination test
+    # passed on the last step, whatever the policy says (the authors' code: When2Ask asks when
+    # its plan finishes and learns the asks in between)
+    keep_unless_changed: bool = False  # the policy's ask counts only on a step whose facts
+    # differ from the step before's (elsewhere the option is kept whatever it says: an ask
+    # with unchanged facts can only repeat the running option), so it decides once per change
+    mark_forced: bool = False  # add obs["forced"]: 1 where the next step's ask does not
+    # depend on the policy (forced_decision); the training policy pins its logits there, so
+    # PPO learns from the free decisions alone (mediator/policy.py: DecisionMaskedPolicy)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+def asks(config: TaskMediatorConfig, action: int, info: dict) -> bool:
+    """Whether a mediator step asks, given the policy's action and the last step's info (its
+    "option", "option_done", "facts_changed"): it must where no option runs, or
+    (ask_on_termination) the running option's test passed; else on the policy's ASK, which
+    keep_unless_changed counts only where the facts changed. One rule for every task."""
+    if info.get("option") is None or (config.ask_on_termination and info.get("option_done")):
+        return True
+    return action == ASK and (not config.keep_unless_changed or
+                              bool(info.get("facts_changed", True)))
+
+
+def forced_decision(config: TaskMediatorConfig, info: dict) -> bool:
+    """Whether the next step's ask is the same whatever the policy says (after a step whose
+    info is `info`): asks(config, ASK, info) == asks(config, NOT_ASK, info). In mode
+    "options" (Never, Pick&Place's) every choice is the policy's."""
+    if getattr(config, "mode", "ask") == "options":
+        return False
+    return asks(config, ASK, info) == asks(config, NOT_ASK, info)
+
+
+def ask_penalty(config: TaskMediatorConfig, answer: Hashable, running: Hashable | None) -> float:
+    """Eq. 1's cost of an ask: lambda where the planner's answer repeats the running option."""
+    return config.penalty if answer == running else 0.0
+
+
+def starts_option(planned: Hashable | None, running: Hashable | None, done: bool,
+                  restart_ended: bool = True) -> bool:
+    """Whether an answer (or, in mode "options", a choice) starts an option afresh: another
+    option than the running one, or (restart_ended) the running one again once its
+    termination test passed (habitat-lab's high-level policy calls a skill anew); the running
+    option named while it still runs goes on (eq. 1's redundant ask)."""
+    return planned is not None and (planned != running or (restart_ended and done))
+
+
+def option_one_hot(options: Sequence[Hashable], option: Hashable | None) -> np.ndarray:
+    """(len(options) + 1,) float32: slot 0 for no option, then the options in order."""
+    out = np.zeros(len(options) + 1, np.float32)
+    out[0 if option is None else 1 + list(options).index(option)] = 1.0
+    return out
+
+
+def status_vector(done_test: bool, option_steps: int, time_limit: int) -> np.ndarray:
+    """(2,) float32: the running option's termination test on the last step, and its steps as
+    a share of its time limit (capped at 1)."""
+    return np.array([float(done_test), min(1.0, option_steps / time_limit)], np.float32)
+
+
+def forced_vector(config: TaskMediatorConfig, info: dict) -> np.ndarray:
+    """(1,) float32: obs["forced"], 1 where the next step's ask does not depend on the policy."""
+    return np.array([float(forced_decision(config, info))], np.float32)
+
+
+class FactsWatch:
+    """Whether the translator's facts changed since the step before (as a set: their order
+    and repeats do not count); the first facts of an episode count as changed."""
+
+    def __init__(self) -> None:
+        self.last: frozenset[str] | None = None
+        self.changed = True
+
+    def see(self, facts: Iterable[str]) -> bool:
+        now = frozenset(facts)
+        self.changed = self.last is None or now != self.last
+        self.last = now
+        return self.changed
