@@ -265,12 +265,12 @@ def _eval_skill(args: argparse.Namespace) -> int:
 def _evaluate_task(args: argparse.Namespace) -> int:
     """evaluate --task minigrid-...: the same methods and JSON schema on a MiniGrid room."""
     from when2ask_manip.mediator.checkpoint import decision_settings, reads_option_status
+    from when2ask_manip.mediator.evaluate import evaluate
     from when2ask_manip.mediator.grid_table import METHOD_ORDER as GRID_METHODS
     from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner, shipped_grid_policy
     from when2ask_manip.mediator.methods import make_policy, user_policy
     from when2ask_manip.mediator.protocol import TaskMediatorConfig
     from when2ask_manip.mediator.task_env import TaskMediatorEnv
-    from when2ask_manip.mediator.task_evaluate import evaluate_task
 
     task = MiniGridTask.from_name(args.task)
     if args.method in ("never", "oracle"):
@@ -297,7 +297,7 @@ def _evaluate_task(args: argparse.Namespace) -> int:
         penalty=args.penalty, option_status=bool(meta) and reads_option_status(meta),
         ask_on_termination=ask_on_termination_for(args),
         **(decision_settings(meta) if meta else {})))
-    report = evaluate_task(env, policy, args.episodes, args.seed)
+    report = evaluate(env, policy, args.episodes, args.seed)
     report["planner"] = planner.describe()
     report["ask_on_termination"] = env.config.ask_on_termination
     return _report_out(args, report, None, f"steps {report['summary']['steps']['mean']:.1f}")

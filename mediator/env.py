@@ -12,7 +12,13 @@ from gymnasium import spaces
 
 from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.mediator.core import OPTIONS, MediatorCore
-from when2ask_manip.mediator.protocol import ASK, NOT_ASK, TaskMediatorConfig, asks
+from when2ask_manip.mediator.protocol import (
+    ASK,
+    NOT_ASK,
+    TaskMediatorConfig,
+    asks,
+    split_plan_record,
+)
 from when2ask_manip.mediator.translator import TRANSLATOR_PHRASINGS
 from when2ask_manip.options import Option
 from when2ask_manip.planner.vocabulary import FACTS
@@ -26,21 +32,6 @@ MODES = ("ask", "options")
 # A planner is anything that maps (facts, current option) to a result with an .option (and,
 # for the cost record, .to_dict()): when2ask_manip.planner.Planner, or a stand-in in tests.
 PlanFn = Callable[[list[str], Option | None], Any]
-# What an answer cost: kept out of info["plan"], which must repeat for the same seed and
-# actions (gymnasium's check_env compares it), and available as MediatorEnv.last_plan_cost.
-PLAN_COST_FIELDS = ("latency_s", "cache_hit", "prompt_tokens", "completion_tokens", "attempts")
-
-
-def split_plan_record(result: Any) -> tuple[dict | None, dict | None]:
-    """A planner result's (answer record for info["plan"], cost record), or (None, None) for a
-    stand-in without .to_dict()."""
-    if not hasattr(result, "to_dict"):
-        return None, None
-    record = result.to_dict()
-    cost = {k: record.pop(k) for k in PLAN_COST_FIELDS if k in record}
-    return record, cost
-
-
 @dataclass(frozen=True)
 class MediatorConfig(TaskMediatorConfig):
     """The Pick&Place mediator MDP's knobs: the asking protocol's (penalty, frames,
@@ -165,6 +156,10 @@ class MediatorEnv(gym.Env):
         super().reset(seed=seed)
         self.last_plan_cost = None
         return self.core.reset(seed=seed, options=options)
+
+    def record(self, info: dict, terminated: bool) -> dict:
+        """What the episode that just ended achieved (evaluation's per-episode record)."""
+        return self.core.record(info, terminated)
 
     def step(self, action: int):
         check_action(self.config.mode, action)

@@ -1,66 +1,90 @@
-"""Seeded evaluation of an asking policy on held-out episodes: per-episode records and summary."""
+"""Seeded evaluation of an asking policy on any task's held-out episodes: per-episode records and
+summary, in this process or on the rollout engine."""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
 from when2ask_manip.mediator.baselines import AskingPolicy
 from when2ask_manip.mediator.env import MediatorEnv
+from when2ask_manip.mediator.task_env import TaskMediatorEnv
 from when2ask_manip.mediator.vec_env import Reset, VecMediatorEnv
 from when2ask_manip.options import TASK_ORDER, Option
 from when2ask_manip.planner.vocabulary import correct_option
 from when2ask_manip.skills.chain import wilson_interval
 from when2ask_manip.specs import SPLIT_SIZES
 
+MEASURES = ("stage1", "stage2", "stage3")  # Pick&Place's; a task's (MiniGrid) is "success"
+
 
 def episode_schedule(episodes: int, seed: int, split: str) -> list[Reset]:
-    """Episode k: reset seed seed + k on spec (seed + k) mod the split's size."""
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes <= 0:
-        raise ValueError(f"episodes={episodes!r} is not allowed; it must be a positive int")
+    """Pick&Place's episode k: reset seed seed + k on spec (seed + k) mod the split's size."""
+    _check_episodes(episodes)
     n_specs = SPLIT_SIZES[split]
     return [(seed + k, {"spec_index": (seed + k) % n_specs}) for k in range(episodes)]
 
 
-def run_episode(env: MediatorEnv, policy: AskingPolicy, seed: int,
-                spec_index: int | None = None) -> dict:
-    """One episode in this process; returns its stage flags, interactions, steps, LLM wall
-    time and end (the same record as the rollout engine's)."""
+def test_schedule(env: Any, episodes: int, seed: int) -> list[Reset]:
+    """Episode k of an evaluation on `env`: Pick&Place's episode_schedule, or a task's (the
+    MiniGrid rooms') test seed k mod their number; either way its policy is seeded seed + k."""
+    task = getattr(env, "task", None)
+    if task is None:
+        return episode_schedule(episodes, seed, env.config.split)
+    _check_episodes(episodes)
+    return [(task.test_seeds[k % len(task.test_seeds)], None) for k in range(episodes)]
+
+
+def _check_episodes(episodes: int) -> None:
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes <= 0:
+        raise ValueError(f"episodes={episodes!r} is not allowed; it must be a positive int")
+
+
+def run_episode(env: MediatorEnv | TaskMediatorEnv, policy: AskingPolicy, seed: int,
+                spec_index: int | None = None, policy_seed: int | None = None) -> dict:
+    """One episode in this process (reset seed `seed`, Pick&Place's spec `spec_index`; the
+    policy seeded with policy_seed, default `seed`); returns the env's record with the LLM's
+    and the episode's wall times (Pick&Place's is the rollout engine's record)."""
     options = None if spec_index is None else {"spec_index": spec_index}
     obs, info = env.reset(seed=seed, options=options)
-    policy.reset(seed)
+    policy.reset(seed if policy_seed is None else policy_seed)
     llm_wall, start = 0.0, time.perf_counter()
     terminated = truncated = False
     while not (terminated or truncated):
         obs, reward, terminated, truncated, info = env.step(policy.act(obs, info))
         if env.last_plan_cost is not None:
             llm_wall += env.last_plan_cost.get("latency_s", 0.0)
-    return {**env.core.record(info, terminated), "llm_wall_s": llm_wall,
+    return {**env.record(info, terminated), "llm_wall_s": llm_wall,
             "wall_s": time.perf_counter() - start}
 
 
-def summarize_episodes(records: list[dict]) -> dict:
+def summarize_episodes(records: list[dict], measures: tuple[str, ...] = MEASURES) -> dict:
+    """Each measure's rate with its 95 % Wilson interval ("<measure>_success"; a task's
+    "success" as it is), and the mean interactions, steps and LLM wall time."""
     n = len(records)
     out = {}
-    for k in ("stage1", "stage2", "stage3"):
+    for k in measures:
         hits = sum(r[k] for r in records)
-        out[f"{k}_success"] = {"mean": hits / n if n else 0.0, "ci95": wilson_interval(hits, n)}
+        key = k if k == "success" else f"{k}_success"
+        out[key] = {"mean": hits / n if n else 0.0, "ci95": wilson_interval(hits, n)}
     for k in ("interactions", "steps", "llm_wall_s"):
         out[k] = {"mean": float(np.mean([r[k] for r in records])) if n else 0.0}
     return out
 
 
-def evaluate(env: MediatorEnv | VecMediatorEnv, policy: AskingPolicy, episodes: int,
-             seed: int = 0, on_episode: Callable[[dict], None] | None = None) -> dict:
-    """Episode k uses reset seed seed + k on spec k (mod the split's size), whatever the
-    number of envs; records come back in episode order. `on_episode(record)` runs as each
-    episode finishes (in finishing order), e.g. a JsonLines log."""
-    schedule = episode_schedule(episodes, seed, env.config.split)
-    bar = tqdm(total=episodes, desc=f"evaluate {policy.name}", unit="ep")
+def evaluate(env: MediatorEnv | VecMediatorEnv | TaskMediatorEnv, policy: AskingPolicy,
+             episodes: int, seed: int = 0, on_episode: Callable[[dict], None] | None = None,
+             progress: bool = True) -> dict:
+    """Every task's evaluation: episode k is test_schedule's k, whatever the number of envs,
+    its policy seeded seed + k; records come back in episode order. `on_episode(record)`
+    runs as each episode finishes (in finishing order), e.g. a JsonLines log."""
+    schedule = test_schedule(env, episodes, seed)
+    bar = tqdm(total=episodes, desc=f"evaluate {policy.name}", unit="ep", disable=not progress)
 
     def finished(record: dict) -> None:
         bar.update()
@@ -72,15 +96,20 @@ def evaluate(env: MediatorEnv | VecMediatorEnv, policy: AskingPolicy, episodes: 
         engine = env.engine.to_dict()
     else:
         records = []
-        for s, options in schedule:
-            records.append(run_episode(env, policy, s, options["spec_index"]))
+        for k, (s, options) in enumerate(schedule):
+            spec = None if options is None else options["spec_index"]
+            records.append(run_episode(env, policy, s, spec, policy_seed=seed + k))
             finished(records[-1])
         engine = {"num_envs": 1, "workers": 0}
     bar.close()
     for r in records:
         r.pop("index", None)
-    report = {"method": policy.name, "split": env.config.split, "seed": seed, "engine": engine,
-              "episodes": records, "summary": summarize_episodes(records)}
+    task = getattr(env, "task", None)
+    report = {"method": policy.name, "split": "test" if task else env.config.split,
+              "seed": seed, "engine": engine, "episodes": records,
+              "summary": summarize_episodes(records, ("success",) if task else MEASURES)}
+    if task is not None:
+        report = {"task": task.name, **report, "penalty": env.config.penalty}
     if getattr(policy, "path", None) is not None:  # a learned policy: which file it was
         report["checkpoint"] = str(policy.path)
     return report

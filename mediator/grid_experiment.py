@@ -8,11 +8,11 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from when2ask_manip.atomic import save_figure_atomic, write_json_atomic, write_text_atomic
+from when2ask_manip.mediator.evaluate import evaluate
 from when2ask_manip.mediator.grid_table import METHOD_ORDER, grid_table
 from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner, shipped_grid_policy
 from when2ask_manip.mediator.methods import ASK_ON_TERMINATION, make_policy
 from when2ask_manip.mediator.task_env import TaskMediatorEnv
-from when2ask_manip.mediator.task_evaluate import evaluate_task
 from when2ask_manip.mediator.task_train import TrainTaskConfig, train_task_mediator
 from when2ask_manip.minigrid.names import ROOMS
 
@@ -55,7 +55,7 @@ def run_table1(config: Table1Config, log=print) -> str:
                 policy = make_policy(method, seed, checkpoint, deterministic=False)
                 env = TaskMediatorEnv(task, planner, replace(
                     train.mediator, ask_on_termination=method in ASK_ON_TERMINATION))
-                report = evaluate_task(env, policy, config.episodes, seed, progress=False)
+                report = evaluate(env, policy, config.episodes, seed, progress=False)
                 report["planner"] = planner.describe()
                 report["ask_on_termination"] = env.config.ask_on_termination
                 path.parent.mkdir(parents=True, exist_ok=True)

@@ -5,12 +5,26 @@ from __future__ import annotations
 
 from collections.abc import Hashable, Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from when2ask_manip.config_args import check_fields, setting
 
 NOT_ASK, ASK = 0, 1
+# What an answer cost: kept out of info["plan"], which must repeat for the same seed and
+# actions (gymnasium's check_env compares it), and available as the mediator env's last_plan_cost.
+PLAN_COST_FIELDS = ("latency_s", "cache_hit", "prompt_tokens", "completion_tokens", "attempts")
+
+
+def split_plan_record(result: Any) -> tuple[dict | None, dict | None]:
+    """A planner result's (answer record for info["plan"], cost record), or (None, None) for a
+    stand-in without .to_dict()."""
+    if not hasattr(result, "to_dict"):
+        return None, None
+    record = result.to_dict()
+    cost = {k: record.pop(k) for k in PLAN_COST_FIELDS if k in record}
+    return record, cost
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from when2ask_manip.mediator.protocol import (
     asks,
     forced_vector,
     option_one_hot,
+    split_plan_record,
     starts_option,
     status_vector,
 )
@@ -108,6 +109,8 @@ class TaskMediatorEnv(gym.Env):
         self.action_space = spaces.Discrete(2)
         self.option: str | None = None
         self.skill: TaskSkill | None = None
+        # The last step's planner cost record (PLAN_COST_FIELDS), None if it did not ask.
+        self.last_plan_cost: dict | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -117,6 +120,7 @@ class TaskMediatorEnv(gym.Env):
         obs, info = self.env.reset(seed=seed, options=options)
         self.seed_used = seed
         self.option, self.skill = None, None
+        self.last_plan_cost = None
         self.interactions = self.steps = self.option_steps = 0
         self._done_test = False
         self._watch = FactsWatch()  # whether the last step's facts were new
@@ -130,12 +134,14 @@ class TaskMediatorEnv(gym.Env):
         if action not in (NOT_ASK, ASK):
             raise ValueError(f"action {action!r}; allowed: 0 (not ask), 1 (ask)")
         reward, plan = 0.0, None
+        self.last_plan_cost = None
         asked = asks(self.config, action, self._decision_info())
         if asked:
             self.interactions += 1
             facts = self.task.facts(self.env)
             result = self.planner(facts, self.option, self.task.candidates(facts))
-            plan = result.to_dict() if hasattr(result, "to_dict") else {"option": result.option}
+            plan, self.last_plan_cost = split_plan_record(result)
+            plan = plan if plan is not None else {"option": result.option}
             reward -= ask_penalty(self.config, result.option, self.option)  # eq. 1
             # (an ended option named again goes on here: restarting MiniGrid's options at
             # their end cut Hard-coded from 45 to 36 % in ColoredDoorKey, docs/headroom.md)

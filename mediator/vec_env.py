@@ -20,10 +20,9 @@ from when2ask_manip.mediator.env import (
     action_space,
     check_action,
     observation_space,
-    split_plan_record,
 )
 from when2ask_manip.mediator.protocol import asks as asks_now
-from when2ask_manip.mediator.protocol import starts_option
+from when2ask_manip.mediator.protocol import split_plan_record, starts_option
 from when2ask_manip.mediator.slot import MediatorSlot, Reset
 from when2ask_manip.options import Option
 from when2ask_manip.skills.actor import ACTORS, load_learned_policies

@@ -65,7 +65,7 @@ def test_the_core_folder_holds_only_the_core():
 
 # The mediator's task-generic modules: they take the task as an argument and import nothing
 # of Pick&Place (env, skills, translator, options) or MiniGrid.
-TASK_GENERIC = ["task_env.py", "task_train.py", "task_evaluate.py", "grid_policy.py",
+TASK_GENERIC = ["protocol.py", "task_env.py", "task_train.py", "grid_policy.py",
                 "baselines.py", "paired_test.py"]
 TASK_SPECIFIC = ("when2ask_manip.env", "when2ask_manip.task", "when2ask_manip.options",
                  "when2ask_manip.specs", "when2ask_manip.minigrid", "when2ask_manip.skills.",

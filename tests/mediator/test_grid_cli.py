@@ -8,12 +8,12 @@ import json
 import pytest
 
 from when2ask_manip.cli import main
+from when2ask_manip.mediator.evaluate import evaluate
 from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner
 from when2ask_manip.mediator.methods import make_policy
 from when2ask_manip.mediator.ppo import PPOConfig
 from when2ask_manip.mediator.protocol import TaskMediatorConfig
 from when2ask_manip.mediator.task_env import TaskMediatorEnv
-from when2ask_manip.mediator.task_evaluate import evaluate_task
 from when2ask_manip.mediator.task_train import TrainTaskConfig, train_task_mediator
 
 
@@ -70,7 +70,7 @@ def test_ppo_trains_a_few_hundred_steps_and_the_policy_loads(tmp_path, planner):
     assert curves and {"success", "interactions"} <= set(curves[-1])
     policy = make_policy("when2ask", 0, tmp_path / "run" / "asking_policy.pt")
     env = TaskMediatorEnv(task, planner, TaskMediatorConfig(option_status=True))
-    report = evaluate_task(env, policy, episodes=2, progress=False)
+    report = evaluate(env, policy, episodes=2, progress=False)
     assert report["checkpoint"].endswith("asking_policy.pt")
     assert all(e["interactions"] >= 1 for e in report["episodes"])
     resumed = train_task_mediator(
