@@ -1,11 +1,10 @@
-"""The commands that run episodes or read their results: demo, render-scene, evaluate,
-eval-skill, table."""
+"""The commands that run episodes or read their results: demo, render-scene, eval-skill, table,
+and the evaluate command's flags (its code: cli/evaluate.py)."""
 
 from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import replace
 from pathlib import Path
 
 from when2ask_manip.cli.args import (
@@ -17,7 +16,8 @@ from when2ask_manip.cli.args import (
     positive_int,
     skill_gates,
 )
-from when2ask_manip.cli.planner import add_planner_args, planner_config
+from when2ask_manip.cli.evaluate import evaluate_command
+from when2ask_manip.cli.planner import add_planner_args
 from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE, METHODS
 from when2ask_manip.minigrid.names import TASK_NAMES
 from when2ask_manip.skills.names import (
@@ -25,7 +25,6 @@ from when2ask_manip.skills.names import (
     SKILLS,
     regime_label,
     skill_rule_definitions,
-    skill_rule_gates,
 )
 
 
@@ -71,156 +70,6 @@ def _render_scene(args: argparse.Namespace) -> int:
     return 0
 
 
-def _evaluate(args: argparse.Namespace) -> int:
-    from when2ask_manip.atomic import JsonLines, episodes_log_path
-    from when2ask_manip.mediator.checkpoint import mediator_sizes
-    from when2ask_manip.mediator.env import MediatorConfig
-    from when2ask_manip.mediator.evaluate import episode_schedule, evaluate
-    from when2ask_manip.mediator.methods import make_policy, user_policy
-    from when2ask_manip.mediator.vec_env import VecMediatorEnv
-    from when2ask_manip.planner import Planner
-
-    if (args.method is None) == (args.policy is None):
-        raise ValueError("give one of --method (a built-in method) and --policy (your own)")
-    if args.task != "pickplace":
-        return _evaluate_task(args)
-    engine = engine_config(args)  # a bad --num-envs fails here, before anything loads
-    MediatorConfig(translator_noise=args.translator_noise,  # and a bad noise or phrasing
-                   translator_phrasing=args.translator_phrasing)
-    schedule = episode_schedule(args.episodes, args.seed, args.split)
-    engine = replace(engine, num_envs=min(engine.num_envs, args.episodes))  # no idle env
-    planner_cfg = planner_config(args)
-    if args.translator_phrasing != "vocabulary" and planner_cfg.read_facts == "vocabulary":
-        raise ValueError(f"--translator-phrasing {args.translator_phrasing} writes free-form "
-                         "facts, which --read-facts vocabulary refuses: add --read-facts free")
-    nav_gate, pick_gate = skill_rule_gates(args.skill_rules)
-    ask_on_termination = ask_on_termination_for(args)
-    if args.method == "oracle":
-        if args.translator_noise or args.translator_phrasing != "vocabulary":
-            raise ValueError("--translator-noise / --translator-phrasing: the oracle's "
-                             "lookahead runs the expert translator; drop the flags")
-        return _evaluate_oracle(args, engine, schedule, planner_cfg, nav_gate, pick_gate)
-    if args.policy is not None:
-        policy = user_policy(args.policy, args.deterministic)
-    else:
-        policy = make_policy(args.method, args.seed, args.checkpoint, args.deterministic,
-                             actor=args.actor, skill_rules=args.skill_rules)
-    never = args.method == "never"
-    planner = None if never else Planner(planner_cfg)
-    meta = getattr(policy, "meta", None)
-    sizes = mediator_sizes(meta) if meta else {}  # what a trained policy was trained on
-    env = VecMediatorEnv(None if never else planner.plan,
-                         MediatorConfig(split=args.split, penalty=args.penalty,
-                                        mode="options" if never else "ask",
-                                        ask_on_termination=ask_on_termination,
-                                        translator_noise=args.translator_noise,
-                                        translator_phrasing=args.translator_phrasing,
-                                        skill_definitions=skill_rule_definitions(
-                                            args.skill_rules), **sizes),
-                         actor=args.actor, engine=engine,
-                         plan_many=None if never else planner.plan_many,
-                         nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
-    log = JsonLines(episodes_log_path(args.json)) if args.json else None
-    try:
-        report = evaluate(env, policy, args.episodes, args.seed, on_episode=log)
-    finally:
-        env.close()
-        if log is not None:
-            log.close()
-    if meta:  # a trained policy: which of its two readings ran
-        report["method"] += " (argmax)" if args.deterministic else " (sampled)"
-    if args.policy is not None:
-        report["policy"] = args.policy
-    report["actor"] = args.actor
-    report["skill_rules"] = regime_label(args.actor, args.skill_rules)
-    report["ask_on_termination"] = ask_on_termination
-    report["translator_noise"] = args.translator_noise
-    report["translator_phrasing"] = args.translator_phrasing
-    report["depth_size"] = env.config.depth_size
-    report["planner"] = None if never else {
-        "model": planner.model_name, "interactions": planner.interactions,
-        "cache_hits": planner.cache_hits}
-    s = report["summary"]
-    return _report_out(args, report, log, f"steps {s['steps']['mean']:.0f}")
-
-
-def _report_out(args: argparse.Namespace, report: dict, log, tail: str) -> int:
-    """Prints an evaluate report's success (Pick&Place: its three stages; a MiniGrid room:
-    the task's) and interactions, then `tail`, and writes it to --json atomically (beside its
-    per-episode log, where it has one)."""
-    from when2ask_manip.atomic import write_json_atomic
-
-    s = report["summary"]
-    if "task" in report:
-        rates = f"{report['task']} {report['method']}: success {s['success']['mean']:.1%}"
-    else:
-        rates = (f"{report['method']}: Stage1 {s['stage1_success']['mean']:.1%}  Stage2 "
-                 f"{s['stage2_success']['mean']:.1%}  Stage3 {s['stage3_success']['mean']:.1%}")
-    print(f"{rates}  interactions {s['interactions']['mean']:.2f}  {tail}")
-    if args.json:
-        write_json_atomic(args.json, report)
-        print(f"wrote {args.json}" + (f" (episodes as they finished: {log.path})" if log else ""))
-    return 0
-
-
-def ask_on_termination_for(args: argparse.Namespace) -> bool:
-    """--ask-on-termination / --no-ask-on-termination, else the method's default (on for
-    When2Ask, Random and a user's --policy, as the authors' code; the others ask there by
-    their own rule, or never ask)."""
-    from when2ask_manip.mediator.methods import ASK_ON_TERMINATION
-
-    if args.ask_on_termination is not None:
-        return bool(args.ask_on_termination)
-    return args.policy is not None or args.method in ASK_ON_TERMINATION
-
-
-def _evaluate_oracle(args, engine, schedule, planner_cfg, nav_gate: str, pick_gate: str) -> int:
-    """evaluate --method oracle: the privileged-lookahead headroom row (mediator/oracle.py)."""
-    from when2ask_manip.atomic import JsonLines, episodes_log_path
-    from when2ask_manip.mediator.env import MediatorConfig
-    from when2ask_manip.mediator.evaluate import summarize_episodes
-    from when2ask_manip.mediator.oracle import CHECK_EVERY, evaluate_oracle
-    from when2ask_manip.mediator.vec_env import VecMediatorEnv
-    from when2ask_manip.planner import Planner
-
-    if args.actor != "learned":
-        raise ValueError("--method oracle needs --actor learned: the scripted experts hand "
-                         "over perfectly, so there is nothing to look ahead for")
-    planner = Planner(planner_cfg)
-    env = VecMediatorEnv(planner.plan, MediatorConfig(
-        split=args.split, penalty=args.penalty,
-        skill_definitions=skill_rule_definitions(args.skill_rules)),
-                         actor="learned", engine=engine, plan_many=planner.plan_many,
-                         nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
-    log = JsonLines(episodes_log_path(args.json)) if args.json else None
-    from tqdm import tqdm
-
-    bar = tqdm(total=len(schedule), desc="evaluate oracle", unit="ep")
-    try:
-        records, wall = evaluate_oracle(env, planner.plan_many, schedule, progress=lambda r: (
-            bar.update(), log is not None and log(r)))
-    finally:
-        bar.close()
-        env.close()
-        if log is not None:
-            log.close()
-    for r in records:
-        r.pop("index", None)
-    report = {"method": "oracle", "split": args.split, "seed": args.seed,
-              "engine": env.engine.to_dict(), "episodes": records,
-              "summary": summarize_episodes(records), "actor": "learned",
-              "skill_rules": args.skill_rules, "ask_on_termination": False,
-              "depth_size": env.config.depth_size,
-              "oracle": {"check_every": CHECK_EVERY, "wall_s": wall,
-                         "rollouts": sum(r["oracle_rollouts"] for r in records),
-                         "rollout_steps": sum(r["oracle_rollout_steps"] for r in records)},
-              "planner": {"model": planner.model_name, "interactions": planner.interactions,
-                          "cache_hits": planner.cache_hits}}
-    oracle = report["oracle"]
-    return _report_out(args, report, log, f"({oracle['rollouts']} rollouts, "
-                                           f"{oracle['rollout_steps']} steps, {wall:.0f} s)")
-
-
 def _eval_skill(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -260,47 +109,6 @@ def _eval_skill(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({k: v for k, v in report.items() if k != "episodes"}))
     return 0
-
-
-def _evaluate_task(args: argparse.Namespace) -> int:
-    """evaluate --task minigrid-...: the same methods and JSON schema on a MiniGrid room."""
-    from when2ask_manip.mediator.checkpoint import decision_settings, reads_option_status
-    from when2ask_manip.mediator.evaluate import evaluate
-    from when2ask_manip.mediator.grid_table import METHOD_ORDER as GRID_METHODS
-    from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner, shipped_grid_policy
-    from when2ask_manip.mediator.methods import make_policy, user_policy
-    from when2ask_manip.mediator.protocol import TaskMediatorConfig
-    from when2ask_manip.mediator.task_env import TaskMediatorEnv
-
-    task = MiniGridTask.from_name(args.task)
-    if args.method in ("never", "oracle"):
-        raise ValueError(f"--method {args.method} is Pick&Place only; MiniGrid's methods are "
-                         f"{', '.join(GRID_METHODS)} (the paper's Table 1 and the rule "
-                         "baselines)")
-    if args.split != "test":
-        raise ValueError(f"--split {args.split!r}: MiniGrid tasks evaluate on their 100 test "
-                         "seeds only")
-    if args.method == "when2ask" and args.checkpoint is None:
-        args.checkpoint = shipped_grid_policy(task.room)
-    if args.policy is not None:
-        policy = user_policy(args.policy, args.deterministic)
-    else:
-        policy = make_policy(args.method, args.seed, args.checkpoint, args.deterministic)
-    planner_cfg = planner_config(args)
-    if planner_cfg.backend != "transformers" or planner_cfg.model is not None:
-        raise ValueError("MiniGrid tasks run the bundled local model (with --no-tuned: without "
-                         f"its MiniGrid adapter); --backend {planner_cfg.backend!r} / --model "
-                         f"{planner_cfg.model!r} are Pick&Place only")
-    planner = grid_planner(task, tuned=planner_cfg.tuned, threads=args.torch_threads)
-    meta = getattr(policy, "meta", None)  # a trained policy reads the status if it was trained so
-    env = TaskMediatorEnv(task, planner, TaskMediatorConfig(
-        penalty=args.penalty, option_status=bool(meta) and reads_option_status(meta),
-        ask_on_termination=ask_on_termination_for(args),
-        **(decision_settings(meta) if meta else {})))
-    report = evaluate(env, policy, args.episodes, args.seed)
-    report["planner"] = planner.describe()
-    report["ask_on_termination"] = env.config.ask_on_termination
-    return _report_out(args, report, None, f"steps {report['summary']['steps']['mean']:.1f}")
 
 
 def _table(args: argparse.Namespace) -> int:
@@ -402,7 +210,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "MediatorConfig.translator_phrasing)")
     add_engine_args(ev)
     add_planner_args(ev)
-    ev.set_defaults(func=_evaluate)
+    ev.set_defaults(func=evaluate_command)
 
     es = sub.add_parser("eval-skill", help="success rate of one skill on seeded test episodes")
     es.add_argument("--skill", required=True, choices=SKILLS)

@@ -1,0 +1,215 @@
+"""The evaluate command: one path for every task (Pick&Place on the rollout engine, a MiniGrid
+room in this process), the oracle's lookahead beside it."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+
+from when2ask_manip.cli.args import engine_config
+from when2ask_manip.cli.planner import planner_config
+from when2ask_manip.skills.names import regime_label, skill_rule_definitions, skill_rule_gates
+
+
+def evaluate_command(args: argparse.Namespace) -> int:
+    """evaluate: one path for every task; the task's own part builds the policy, the env and
+    what its report adds (_pickplace_run, _minigrid_run)."""
+    from when2ask_manip.atomic import JsonLines, episodes_log_path
+    from when2ask_manip.mediator.evaluate import evaluate
+
+    if (args.method is None) == (args.policy is None):
+        raise ValueError("give one of --method (a built-in method) and --policy (your own)")
+    if args.task == "pickplace" and args.method == "oracle":
+        return _evaluate_oracle(args)
+    run = _pickplace_run if args.task == "pickplace" else _minigrid_run
+    policy, env, describe = run(args)
+    log = JsonLines(episodes_log_path(args.json)) if args.json else None
+    try:
+        report = evaluate(env, policy, args.episodes, args.seed, on_episode=log)
+    finally:
+        env.close()
+        if log is not None:
+            log.close()
+    if getattr(policy, "meta", None):  # a trained policy: which of its two readings ran
+        report["method"] += " (argmax)" if args.deterministic else " (sampled)"
+    if args.policy is not None:
+        report["policy"] = args.policy
+    report["ask_on_termination"] = env.config.ask_on_termination
+    report.update(describe())
+    return _report_out(args, report, log, f"steps {report['summary']['steps']['mean']:.1f}")
+
+
+def _method_policy(args: argparse.Namespace, **kw):
+    """The asking policy of --policy (a user's) or --method (the registry's)."""
+    from when2ask_manip.mediator.methods import make_policy, user_policy
+
+    if args.policy is not None:
+        return user_policy(args.policy, args.deterministic)
+    return make_policy(args.method, args.seed, args.checkpoint, args.deterministic, **kw)
+
+
+def _pickplace_run(args: argparse.Namespace) -> tuple:
+    """Pick&Place's part of evaluate: (policy, the rollout engine's env, report fields)."""
+    from when2ask_manip.mediator.checkpoint import mediator_sizes
+    from when2ask_manip.mediator.env import MediatorConfig
+    from when2ask_manip.mediator.vec_env import VecMediatorEnv
+    from when2ask_manip.planner import Planner
+
+    engine = engine_config(args)  # a bad --num-envs fails here, before anything loads
+    MediatorConfig(translator_noise=args.translator_noise,  # and a bad noise or phrasing
+                   translator_phrasing=args.translator_phrasing)
+    engine = replace(engine, num_envs=min(engine.num_envs, args.episodes))  # no idle env
+    _check_phrasing(args, planner_config(args))
+    nav_gate, pick_gate = skill_rule_gates(args.skill_rules)
+    policy = _method_policy(args, actor=args.actor, skill_rules=args.skill_rules)
+    never = args.method == "never"
+    planner = None if never else Planner(planner_config(args))
+    meta = getattr(policy, "meta", None)
+    sizes = mediator_sizes(meta) if meta else {}  # what a trained policy was trained on
+    env = VecMediatorEnv(None if never else planner.plan,
+                         MediatorConfig(split=args.split, penalty=args.penalty,
+                                        mode="options" if never else "ask",
+                                        ask_on_termination=ask_on_termination_for(args),
+                                        translator_noise=args.translator_noise,
+                                        translator_phrasing=args.translator_phrasing,
+                                        skill_definitions=skill_rule_definitions(
+                                            args.skill_rules), **sizes),
+                         actor=args.actor, engine=engine,
+                         plan_many=None if never else planner.plan_many,
+                         nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
+
+    def describe() -> dict:
+        return {"actor": args.actor, "skill_rules": regime_label(args.actor, args.skill_rules),
+                "translator_noise": args.translator_noise,
+                "translator_phrasing": args.translator_phrasing,
+                "depth_size": env.config.depth_size,
+                "planner": None if never else _planner_record(planner)}
+    return policy, env, describe
+
+
+def _check_phrasing(args: argparse.Namespace, planner_cfg) -> None:
+    if args.translator_phrasing != "vocabulary" and planner_cfg.read_facts == "vocabulary":
+        raise ValueError(f"--translator-phrasing {args.translator_phrasing} writes free-form "
+                         "facts, which --read-facts vocabulary refuses: add --read-facts free")
+
+
+def _planner_record(planner) -> dict:
+    return {"model": planner.model_name, "interactions": planner.interactions,
+            "cache_hits": planner.cache_hits}
+
+
+def _report_out(args: argparse.Namespace, report: dict, log, tail: str) -> int:
+    """Prints an evaluate report's success (Pick&Place: its three stages; a MiniGrid room:
+    the task's) and interactions, then `tail`, and writes it to --json atomically (beside its
+    per-episode log, where it has one)."""
+    from when2ask_manip.atomic import write_json_atomic
+
+    s = report["summary"]
+    if "task" in report:
+        rates = f"{report['task']} {report['method']}: success {s['success']['mean']:.1%}"
+    else:
+        rates = (f"{report['method']}: Stage1 {s['stage1_success']['mean']:.1%}  Stage2 "
+                 f"{s['stage2_success']['mean']:.1%}  Stage3 {s['stage3_success']['mean']:.1%}")
+    print(f"{rates}  interactions {s['interactions']['mean']:.2f}  {tail}")
+    if args.json:
+        write_json_atomic(args.json, report)
+        print(f"wrote {args.json}" + (f" (episodes as they finished: {log.path})" if log else ""))
+    return 0
+
+
+def ask_on_termination_for(args: argparse.Namespace) -> bool:
+    """--ask-on-termination / --no-ask-on-termination, else the method's default (on for
+    When2Ask, Random and a user's --policy, as the authors' code; the others ask there by
+    their own rule, or never ask)."""
+    from when2ask_manip.mediator.methods import ASK_ON_TERMINATION
+
+    if args.ask_on_termination is not None:
+        return bool(args.ask_on_termination)
+    return args.policy is not None or args.method in ASK_ON_TERMINATION
+
+
+def _evaluate_oracle(args: argparse.Namespace) -> int:
+    """evaluate --method oracle: the privileged-lookahead headroom row (mediator/oracle.py)."""
+    from when2ask_manip.atomic import JsonLines, episodes_log_path
+    from when2ask_manip.mediator.env import MediatorConfig
+    from when2ask_manip.mediator.evaluate import episode_schedule, summarize_episodes
+    from when2ask_manip.mediator.oracle import CHECK_EVERY, evaluate_oracle
+    from when2ask_manip.mediator.vec_env import VecMediatorEnv
+    from when2ask_manip.planner import Planner
+
+    engine = engine_config(args)
+    schedule = episode_schedule(args.episodes, args.seed, args.split)
+    engine = replace(engine, num_envs=min(engine.num_envs, args.episodes))  # no idle env
+    if args.translator_noise or args.translator_phrasing != "vocabulary":
+        raise ValueError("--translator-noise / --translator-phrasing: the oracle's "
+                         "lookahead runs the expert translator; drop the flags")
+    if args.actor != "learned":
+        raise ValueError("--method oracle needs --actor learned: the scripted experts hand "
+                         "over perfectly, so there is nothing to look ahead for")
+    nav_gate, pick_gate = skill_rule_gates(args.skill_rules)
+    planner = Planner(planner_config(args))
+    env = VecMediatorEnv(planner.plan, MediatorConfig(
+        split=args.split, penalty=args.penalty,
+        skill_definitions=skill_rule_definitions(args.skill_rules)),
+                         actor="learned", engine=engine, plan_many=planner.plan_many,
+                         nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
+    log = JsonLines(episodes_log_path(args.json)) if args.json else None
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(schedule), desc="evaluate oracle", unit="ep")
+    try:
+        records, wall = evaluate_oracle(env, planner.plan_many, schedule, progress=lambda r: (
+            bar.update(), log is not None and log(r)))
+    finally:
+        bar.close()
+        env.close()
+        if log is not None:
+            log.close()
+    for r in records:
+        r.pop("index", None)
+    report = {"method": "oracle", "split": args.split, "seed": args.seed,
+              "engine": env.engine.to_dict(), "episodes": records,
+              "summary": summarize_episodes(records), "actor": "learned",
+              "skill_rules": args.skill_rules, "ask_on_termination": False,
+              "depth_size": env.config.depth_size,
+              "oracle": {"check_every": CHECK_EVERY, "wall_s": wall,
+                         "rollouts": sum(r["oracle_rollouts"] for r in records),
+                         "rollout_steps": sum(r["oracle_rollout_steps"] for r in records)},
+              "planner": _planner_record(planner)}
+    oracle = report["oracle"]
+    return _report_out(args, report, log, f"({oracle['rollouts']} rollouts, "
+                                           f"{oracle['rollout_steps']} steps, {wall:.0f} s)")
+
+
+def _minigrid_run(args: argparse.Namespace) -> tuple:
+    """A MiniGrid room's part of evaluate (--task minigrid-...): the same methods and JSON
+    schema; (policy, the room's mediator MDP, report fields)."""
+    from when2ask_manip.mediator.checkpoint import decision_settings, reads_option_status
+    from when2ask_manip.mediator.grid_table import METHOD_ORDER as GRID_METHODS
+    from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner, shipped_grid_policy
+    from when2ask_manip.mediator.protocol import TaskMediatorConfig
+    from when2ask_manip.mediator.task_env import TaskMediatorEnv
+
+    task = MiniGridTask.from_name(args.task)
+    if args.method in ("never", "oracle"):
+        raise ValueError(f"--method {args.method} is Pick&Place only; MiniGrid's methods are "
+                         f"{', '.join(GRID_METHODS)} (the paper's Table 1 and the rule "
+                         "baselines)")
+    if args.split != "test":
+        raise ValueError(f"--split {args.split!r}: MiniGrid tasks evaluate on their 100 test "
+                         "seeds only")
+    if args.method == "when2ask" and args.checkpoint is None:
+        args.checkpoint = shipped_grid_policy(task.room)
+    policy = _method_policy(args)
+    planner_cfg = planner_config(args)
+    if planner_cfg.backend != "transformers" or planner_cfg.model is not None:
+        raise ValueError("MiniGrid tasks run the bundled local model (with --no-tuned: without "
+                         f"its MiniGrid adapter); --backend {planner_cfg.backend!r} / --model "
+                         f"{planner_cfg.model!r} are Pick&Place only")
+    planner = grid_planner(task, tuned=planner_cfg.tuned, threads=args.torch_threads)
+    meta = getattr(policy, "meta", None)  # a trained policy reads the status if it was trained so
+    env = TaskMediatorEnv(task, planner, TaskMediatorConfig(
+        penalty=args.penalty, option_status=bool(meta) and reads_option_status(meta),
+        ask_on_termination=ask_on_termination_for(args),
+        **(decision_settings(meta) if meta else {})))
+    return policy, env, lambda: {"planner": planner.describe()}
