@@ -1,0 +1,110 @@
+"""A new task is one MediatorTask subclass: a toy corridor runs through the mediator MDP, the
+one evaluator and gymnasium's checker with nothing else added (DEVELOPERS.md "Adding a task")."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils.env_checker import check_env
+
+from when2ask_manip.mediator.baselines import AlwaysMediator, HardCodedMediator
+from when2ask_manip.mediator.evaluate import evaluate
+from when2ask_manip.mediator.protocol import TaskMediatorConfig
+from when2ask_manip.mediator.task_env import MediatorTask, TaskMediatorEnv
+
+LENGTH = 6  # cells from the start to the door
+
+
+class CorridorEnv(gym.Env):
+    """Walk right to the door (action 1), then open it (action 2): reward 1, the episode ends."""
+
+    observation_space = spaces.Box(0, 1, (1, 1, LENGTH + 1), np.float32)
+    action_space = spaces.Discrete(3)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.x = int(self.np_random.integers(0, 3))
+        return self._obs(), {}
+
+    def step(self, action):
+        if action == 1:
+            self.x = min(self.x + 1, LENGTH)
+        opened = action == 2 and self.x == LENGTH
+        return self._obs(), float(opened), opened, False, {"success": opened}
+
+    def _obs(self):
+        out = np.zeros((1, 1, LENGTH + 1), np.float32)
+        out[0, 0, self.x] = 1.0
+        return out
+
+
+@dataclass
+class Walk:
+    time_limit: int = 20
+
+    def start(self, env): pass
+    def act(self, env): return 1
+    def done(self, env): return env.x == LENGTH
+
+
+@dataclass
+class OpenDoor:
+    time_limit: int = 3
+
+    def start(self, env): pass
+    def act(self, env): return 2
+    def done(self, env): return False
+
+
+@dataclass
+class CorridorTask(MediatorTask):
+    name: str = "corridor"
+    options: tuple[str, ...] = ("walk", "open door")
+    frame_shape: tuple[int, ...] = (1, 1, LENGTH + 1)
+    test_seeds: tuple[int, ...] = tuple(range(1000, 1010))
+    train_seeds: range = range(1000)
+
+    def make_env(self): return CorridorEnv()
+    def frame(self, env, obs): return obs
+    def facts(self, env): return ["at the door"] if env.x == LENGTH else ["door not reached"]
+    def make_skill(self, option): return Walk() if option == "walk" else OpenDoor()
+
+
+@dataclass
+class Answer:
+    option: str
+
+    def to_dict(self) -> dict:
+        return {"option": self.option, "latency_s": 0.001}
+
+
+def planner(facts, current, options):
+    return Answer("open door" if facts == ["at the door"] else "walk")
+
+
+def test_a_new_task_runs_through_the_mdp_and_the_evaluator():
+    env = TaskMediatorEnv(CorridorTask(), planner, TaskMediatorConfig(penalty=0.05))
+    check_env(env, skip_render_check=True)
+    hard = evaluate(env, HardCodedMediator(), episodes=4, progress=False)
+    assert hard["task"] == "corridor" and hard["summary"]["success"]["mean"] == 1.0
+    # Hard-coded asks twice (the forced first ask, then at Walk's end) in every episode
+    assert [e["interactions"] for e in hard["episodes"]] == [2] * 4
+    assert hard["summary"]["llm_wall_s"]["mean"] == 0.002  # the planner's cost is counted
+    always = evaluate(env, AlwaysMediator(), episodes=4, progress=False)
+    assert always["summary"]["success"]["mean"] == 1.0
+    assert all(a["interactions"] > 2 for a in always["episodes"])
+    # episode k is the task's test seed k, whatever the method
+    assert [e["seed"] for e in always["episodes"]] == [1000, 1001, 1002, 1003]
+
+
+def test_an_option_past_its_time_limit_ends_the_episode():
+    def stubborn(facts, current, options):  # never opens the door
+        return Answer("walk")
+
+    env = TaskMediatorEnv(CorridorTask(), stubborn, TaskMediatorConfig())
+    report = evaluate(env, HardCodedMediator(), episodes=2, progress=False)
+    assert report["summary"]["success"]["mean"] == 0.0
+    assert {e["end"] for e in report["episodes"]} == {"timeout walk"}
