@@ -199,7 +199,7 @@ def _minigrid_run(args: argparse.Namespace) -> tuple:
         raise ValueError(f"--split {args.split!r}: MiniGrid tasks evaluate on their 100 test "
                          "seeds only")
     if args.method == "when2ask" and args.checkpoint is None:
-        args.checkpoint = shipped_grid_policy(task.room)
+        args.checkpoint = shipped_grid_policy(task.room, task.options_version)
     policy = _method_policy(args)
     planner_cfg = planner_config(args)
     if planner_cfg.backend != "transformers" or planner_cfg.model is not None:

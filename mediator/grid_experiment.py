@@ -22,6 +22,7 @@ class Table1Config:
     """The whole experiment."""
 
     rooms: tuple[str, ...] = ROOMS  # the rooms to run
+    options_version: int = 1  # the scripted options' version (MiniGridTask; 2 in its own out_dir)
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  # training seeds (the paper: 5)
     episodes: int = 100  # test episodes per seed
     train: TrainTaskConfig = TrainTaskConfig()  # per run; task, seed and out_dir are set here
@@ -34,7 +35,7 @@ def run_table1(config: Table1Config, log=print) -> str:
     out = Path(config.out_dir)
     reports = []
     for room in config.rooms:
-        task = MiniGridTask(room)
+        task = MiniGridTask(room, options_version=config.options_version)
         planner = grid_planner(task, threads=config.train.torch_threads)
         for seed in config.seeds:
             run = out / "runs" / f"{room}_seed{seed}"
@@ -84,7 +85,7 @@ def ship_policies(config: Table1Config, seed: int = 0) -> list[Path]:
         if not (run / "asking_policy.pt").is_file() or not report.is_file():
             raise FileNotFoundError(f"{run} has no trained, evaluated policy; run the experiment "
                                     "first")
-        dest = shipped_grid_policy(room)
+        dest = shipped_grid_policy(room, config.options_version)
         dest.parent.mkdir(parents=True, exist_ok=True)
         tmp = dest.with_name(f".{dest.name}.tmp")
         shutil.copyfile(run / "asking_policy.pt", tmp)

@@ -8,6 +8,7 @@ from collections import defaultdict
 import numpy as np
 
 from when2ask_manip.mediator.methods import BASELINES
+from when2ask_manip.minigrid.names import TASK_PREFIX, parse_task_name
 from when2ask_manip.skills.chain import wilson_interval
 
 # Table 1 of the paper (Vicuna planners; 5 training seeds x 100 test episodes):
@@ -33,13 +34,14 @@ def grid_table(reports: list[dict]) -> str:
     steps per episode, and the paper's figures."""
     groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
     for r in reports:
-        room = r["task"].removeprefix("minigrid-")
+        room = r["task"].removeprefix(TASK_PREFIX)  # with its options' version, if not 1
         method = r["method"].split(" ")[0]
         groups[room, method].append(r)
     lines = ["| room | method | seeds x episodes | success [95 % CI] | per-seed range | "
              "interactions | steps | paper: success / interactions / steps |",
              "|---|---|---|---|---|---|---|---|"]
-    rooms = [room for room in PAPER_TABLE1 if any(k[0] == room for k in groups)]
+    rooms = sorted({k[0] for k in groups}, key=lambda label: (
+        list(PAPER_TABLE1).index(parse_task_name(TASK_PREFIX + label)[0]), label))
     for room in rooms:
         for method in METHOD_ORDER:
             runs = groups.get((room, method))
@@ -49,7 +51,7 @@ def grid_table(reports: list[dict]) -> str:
             hits = sum(e["success"] for e in eps)
             lo, hi = wilson_interval(hits, len(eps))
             per_seed = [np.mean([e["success"] for e in r["episodes"]]) for r in runs]
-            paper = PAPER_TABLE1[room].get(method)
+            paper = PAPER_TABLE1[parse_task_name(TASK_PREFIX + room)[0]].get(method)
             paper_text = (f"{paper[2]:.0%} / {paper[0]:.2f} / {paper[1]:.1f}" if paper
                           else "-")
             lines.append(

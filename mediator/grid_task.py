@@ -10,7 +10,12 @@ import numpy as np
 
 from when2ask_manip.mediator.grid_translator import candidates, translate
 from when2ask_manip.mediator.task_env import MediatorTask, TaskSkill
-from when2ask_manip.minigrid.names import TASK_NAMES, TASK_PREFIX
+from when2ask_manip.minigrid.names import (
+    OPTIONS_VERSIONS,
+    TASK_PREFIX,
+    parse_task_name,
+    task_name,
+)
 from when2ask_manip.minigrid.rooms import (
     AGENT,
     MAX_ROOM,
@@ -25,11 +30,13 @@ from when2ask_manip.skills.grid_options import GridSkill, option_names
 ADAPTER_DIR = "planner/minigrid_lora_v1"  # under assets/: the planner's MiniGrid adapter
 
 
-def shipped_grid_policy(room: str) -> Path:
-    """Where a room's asking policy ships (what evaluate --task ... --method when2ask loads)."""
+def shipped_grid_policy(room: str, options_version: int = 1) -> Path:
+    """Where a room's asking policy ships (what evaluate --task ... --method when2ask loads):
+    <room>.pt, trained with the version-1 options; <room>-v2.pt with version 2's."""
     from when2ask_manip.paths import assets_dir
 
-    return assets_dir() / "checkpoints" / "minigrid" / f"{room}.pt"
+    return assets_dir() / "checkpoints" / "minigrid" / \
+        f"{task_name(room, options_version).removeprefix(TASK_PREFIX)}.pt"
 
 
 def prompt_name(room: str, tuned: bool) -> str:
@@ -42,6 +49,7 @@ class MiniGridTask(MediatorTask):
     """One of the five rooms (`room`, a key of minigrid.rooms.TASKS) as a mediator task."""
 
     room: str
+    options_version: int = 1  # the scripted options' version (skills.grid_options.GridSkill)
     options: tuple[str, ...] = field(default_factory=option_names)
     frame_shape: tuple[int, ...] = (4, MAX_ROOM, MAX_ROOM)
     test_seeds: tuple[int, ...] = tuple(TEST_SEEDS)
@@ -50,14 +58,15 @@ class MiniGridTask(MediatorTask):
     def __post_init__(self) -> None:
         if self.room not in TASKS:
             raise ValueError(f"room={self.room!r} is not allowed; use one of {sorted(TASKS)}")
-        self.name = TASK_PREFIX + self.room
+        if self.options_version not in OPTIONS_VERSIONS:
+            raise ValueError(f"options_version={self.options_version!r} is not allowed; use "
+                             f"one of {list(OPTIONS_VERSIONS)}")
+        self.name = task_name(self.room, self.options_version)
 
     @classmethod
     def from_name(cls, name: str) -> MiniGridTask:
-        if not name.startswith(TASK_PREFIX) or name[len(TASK_PREFIX):] not in TASKS:
-            raise ValueError(f"task {name!r} is not a MiniGrid task; use one of "
-                             f"{list(TASK_NAMES)}")
-        return cls(name[len(TASK_PREFIX):])
+        room, version = parse_task_name(name)
+        return cls(room, options_version=version)
 
     def make_env(self) -> LockedRoomEnv:
         return LockedRoomEnv(self.room)
@@ -73,7 +82,7 @@ class MiniGridTask(MediatorTask):
         return candidates(facts)
 
     def make_skill(self, option: str) -> TaskSkill:
-        return GridSkill(option)
+        return GridSkill(option, self.options_version)
 
     def prompt(self, tuned: bool = True) -> str:
         return prompt_name(self.room, tuned)

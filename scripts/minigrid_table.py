@@ -9,7 +9,7 @@ import argparse
 from when2ask_manip.config_args import add_config_args, config_from_args
 from when2ask_manip.mediator.grid_experiment import Table1Config, run_table1, ship_policies
 from when2ask_manip.mediator.task_train import TrainTaskConfig
-from when2ask_manip.minigrid.names import ROOMS
+from when2ask_manip.minigrid.names import OPTIONS_VERSIONS, ROOMS
 
 
 def main() -> None:
@@ -18,6 +18,9 @@ def main() -> None:
     p.add_argument("--seeds", default="0,1,2,3,4", help="comma-separated training seeds")
     p.add_argument("--episodes", type=int, default=100, help="test episodes per seed")
     p.add_argument("--out-dir", default="results/minigrid")
+    p.add_argument("--options-version", type=int, choices=OPTIONS_VERSIONS, default=1,
+                   help="the scripted options' version (skills/grid_options.py: GridSkill; "
+                        "1: as Table 1 was measured)")
     p.add_argument("--ship", action="store_true",
                    help="then ship each room's seed-0 policy to assets/checkpoints/minigrid/")
     add_config_args(p.add_argument_group("training (per room and seed)"), TrainTaskConfig,
@@ -29,7 +32,7 @@ def main() -> None:
         p.error(f"--rooms {bad} not allowed; use some of {list(ROOMS)}")
     config = Table1Config(rooms=rooms, seeds=tuple(int(s) for s in a.seeds.split(",")),
                           episodes=a.episodes, train=config_from_args(TrainTaskConfig, a),
-                          out_dir=a.out_dir)
+                          out_dir=a.out_dir, options_version=a.options_version)
     print(run_table1(config))
     if a.ship:
         print("shipped", [str(p) for p in ship_policies(config)])

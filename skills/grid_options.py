@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from minigrid.core.constants import COLOR_NAMES, COLOR_TO_IDX, OBJECT_TO_IDX, STATE_TO_IDX
 
+from when2ask_manip.minigrid.names import OPTIONS_VERSIONS
 from when2ask_manip.minigrid.rooms import MAX_ROOM, UNSEEN, LockedRoomEnv
 
 LEFT, RIGHT, FORWARD, PICKUP, DROP, TOGGLE = range(6)  # MiniGrid's action ids
@@ -108,6 +109,66 @@ def _approach(env: LockedRoomEnv, target: tuple[int, int], use: int) -> int:
     return LEFT if step is None else _turn_to(env, step)
 
 
+def _beside_seen_door(env: LockedRoomEnv, cell: tuple[int, int]) -> bool:
+    """Whether `cell` neighbours a cell the agent has seen a door in."""
+    m = env.memory[..., 0]
+    return any(0 <= cell[0] + dx < MAX_ROOM and 0 <= cell[1] + dy < MAX_ROOM
+               and m[cell[0] + dx, cell[1] + dy] == DOOR for dx, dy in DIRS)
+
+
+NEIGHBOURS = tuple((dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1) if dx or dy)
+
+
+def _view(x: int, y: int, d: int, size: int) -> list[tuple[int, int]]:
+    """The cells the agent's view covers from (x, y) facing d (MiniGrid's: `size` rows ahead
+    counting its own, size // 2 to each side), occlusion aside."""
+    (fx, fy), half = DIRS[d], size // 2
+    return [(x + fx * k - fy * s, y + fy * k + fx * s)
+            for k in range(size) for s in range(-half, half + 1)]
+
+
+def _explore_frontier(env: LockedRoomEnv) -> int:
+    """Explore, version 2: the first action of the fewest turns and steps (over seen floor)
+    after which the view covers a cell not seen yet that neighbours a seen floor cell (so it
+    is in the room, not beyond its walls); LEFT where no such cell is left or reachable."""
+    m = env.memory[..., 0]
+    unseen = m == UNSEEN
+    floor = _passable(env, False)
+    seen_inside = (m != UNSEEN) & (m != WALL) & (m != DOOR)  # floor and objects
+    near = np.zeros_like(unseen)  # unseen cells 8-adjacent to a seen cell inside the room
+    for dx, dy in NEIGHBOURS:
+        shifted = np.zeros_like(seen_inside)
+        shifted[max(dx, 0):MAX_ROOM + min(dx, 0), max(dy, 0):MAX_ROOM + min(dy, 0)] = \
+            seen_inside[max(-dx, 0):MAX_ROOM + min(-dx, 0), max(-dy, 0):MAX_ROOM + min(-dy, 0)]
+        near |= shifted
+    targets = unseen & near
+    if not targets.any():
+        return LEFT
+    size = env.agent_view_size
+
+    def shows_new(state: tuple[int, int, int]) -> bool:
+        return any(0 <= cx < MAX_ROOM and 0 <= cy < MAX_ROOM and targets[cx, cy]
+                   for cx, cy in _view(*state, size))
+
+    start = (int(env.agent_pos[0]), int(env.agent_pos[1]), int(env.agent_dir))
+    first = {start: None}
+    queue = deque([start])
+    while queue:
+        x, y, d = state = queue.popleft()
+        fx, fy = DIRS[d]
+        moves = [(LEFT, (x, y, (d - 1) % 4)), (RIGHT, (x, y, (d + 1) % 4))]
+        if 0 <= x + fx < MAX_ROOM and 0 <= y + fy < MAX_ROOM and floor[x + fx, y + fy]:
+            moves.append((FORWARD, (x + fx, y + fy, d)))
+        for action, nxt in moves:
+            if nxt in first:
+                continue
+            first[nxt] = action if state == start else first[state]
+            if shows_new(nxt):
+                return first[nxt]
+            queue.append(nxt)
+    return LEFT
+
+
 def room_seen(env: LockedRoomEnv) -> bool:
     """Explore's termination test (the paper's): the walls and doors seen so far close a
     rectangle, and no cell inside it is unseen."""
@@ -121,14 +182,26 @@ def room_seen(env: LockedRoomEnv) -> bool:
     return bool(np.isin(rim, (WALL, DOOR)).all() and (box[1:-1, 1:-1] != UNSEEN).all())
 
 
+
+
 class GridSkill:
     """One option's scripted policy: `start(env)` when the option begins, `act(env)` -> a
-    MiniGrid action, `done(env)`: its termination test (checked after each step)."""
+    MiniGrid action, `done(env)`: its termination test (checked after each step).
+
+    `version` 1 is the options as the paper describes them (Explore a preset sweep that an
+    object in its lane stops); 2 mends where the options, not the asking policy, lost
+    episodes (docs/minigrid.md): Explore walks to the nearest seen floor cell beside an unseen
+    one and faces it (frontier exploration: it goes round what blocks it), and a key put
+    down to pick up another is not put down beside a seen door (where it blocked the door)."""
 
     time_limit = MAX_ROOM * MAX_ROOM  # no option-level limit: the episode's is the same
 
-    def __init__(self, name: str) -> None:
+    def __init__(self, name: str, version: int = 1) -> None:
+        if version not in OPTIONS_VERSIONS:
+            raise ValueError(f"options version {version!r} is not allowed; use one of "
+                             f"{list(OPTIONS_VERSIONS)}")
         self.name = name
+        self.version = version
         self.option = GridOption.parse(name)
         self._toggled_locked = False
         self._path: list[int] = []
@@ -178,6 +251,8 @@ class GridSkill:
             if held is not None and not (held.type == "key" and held.color == o.colour):
                 front = tuple(env.front_pos)
                 free = env.grid.get(*front) is None
+                if free and self.version >= 2 and _beside_seen_door(env, front):
+                    free = False  # a key there would block the door's only way in
                 return DROP if free else LEFT  # one object at a time: put the other down
             return _approach(env, target, PICKUP)
         action = _approach(env, target, TOGGLE)
@@ -188,6 +263,8 @@ class GridSkill:
         return action
 
     def _explore(self, env: LockedRoomEnv) -> int:
+        if self.version >= 2:
+            return _explore_frontier(env)
         if self._path:
             return self._path.pop(0)
         ahead = env.memory[tuple(env.front_pos)][0]

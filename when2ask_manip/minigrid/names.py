@@ -11,7 +11,25 @@ ENV_IDS = {
 }
 ROOMS = tuple(ENV_IDS)  # the paper's Table 1 order
 TASK_PREFIX = "minigrid-"
-TASK_NAMES = tuple(TASK_PREFIX + r for r in ROOMS)  # evaluate --task names
+OPTIONS_VERSIONS = (1, 2)  # the scripted options' versions (skills/grid_options.py: GridSkill)
+
+
+def task_name(room: str, options_version: int = 1) -> str:
+    """A room's evaluate --task name: "minigrid-<room>" with the options Table 1 was measured
+    with (version 1), "minigrid-<room>-v2" with version 2's."""
+    return TASK_PREFIX + room + ("" if options_version == 1 else f"-v{options_version}")
+
+
+def parse_task_name(name: str) -> tuple[str, int]:
+    """(room, options version) of a task_name; raises naming the allowed names."""
+    for room in ROOMS:
+        for version in OPTIONS_VERSIONS:
+            if name == task_name(room, version):
+                return room, version
+    raise ValueError(f"task {name!r} is not a MiniGrid task; use one of {list(TASK_NAMES)}")
+
+
+TASK_NAMES = tuple(task_name(r, v) for v in OPTIONS_VERSIONS for r in ROOMS)  # evaluate --task
 
 
 def register_minigrid() -> None:
