@@ -45,7 +45,8 @@ SHIPPED_FILES = {
 # SHIPPED_FILES[method, "learned"] (for When2Ask: the policy both were trained from).
 REGIME_FILES = {("when2ask", "network"): "when2ask_asking_policy_learned_network.pt",
                 ("when2ask", "gated"): "when2ask_asking_policy_learned_gated.pt",
-                ("when2ask", "habitat"): "when2ask_asking_policy_learned_habitat.pt"}
+                ("when2ask", "habitat"): "when2ask_asking_policy_learned_habitat.pt",
+                ("never", "habitat"): "never_policy_learned_habitat.pt"}
 RUN_FILES = {"when2ask": "asking_policy.pt", "never": "never_policy.pt"}  # in a run's out dir
 
 
