@@ -34,6 +34,8 @@ class TaskMediatorConfig:
 
     penalty: float = setting(0.1, low=0)  # lambda of eq. 1: cost of an ask that returns the
     # current option
+    ask_cost: float = setting(0.0, low=0)  # a cost on every ask, on top of eq. 1's penalty on a
+    # repeated answer (the learner issue's "authors' reward form"; 0: eq. 1 alone)
     frames: int = setting(5, low=1)  # stacked consecutive frames (the paper's five)
     option_status: bool = False  # add obs["status"]: the running option's termination test
     # (1 if it passed on the last step) and its steps as a share of its time limit
@@ -72,8 +74,9 @@ def forced_decision(config: TaskMediatorConfig, info: dict) -> bool:
 
 
 def ask_penalty(config: TaskMediatorConfig, answer: Hashable, running: Hashable | None) -> float:
-    """Eq. 1's cost of an ask: lambda where the planner's answer repeats the running option."""
-    return config.penalty if answer == running else 0.0
+    """What an ask costs: eq. 1's lambda where the planner's answer repeats the running
+    option, plus ask_cost on every ask."""
+    return config.ask_cost + (config.penalty if answer == running else 0.0)
 
 
 def starts_option(planned: Hashable | None, running: Hashable | None, done: bool,

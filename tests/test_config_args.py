@@ -86,7 +86,7 @@ def test_the_asking_protocol_is_declared_once_for_every_task():
     from when2ask_manip.mediator.protocol import TaskMediatorConfig
 
     shared = set(TaskMediatorConfig.__annotations__)
-    assert shared == {"penalty", "frames", "option_status", "ask_on_termination",
+    assert shared == {"penalty", "ask_cost", "frames", "option_status", "ask_on_termination",
                       "keep_unless_changed", "mark_forced"}
     assert issubclass(MediatorConfig, TaskMediatorConfig)
     assert not shared & set(MediatorConfig.__annotations__)

@@ -38,8 +38,9 @@ class ScriptedPlanner:
 def make_env():
     envs = []
 
-    def make(planner, penalty=0.25):
-        env = MediatorEnv(planner, MediatorConfig(penalty=penalty, depth_size=32, split="test"))
+    def make(planner, penalty=0.25, **kw):
+        env = MediatorEnv(planner, MediatorConfig(penalty=penalty, depth_size=32, split="test",
+                                                  **kw))
         envs.append(env)
         return env
 
@@ -66,6 +67,14 @@ def test_eq1_reward_on_hand_made_sequence(make_env):
     _, r, *_, info = env.step(ASK)
     assert r == 0.0 and info["option"] == "Pick(apple)" and info["option_steps"] == 1
     assert [c[1] for c in planner.calls] == [None, Option.NAVIGATE_TABLE, Option.NAVIGATE_TABLE]
+
+
+def test_ask_cost_adds_to_eq1_on_every_ask(make_env):
+    planner = ScriptedPlanner([Option.NAVIGATE_TABLE, Option.NAVIGATE_TABLE, Option.PICK])
+    env = make_env(planner, ask_cost=0.5)
+    env.reset(seed=0, options={"spec_index": 0})
+    rewards = [env.step(a)[1] for a in (NOT_ASK, ASK, NOT_ASK, ASK)]
+    assert rewards == pytest.approx([-0.5, -0.75, 0.0, -0.5])
 
 
 def test_frame_stack_resets_at_episode_start(make_env):

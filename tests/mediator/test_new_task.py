@@ -108,3 +108,17 @@ def test_an_option_past_its_time_limit_ends_the_episode():
     report = evaluate(env, HardCodedMediator(), episodes=2, progress=False)
     assert report["summary"]["success"]["mean"] == 0.0
     assert {e["end"] for e in report["episodes"]} == {"timeout walk"}
+
+
+def test_ask_cost_charges_every_ask_and_eq1_the_repeats():
+    """The reward's two terms (mediator/protocol.py: ask_penalty): ask_cost on every ask,
+    eq. 1's penalty on top where the answer repeats the running option."""
+    env = TaskMediatorEnv(CorridorTask(), planner, TaskMediatorConfig(penalty=0.25,
+                                                                      ask_cost=0.5))
+    env.reset(seed=1000)
+    _, reward, *_ = env.step(0)  # the forced first ask: "walk", a new option
+    assert reward == -0.5
+    _, reward, *_ = env.step(1)  # asked again while walking: the same answer
+    assert reward == -0.75
+    _, reward, *_ = env.step(0)  # no ask, no cost
+    assert reward == 0.0
