@@ -26,6 +26,10 @@ class PPOConfig:
     # time-out 300 steps ahead reaches a decision now
     gamma: float = setting(0.99, low=0, high=1)
     gae_lambda: float = setting(0.95, low=0, high=1)  # GAE's bias-variance trade-off
+    # a fresh asking policy's logit of ask over keep (0: SB3's near-even start); e.g. 3 starts
+    # it asking at 95 % of its decisions, so that under keep_unless_changed its argmax is
+    # OnChange's rule and PPO learns where not to act on a change (a warm start)
+    ask_bias: float = 0.0
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -46,11 +50,24 @@ def make_ppo(venv, config: PPOConfig, seed: int, policy_kwargs: dict, out: Path)
     from stable_baselines3 import PPO
 
     from when2ask_manip.mediator.policy import DecisionMaskedPolicy
+    from when2ask_manip.mediator.protocol import ASK, NOT_ASK
 
+    if config.ask_bias and getattr(venv.action_space, "n", None) != 2:
+        raise ValueError(f"ask_bias={config.ask_bias!r} needs the ask/keep action (Discrete(2)); "
+                         f"this env's action space is {venv.action_space} (mode 'options', "
+                         "Never, picks options): use ask_bias=0")
     policy = DecisionMaskedPolicy if "forced" in venv.observation_space.spaces else \
         "MultiInputPolicy"
-    return PPO(policy, venv, n_steps=config.n_steps, batch_size=config.batch_size,
-               n_epochs=config.n_epochs, learning_rate=config.lr, ent_coef=config.ent_coef,
-               gamma=config.gamma, gae_lambda=config.gae_lambda, seed=seed,
-               policy_kwargs=policy_kwargs, tensorboard_log=str(out / "tb"), device="cpu",
-               verbose=0)
+    model = PPO(policy, venv, n_steps=config.n_steps, batch_size=config.batch_size,
+                n_epochs=config.n_epochs, learning_rate=config.lr, ent_coef=config.ent_coef,
+                gamma=config.gamma, gae_lambda=config.gae_lambda, seed=seed,
+                policy_kwargs=policy_kwargs, tensorboard_log=str(out / "tb"), device="cpu",
+                verbose=0)
+    if config.ask_bias:
+        import torch
+
+        with torch.no_grad():  # the action head's two logits: (keep, ask)
+            bias = model.policy.action_net.bias
+            bias[ASK] += config.ask_bias / 2
+            bias[NOT_ASK] -= config.ask_bias / 2
+    return model

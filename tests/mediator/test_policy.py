@@ -56,3 +56,38 @@ def test_rollout_forward_and_predict_agree_with_evaluate():
     assert torch.allclose(values, v2) and torch.allclose(log_prob, lp2)
     dist = masked.get_distribution(obs)
     assert torch.allclose(dist.distribution.probs[[0, 2]], torch.full((2, 2), 0.5))
+
+
+def test_ask_bias_starts_a_fresh_policy_asking(tmp_path):
+    """PPOConfig.ask_bias: the fresh policy's ask probability at its free decisions follows
+    the bias (3: ~0.95, so its argmax asks at every free decision); Never's option choice
+    refuses it by name."""
+    import pytest
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from when2ask_manip.mediator.grid_task import MiniGridTask
+    from when2ask_manip.mediator.ppo import PPOConfig, make_ppo
+    from when2ask_manip.mediator.protocol import ASK, TaskMediatorConfig
+    from when2ask_manip.mediator.task_env import TaskMediatorEnv
+
+    def ask_probability(bias: float) -> float:
+        venv = DummyVecEnv([lambda: TaskMediatorEnv(MiniGridTask("key-in-box"), None,
+                                                    TaskMediatorConfig(mark_forced=True))])
+        model = make_ppo(venv, PPOConfig(n_steps=64, batch_size=64, ask_bias=bias), 0, {},
+                         tmp_path)
+        obs = venv.reset()
+        obs["forced"][:] = 0.0  # a free decision
+        tensor, _ = model.policy.obs_to_tensor(obs)
+        with torch.no_grad():
+            probs = model.policy.get_distribution(tensor).distribution.probs
+        return float(probs[0, ASK])
+
+    assert abs(ask_probability(0.0) - 0.5) < 0.05
+    assert ask_probability(3.0) > 0.9 and ask_probability(-3.0) < 0.1
+
+    from gymnasium.spaces import Discrete
+
+    venv = DummyVecEnv([lambda: TaskMediatorEnv(MiniGridTask("key-in-box"), None)])
+    venv.action_space = Discrete(4)  # as Never's option choice
+    with pytest.raises(ValueError, match="ask_bias=3.0 needs the ask/keep action"):
+        make_ppo(venv, PPOConfig(ask_bias=3.0), 0, {}, tmp_path)
