@@ -217,6 +217,10 @@ def ends_table(reports: dict[str, dict]) -> str:
 _MAY_DIFFER = ("seed", "episodes", "summary", "engine")
 
 
+# Report fields evaluate added after some records were written, with the value those runs had.
+ADDED_LATER = {"translator_noise": 0.0, "translator_phrasing": "vocabulary"}
+
+
 def merge_reports(parts: list[dict]) -> dict:
     """One report from evaluations of the same method and settings over consecutive episode
     ranges (`evaluate --seed 100 --episodes 150` extends a 100-episode run to 250): the
@@ -224,6 +228,8 @@ def merge_reports(parts: list[dict]) -> dict:
     A ValueError names the key the parts disagree on, or the episodes missing or run twice."""
     if not parts:
         raise ValueError("no reports to merge")
+    # settings added to the reports later: a report without one ran at its default
+    parts = [{**ADDED_LATER, **p} for p in parts]
     first = parts[0]
     for k, part in enumerate(parts[1:], start=1):
         for key in sorted(set(first) | set(part)):

@@ -34,6 +34,14 @@ def test_parts_run_on_other_engines_merge_and_keep_their_engines():
     assert [p["engine"] for p in merged["parts"]] == [old["engine"], new["engine"]]
 
 
+def test_a_part_written_before_a_setting_existed_merges_at_its_default():
+    old = _report(range(0, 2), [True, True])  # before translator_noise was recorded
+    merged = merge_reports([old, _report(range(2, 4), [True, False], translator_noise=0.0)])
+    assert merged["translator_noise"] == 0.0 and len(merged["episodes"]) == 4
+    with pytest.raises(ValueError, match="'translator_noise': 0.1 against 0.0"):
+        merge_reports([old, _report(range(2, 4), [True, False], translator_noise=0.1)])
+
+
 @pytest.mark.parametrize("parts, message", [
     ([_report(range(0, 2), [True] * 2), _report(range(1, 3), [True] * 2)], "more than one"),
     ([_report(range(0, 2), [True] * 2), _report(range(3, 5), [True] * 2)], "[2] are missing"),
