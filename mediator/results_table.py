@@ -257,7 +257,7 @@ def merge_reports(parts: list[dict]) -> dict:
               "parts": [{"seed": p["seed"], "episodes": len(p["episodes"]),
                          **({"engine": p["engine"]} if "engine" in p else {})} for p in parts]}
     for key in ("planner", "oracle"):
-        if key in first:
+        if isinstance(first.get(key), dict):  # (Never's planner is None)
             merged[key] = {f: (sum(p[key][f] for p in parts)
                                if isinstance(v, (int, float)) and f != "check_every" else v)
                            for f, v in first[key].items()}

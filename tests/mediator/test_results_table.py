@@ -42,6 +42,13 @@ def test_a_part_written_before_a_setting_existed_merges_at_its_default():
         merge_reports([old, _report(range(2, 4), [True, False], translator_noise=0.1)])
 
 
+def test_parts_without_a_planner_merge():
+    """Never's reports: planner None."""
+    parts = [{**_report(r, [False, False]), "planner": None} for r in (range(0, 2), range(2, 4))]
+    merged = merge_reports(parts)
+    assert merged["planner"] is None and len(merged["episodes"]) == 4
+
+
 @pytest.mark.parametrize("parts, message", [
     ([_report(range(0, 2), [True] * 2), _report(range(1, 3), [True] * 2)], "more than one"),
     ([_report(range(0, 2), [True] * 2), _report(range(3, 5), [True] * 2)], "[2] are missing"),
