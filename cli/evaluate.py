@@ -55,10 +55,9 @@ def _pickplace_run(args: argparse.Namespace) -> tuple:
     from when2ask_manip.mediator.vec_env import VecMediatorEnv
     from when2ask_manip.planner import Planner
 
-    engine = engine_config(args)  # a bad --num-envs fails here, before anything loads
+    engine = _engine(args)  # a bad --num-envs fails here, before anything loads
     MediatorConfig(translator_noise=args.translator_noise,  # and a bad noise or phrasing
                    translator_phrasing=args.translator_phrasing)
-    engine = replace(engine, num_envs=min(engine.num_envs, args.episodes))  # no idle env
     _check_phrasing(args, planner_config(args))
     nav_gate, pick_gate = skill_rule_gates(args.skill_rules)
     policy = _method_policy(args, actor=args.actor, skill_rules=args.skill_rules)
@@ -85,6 +84,12 @@ def _pickplace_run(args: argparse.Namespace) -> tuple:
                 "depth_size": env.config.depth_size,
                 "planner": None if never else _planner_record(planner)}
     return policy, env, describe
+
+
+def _engine(args: argparse.Namespace):
+    """The engine flags' config, with no more envs than episodes (no idle env)."""
+    engine = engine_config(args)
+    return replace(engine, num_envs=min(engine.num_envs, args.episodes))
 
 
 def _check_phrasing(args: argparse.Namespace, planner_cfg) -> None:
@@ -137,9 +142,8 @@ def _evaluate_oracle(args: argparse.Namespace) -> int:
     from when2ask_manip.mediator.vec_env import VecMediatorEnv
     from when2ask_manip.planner import Planner
 
-    engine = engine_config(args)
+    engine = _engine(args)
     schedule = episode_schedule(args.episodes, args.seed, args.split)
-    engine = replace(engine, num_envs=min(engine.num_envs, args.episodes))  # no idle env
     if args.translator_noise or args.translator_phrasing != "vocabulary":
         raise ValueError("--translator-noise / --translator-phrasing: the oracle's "
                          "lookahead runs the expert translator; drop the flags")

@@ -123,8 +123,6 @@ def main() -> None:
     report = {"skill": a.skill, "batch": a.batch, "input_size": size,
               "torch_threads": a.torch_threads, "torch": torch.__version__,
               "machine": platform.processor() or platform.machine(),
-              "bf16_supported": bool(getattr(torch.backends.cpu, "get_cpu_capability",
-                                             lambda: "")() in ("AVX512_BF16", "AMX")),
               "cpu_capability": torch.backends.cpu.get_cpu_capability(),
               "tolerance": TOLERANCE, "variants": rows, "failed": failed}
     print(json.dumps(report, indent=1))
