@@ -118,7 +118,7 @@ def _table(args: argparse.Namespace) -> int:
     reports = [load_report(Path(p)) for p in args.results]
     grid = [r for r in reports if str(r.get("task", "pickplace")).startswith("minigrid-")]
     if grid:
-        from when2ask_manip.mediator.grid_table import grid_table
+        from when2ask_manip.mediator.tasks.minigrid.table import grid_table
 
         if len(grid) != len(reports):
             raise ValueError("give MiniGrid reports (Table 1) or Pick&Place reports (Table 2), "

@@ -189,10 +189,14 @@ def _minigrid_run(args: argparse.Namespace) -> tuple:
     """A MiniGrid room's part of evaluate (--task minigrid-...): the same methods and JSON
     schema; (policy, the room's mediator MDP, report fields)."""
     from when2ask_manip.mediator.checkpoint import decision_settings, reads_option_status
-    from when2ask_manip.mediator.grid_table import METHOD_ORDER as GRID_METHODS
-    from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner, shipped_grid_policy
     from when2ask_manip.mediator.protocol import TaskMediatorConfig
     from when2ask_manip.mediator.task_env import TaskMediatorEnv
+    from when2ask_manip.mediator.tasks.minigrid.table import METHOD_ORDER as GRID_METHODS
+    from when2ask_manip.mediator.tasks.minigrid.task import (
+        MiniGridTask,
+        grid_planner,
+        shipped_grid_policy,
+    )
 
     task = MiniGridTask.from_name(args.task)
     if args.method in ("never", "oracle"):

@@ -46,7 +46,7 @@ def load_asking_policy(path: Path):
     """Rebuilds the SB3 actor-critic from a checkpoint, without the training script."""
     from stable_baselines3.common.policies import MultiInputActorCriticPolicy
 
-    from when2ask_manip.mediator.grid_policy import GridAskingFeatures
+    from when2ask_manip.mediator.frame_policy import GridAskingFeatures
     from when2ask_manip.mediator.policy import AskingFeatures
 
     payload = read_checkpoint(Path(path), KIND, FORMAT_VERSION, "when2ask asking-policy")

@@ -6,19 +6,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.mediator.core import OPTIONS, MediatorCore
-from when2ask_manip.mediator.protocol import (
-    ASK,
-    NOT_ASK,
-    TaskMediatorConfig,
-    asks,
-    split_plan_record,
-)
+from when2ask_manip.mediator.mdp import AskingMDP
+from when2ask_manip.mediator.mdp import check_action as check_task_action
+from when2ask_manip.mediator.protocol import TaskMediatorConfig
 from when2ask_manip.mediator.translator import TRANSLATOR_PHRASINGS
 from when2ask_manip.options import Option
 from when2ask_manip.planner.vocabulary import FACTS
@@ -77,13 +72,8 @@ class MediatorConfig(TaskMediatorConfig):
 
 
 def check_action(mode: str, action) -> None:
-    """Raises naming the bad action and the allowed ones."""
-    if mode == "options":
-        if not (isinstance(action, (int, np.integer)) and 0 <= action < len(OPTIONS)):
-            raise ValueError(f"action {action!r}; allowed: 0-{len(OPTIONS) - 1}, the "
-                             f"options {[o.value for o in OPTIONS]}")
-    elif action not in (NOT_ASK, ASK):
-        raise ValueError(f"action {action!r}; allowed: 0 (not ask), 1 (ask)")
+    """Raises naming the bad action and the allowed ones (Pick&Place's options)."""
+    check_task_action(mode, action, OPTIONS)
 
 
 def observation_space(config: MediatorConfig) -> spaces.Dict:
@@ -106,10 +96,11 @@ def action_space(config: MediatorConfig) -> spaces.Discrete:
     return spaces.Discrete(2 if config.mode == "ask" else len(OPTIONS))
 
 
-class MediatorEnv(gym.Env):
-    """Observation: stacked depth (frames, S, S) and sensors (frames * 24), and the current
-    option one-hot (5: none + 4 options); with option_status, also the option's termination
-    test and elapsed share of its time limit (2). Action: 0 = keep the option, 1 = ask the planner.
+class MediatorEnv(AskingMDP):
+    """The Pick&Place mediator MDP (mdp.AskingMDP over MediatorCore). Observation: stacked
+    depth (frames, S, S) and sensors (frames * 24), and the current option one-hot (5: none
+    + 4 options); with option_status, also the option's termination test and elapsed share
+    of its time limit (2). Action: 0 = keep the option, 1 = ask the planner.
 
     On ask, the translator describes the state, the planner answers; a new option starts after
     Reset Arm. Reward = stage rewards (1, 1, 5) - penalty * [ask and the option did not change]
@@ -122,64 +113,16 @@ class MediatorEnv(gym.Env):
     (the same MediatorCore in worker processes, the learned actor batched here).
     """
 
-    metadata = {"render_modes": []}
-
     def __init__(self, planner: PlanFn | None, config: MediatorConfig | None = None,
                  skills: dict[Option, Skill] | None = None) -> None:
-        self.config = c = config or MediatorConfig()
-        if planner is None and c.mode == "ask":
-            raise ValueError("mode 'ask' needs a planner; only mode 'options' runs without one")
+        c = config or MediatorConfig()
         self.planner = planner
         self.skills = skills or {o: scripted_skill(o, c.skill_definitions) for o in OPTIONS}
-        self.core = MediatorCore(c, self.skills, on_step=self._on_step)
-        self.env = self.core.env
-        self.observation_space = observation_space(c)
-        self.action_space = action_space(c)
+        core = MediatorCore(c, self.skills, on_step=self._on_step)
+        super().__init__(core, planner, c, OPTIONS, observation_space(c))
         # Called after every PickPlaceEnv step (Reset Arm steps included), e.g. to record video.
         self.on_env_step: Callable[[], None] | None = None
-        # The last step's planner cost record (PLAN_COST_FIELDS), None if it did not ask.
-        self.last_plan_cost: dict | None = None
-
-    @property
-    def option(self) -> Option | None:
-        return self.core.option
-
-    @property
-    def interactions(self) -> int:
-        return self.core.interactions
-
-    @property
-    def steps(self) -> int:
-        return self.core.steps
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
-        self.last_plan_cost = None
-        return self.core.reset(seed=seed, options=options)
-
-    def record(self, info: dict, terminated: bool) -> dict:
-        """What the episode that just ended achieved (evaluation's per-episode record)."""
-        return self.core.record(info, terminated)
-
-    def step(self, action: int):
-        check_action(self.config.mode, action)
-        if self.config.mode == "options":
-            asked, planned, plan = False, OPTIONS[int(action)], None
-        else:
-            asked = asks(self.config, action, self.core.decision_info())
-            planned = plan = None
-            self.last_plan_cost = None
-            if asked:
-                result = self.planner(self.core.facts(), self.option)
-                planned = result.option
-                plan, self.last_plan_cost = split_plan_record(result)
-        ended = self.core.decide(asked, planned, plan)
-        return ended if ended is not None else self.core.act()
-
-    def close(self) -> None:
-        self.core.close()
 
     def _on_step(self, env, label, reward, info) -> None:
         if self.on_env_step is not None:
             self.on_env_step()
-

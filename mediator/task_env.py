@@ -1,5 +1,5 @@
-"""The mediator MDP over any task: at every step, ask the planner for a skill or keep the
-current one; the task (env, translator, skills, options) comes in as an argument."""
+"""A task interface for the mediator (MediatorTask, TaskSkill) and its MDP side over any such
+task (TaskCore; TaskMediatorEnv: mdp.AskingMDP over it)."""
 
 from __future__ import annotations
 
@@ -12,16 +12,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from when2ask_manip.mediator.mdp import AskingMDP
 from when2ask_manip.mediator.protocol import (
-    ASK,
-    NOT_ASK,
     FactsWatch,
     TaskMediatorConfig,
     ask_penalty,
-    asks,
     forced_vector,
     option_one_hot,
-    split_plan_record,
     starts_option,
     status_vector,
 )
@@ -80,47 +77,33 @@ class MediatorTask(abc.ABC):
         return bool(info.get("success"))
 
 
-class TaskMediatorEnv(gym.Env):
-    """Observation: "frames" (frames * C, H, W), the last `frames` task frames stacked oldest
-    first; "option", the current option one-hot (none + the task's options); with
-    option_status, "status" (2). Action: 0 = keep the option, 1 = ask the planner (forced
-    while no option runs). Reward: the task env's reward - penalty * [ask and the answer is
-    the current option] (paper eq. 1). Episodes end as the task env's do, or when an option
-    passes its time limit.
+class TaskCore:
+    """One env's side of the mediator MDP over a MediatorTask (mdp.MediatorCoreProtocol): the
+    task env, the running option's skill and time limit, the frame stack, eq. 1 and the info."""
 
-    reset(seed=None) draws the episode's reset seed from the task's training seeds (with the
-    env's own generator), so SB3 can auto-reset it; evaluation passes test seeds."""
-
-    metadata = {"render_modes": []}
-
-    def __init__(self, task: MediatorTask, planner: TaskPlanFn,
-                 config: TaskMediatorConfig | None = None) -> None:
-        self.task, self.planner = task, planner
-        self.config = c = config or TaskMediatorConfig()
+    def __init__(self, task: MediatorTask, config: TaskMediatorConfig) -> None:
+        self.task, self.config = task, config
         self.env = task.make_env()
-        channels, height, width = task.frame_shape
+        self.option: str | None = None
+        self.skill: TaskSkill | None = None
+        self.interactions = self.steps = self.option_steps = 0
+        self.seed: int | None = None
+
+    def observation_space(self) -> spaces.Dict:
+        c = self.config
+        channels, height, width = self.task.frame_shape
         keys = {"frames": spaces.Box(0.0, 1.0, (c.frames * channels, height, width), np.float32),
-                "option": spaces.Box(0.0, 1.0, (len(task.options) + 1,), np.float32)}
+                "option": spaces.Box(0.0, 1.0, (len(self.task.options) + 1,), np.float32)}
         if c.option_status:
             keys["status"] = spaces.Box(0.0, 1.0, (2,), np.float32)
         if c.mark_forced:  # 1 where the next decision is forced (forced_decision)
             keys["forced"] = spaces.Box(0.0, 1.0, (1,), np.float32)
-        self.observation_space = spaces.Dict(keys)
-        self.action_space = spaces.Discrete(2)
-        self.option: str | None = None
-        self.skill: TaskSkill | None = None
-        # The last step's planner cost record (PLAN_COST_FIELDS), None if it did not ask.
-        self.last_plan_cost: dict | None = None
+        return spaces.Dict(keys)
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
-        if seed is None:
-            seeds = self.task.train_seeds
-            seed = int(seeds[int(self.np_random.integers(len(seeds)))])
+    def reset(self, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
-        self.seed_used = seed
+        self.seed = seed
         self.option, self.skill = None, None
-        self.last_plan_cost = None
         self.interactions = self.steps = self.option_steps = 0
         self._done_test = False
         self._watch = FactsWatch()  # whether the last step's facts were new
@@ -128,27 +111,29 @@ class TaskMediatorEnv(gym.Env):
         first = self.task.frame(self.env, obs)
         self._frames = deque([first] * self.config.frames, maxlen=self.config.frames)
         self._see_facts()
-        return self._obs(), self._info(info, asked=False, plan=None)
+        return self.observation(), self._info(info, asked=False, plan=None)
 
-    def step(self, action: int):
-        if action not in (NOT_ASK, ASK):
-            raise ValueError(f"action {action!r}; allowed: 0 (not ask), 1 (ask)")
-        reward, plan = 0.0, None
-        self.last_plan_cost = None
-        asked = asks(self.config, action, self._decision_info())
+    def facts(self) -> list[str]:
+        """The task's translator on the current state (what the planner reads)."""
+        return self.task.facts(self.env)
+
+    def decide(self, asked: bool, planned: str | None, plan: dict | None = None) -> None:
+        """The first half of a step: an ask's count, eq. 1 and the answer's option."""
+        self._asked, self._plan, self._reward = asked, None, 0.0
         if asked:
             self.interactions += 1
-            facts = self.task.facts(self.env)
-            result = self.planner(facts, self.option, self.task.candidates(facts))
-            plan, self.last_plan_cost = split_plan_record(result)
-            plan = plan if plan is not None else {"option": result.option}
-            reward -= ask_penalty(self.config, result.option, self.option)  # eq. 1
+            self._plan = plan if plan is not None else {"option": planned}
+            self._reward -= ask_penalty(self.config, planned, self.option)  # eq. 1
             # (an ended option named again goes on here: restarting MiniGrid's options at
             # their end cut Hard-coded from 45 to 36 % in ColoredDoorKey, docs/headroom.md)
-            if starts_option(result.option, self.option, self._done_test, restart_ended=False):
-                self._switch(result.option)
+            if starts_option(planned, self.option, self._done_test, restart_ended=False):
+                self._switch(planned)
+        return None
+
+    def act(self) -> tuple:
+        """The second half: one env step of the running option's skill."""
         obs, env_reward, terminated, truncated, info = self.env.step(self.skill.act(self.env))
-        reward += float(env_reward)
+        reward = self._reward + float(env_reward)
         self.steps += 1
         self.option_steps += 1
         self.trace[-1]["steps"] += 1
@@ -158,15 +143,19 @@ class TaskMediatorEnv(gym.Env):
             info = {**info, "option_timeout": self.option}
         self._see_facts()
         self._frames.append(self.task.frame(self.env, obs))
-        return self._obs(), reward, terminated, truncated, self._info(info, asked, plan)
+        return (self.observation(), reward, terminated, truncated,
+                self._info(info, self._asked, self._plan))
 
     def record(self, info: dict, terminated: bool) -> dict:
         """What the episode that just ended achieved (evaluation's per-episode record)."""
         success = self.task.success(info)
         end = "success" if success else ("terminated" if terminated else
                                          f"timeout {info.get('option_timeout', 'episode')}")
-        return {"seed": self.seed_used, "success": success, "interactions": self.interactions,
+        return {"seed": self.seed, "success": success, "interactions": self.interactions,
                 "steps": self.steps, "end": end, "options": [dict(t) for t in self.trace]}
+
+    def close(self) -> None:
+        self.env.close()
 
     def _switch(self, option: str) -> None:
         if option not in self.task.options:
@@ -177,14 +166,14 @@ class TaskMediatorEnv(gym.Env):
         self.skill.start(self.env)
         self.trace.append({"option": option, "steps": 0})
 
-    def _obs(self) -> dict[str, np.ndarray]:
+    def observation(self) -> dict[str, np.ndarray]:
         obs = {"frames": np.concatenate(list(self._frames)).astype(np.float32),
                "option": option_one_hot(self.task.options, self.option)}
         if self.config.option_status:  # (2,)
             limit = self.skill.time_limit if self.skill else 1
             obs["status"] = status_vector(self._done_test, self.option_steps, limit)
         if self.config.mark_forced:  # (1,)
-            obs["forced"] = forced_vector(self.config, self._decision_info())
+            obs["forced"] = forced_vector(self.config, self.decision_info())
         return obs
 
     def _see_facts(self) -> None:
@@ -192,16 +181,49 @@ class TaskMediatorEnv(gym.Env):
         self._facts = self.task.facts(self.env)  # _info reports these: one translation a step
         self._watch.see(self._facts)
 
-    def _decision_info(self) -> dict:
+    def decision_info(self) -> dict:
         """What the next step's ask rule reads (asks())."""
         return {"option": self.option, "option_done": self._done_test,
                 "facts_changed": self._watch.changed}
 
     def _info(self, info: dict, asked: bool, plan: dict | None) -> dict:
-        facts = self._facts
         return {"success": self.task.success(info), "interactions": self.interactions,
                 "asked": asked, "option": self.option, "option_done": self._done_test,
                 "option_steps": self.option_steps, "plan": plan,
-                "facts": facts, "facts_changed": self._watch.changed,
+                "facts": self._facts, "facts_changed": self._watch.changed,
                 **({"option_timeout": info["option_timeout"]} if "option_timeout" in info
                    else {})}
+
+
+class TaskMediatorEnv(AskingMDP):
+    """The mediator MDP over a MediatorTask (mdp.AskingMDP over TaskCore). Observation:
+    "frames" (frames * C, H, W), the last `frames` task frames stacked oldest first;
+    "option", the current option one-hot (none + the task's options); with option_status,
+    "status" (2). Action: 0 = keep the option, 1 = ask the planner (forced while no option
+    runs). Reward: the task env's reward - penalty * [ask and the answer is the current
+    option] (paper eq. 1). Episodes end as the task env's do, or when an option passes its
+    time limit.
+
+    reset(seed=None) draws the episode's reset seed from the task's training seeds (with the
+    env's own generator), so SB3 can auto-reset it; evaluation passes test seeds."""
+
+    def __init__(self, task: MediatorTask, planner: TaskPlanFn,
+                 config: TaskMediatorConfig | None = None) -> None:
+        self.task, self.planner = task, planner
+        config = config or TaskMediatorConfig()
+        core = TaskCore(task, config)
+
+        def plan(facts: list[str], option: str | None):  # the task's candidates for these facts
+            return planner(facts, option, task.candidates(facts))
+
+        super().__init__(core, plan, config, task.options, core.observation_space())
+
+    @property
+    def seed_used(self) -> int | None:
+        return self.core.seed
+
+    def episode_seed(self, seed: int | None) -> int:
+        if seed is None:
+            seeds = self.task.train_seeds
+            seed = int(seeds[int(self.np_random.integers(len(seeds)))])
+        return seed

@@ -54,7 +54,7 @@ def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) ->
     import torch
 
     from when2ask_manip.mediator.checkpoint import save_asking_policy
-    from when2ask_manip.mediator.grid_policy import GRID_POLICY_KWARGS
+    from when2ask_manip.mediator.frame_policy import GRID_POLICY_KWARGS
     from when2ask_manip.paths import git_sha
 
     torch.set_num_threads(config.torch_threads)

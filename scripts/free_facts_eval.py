@@ -9,10 +9,10 @@ from collections import Counter
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
-from when2ask_manip.mediator.grid_free_facts import free_grid_facts, read_free_grid_facts
-from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner
-from when2ask_manip.mediator.grid_translator import candidates, expert_plan
-from when2ask_manip.mediator.grid_tuning import collect_observations
+from when2ask_manip.mediator.tasks.minigrid.free_facts import free_grid_facts, read_free_grid_facts
+from when2ask_manip.mediator.tasks.minigrid.task import MiniGridTask, grid_planner
+from when2ask_manip.mediator.tasks.minigrid.translator import candidates, expert_plan
+from when2ask_manip.mediator.tasks.minigrid.tuning import collect_observations
 from when2ask_manip.minigrid.rooms import TASKS, TEST_SEEDS
 
 

@@ -16,11 +16,11 @@ from pathlib import Path
 from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.mediator.baselines import RULES
 from when2ask_manip.mediator.evaluate import evaluate
-from when2ask_manip.mediator.grid_task import MiniGridTask
-from when2ask_manip.mediator.grid_translator import expert_plan
 from when2ask_manip.mediator.methods import ASK_ON_TERMINATION
 from when2ask_manip.mediator.protocol import TaskMediatorConfig
 from when2ask_manip.mediator.task_env import TaskMediatorEnv
+from when2ask_manip.mediator.tasks.minigrid.task import MiniGridTask
+from when2ask_manip.mediator.tasks.minigrid.translator import expert_plan
 from when2ask_manip.minigrid.names import OPTIONS_VERSIONS, ROOMS
 
 

@@ -7,8 +7,12 @@ from __future__ import annotations
 import argparse
 
 from when2ask_manip.config_args import add_config_args, config_from_args
-from when2ask_manip.mediator.grid_experiment import Table1Config, run_table1, ship_policies
 from when2ask_manip.mediator.task_train import TrainTaskConfig
+from when2ask_manip.mediator.tasks.minigrid.experiment import (
+    Table1Config,
+    run_table1,
+    ship_policies,
+)
 from when2ask_manip.minigrid.names import OPTIONS_VERSIONS, ROOMS
 
 
@@ -19,8 +23,8 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=100, help="test episodes per seed")
     p.add_argument("--out-dir", default="results/minigrid")
     p.add_argument("--options-version", type=int, choices=OPTIONS_VERSIONS, default=1,
-                   help="the scripted options' version (skills/grid_options.py: GridSkill; "
-                        "1: as Table 1 was measured)")
+                   help="the scripted options' version (mediator/tasks/minigrid/"
+                        "options.py: GridSkill; 1: as Table 1 was measured)")
     p.add_argument("--ship", action="store_true",
                    help="then ship each room's seed-0 policy to assets/checkpoints/minigrid/")
     add_config_args(p.add_argument_group("training (per room and seed)"), TrainTaskConfig,

@@ -6,8 +6,12 @@ import argparse
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
-from when2ask_manip.mediator.grid_task import prompt_name
-from when2ask_manip.mediator.grid_tuning import accuracy, collect_observations, tune_grid_adapter
+from when2ask_manip.mediator.tasks.minigrid.task import prompt_name
+from when2ask_manip.mediator.tasks.minigrid.tuning import (
+    accuracy,
+    collect_observations,
+    tune_grid_adapter,
+)
 from when2ask_manip.minigrid.rooms import TASKS, TEST_SEEDS, TRAIN_SEEDS
 from when2ask_manip.planner.choice_planner import ChoicePlanner, ChoicePrompt
 from when2ask_manip.planner.finetune import FinetuneConfig

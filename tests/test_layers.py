@@ -65,11 +65,11 @@ def test_the_core_folder_holds_only_the_core():
 
 # The mediator's task-generic modules: they take the task as an argument and import nothing
 # of Pick&Place (env, skills, translator, options) or MiniGrid.
-TASK_GENERIC = ["protocol.py", "task_env.py", "task_train.py", "grid_policy.py",
+TASK_GENERIC = ["protocol.py", "mdp.py", "task_env.py", "task_train.py", "frame_policy.py",
                 "baselines.py", "paired_test.py"]
 TASK_SPECIFIC = ("when2ask_manip.env", "when2ask_manip.task", "when2ask_manip.options",
                  "when2ask_manip.specs", "when2ask_manip.minigrid", "when2ask_manip.skills.",
-                 "when2ask_manip.mediator.env", "when2ask_manip.mediator.grid",
+                 "when2ask_manip.mediator.env", "when2ask_manip.mediator.tasks",
                  "when2ask_manip.mediator.translator", "when2ask_manip.mediator.vec_env",
                  "minigrid", "robosuite", "mujoco")
 ALLOWED = ("when2ask_manip.skills.chain",)  # wilson_interval: statistics, not a task
@@ -78,6 +78,5 @@ ALLOWED = ("when2ask_manip.skills.chain",)  # wilson_interval: statistics, not a
 @pytest.mark.parametrize("name", TASK_GENERIC)
 def test_task_generic_mediator_modules_import_no_task(name):
     found = [m for m in imported_modules(ROOT / "mediator" / name)
-             if m.startswith(TASK_SPECIFIC) and not m.startswith(ALLOWED)
-             and not m.startswith("when2ask_manip.mediator.grid_policy")]
+             if m.startswith(TASK_SPECIFIC) and not m.startswith(ALLOWED)]
     assert not found, f"mediator/{name} imports {found}"

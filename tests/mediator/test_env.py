@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from when2ask_manip.mediator.baselines import AlwaysMediator, HardCodedMediator, RandomMediator
-from when2ask_manip.mediator.env import ASK, NOT_ASK, MediatorConfig, MediatorEnv
+from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
 from when2ask_manip.mediator.evaluate import run_episode
+from when2ask_manip.mediator.protocol import ASK, NOT_ASK
 from when2ask_manip.options import Option
 from when2ask_manip.planner.vocabulary import correct_option
 

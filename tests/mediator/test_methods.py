@@ -142,9 +142,9 @@ def test_every_rule_baseline_reaches_every_consumer_from_its_one_registry_line()
     CLI, the demo, the best-of row and the MiniGrid table all read their methods from it."""
     from when2ask_manip.mediator.baselines import RULES, AskingPolicy
     from when2ask_manip.mediator.demo import DemoConfig
-    from when2ask_manip.mediator.grid_table import METHOD_ORDER
     from when2ask_manip.mediator.methods import BASELINES, METHODS, make_policy
     from when2ask_manip.mediator.results_table import BEST_OF_METHODS
+    from when2ask_manip.mediator.tasks.minigrid.table import METHOD_ORDER
 
     assert BASELINES == tuple(RULES) == BEST_OF_METHODS == METHOD_ORDER[:len(RULES)]
     assert METHODS == (*RULES, "never", "when2ask") and DemoConfig().methods == METHODS

@@ -65,10 +65,10 @@ def test_ask_bias_starts_a_fresh_policy_asking(tmp_path):
     import pytest
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from when2ask_manip.mediator.grid_task import MiniGridTask
     from when2ask_manip.mediator.ppo import PPOConfig, make_ppo
     from when2ask_manip.mediator.protocol import ASK, TaskMediatorConfig
     from when2ask_manip.mediator.task_env import TaskMediatorEnv
+    from when2ask_manip.mediator.tasks.minigrid.task import MiniGridTask
 
     def ask_probability(bias: float) -> float:
         venv = DummyVecEnv([lambda: TaskMediatorEnv(MiniGridTask("key-in-box"), None,

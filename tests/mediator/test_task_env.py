@@ -10,10 +10,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from when2ask_manip.mediator.baselines import AlwaysMediator, HardCodedMediator
-from when2ask_manip.mediator.grid_task import MiniGridTask
-from when2ask_manip.mediator.grid_translator import expert_plan
 from when2ask_manip.mediator.protocol import ASK, NOT_ASK, TaskMediatorConfig
 from when2ask_manip.mediator.task_env import TaskMediatorEnv
+from when2ask_manip.mediator.tasks.minigrid.task import MiniGridTask
+from when2ask_manip.mediator.tasks.minigrid.translator import expert_plan
 
 
 @dataclass

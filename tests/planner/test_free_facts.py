@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from when2ask_manip.mediator.grid_free_facts import read_free_grid_facts
+from when2ask_manip.mediator.tasks.minigrid.free_facts import read_free_grid_facts
 from when2ask_manip.options import Option
 from when2ask_manip.planner import Planner, PlannerConfig
 from when2ask_manip.planner import vocabulary as V

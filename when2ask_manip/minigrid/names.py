@@ -11,7 +11,8 @@ ENV_IDS = {
 }
 ROOMS = tuple(ENV_IDS)  # the paper's Table 1 order
 TASK_PREFIX = "minigrid-"
-OPTIONS_VERSIONS = (1, 2)  # the scripted options' versions (skills/grid_options.py: GridSkill)
+# the scripted options' versions (mediator/tasks/minigrid/options.py: GridSkill)
+OPTIONS_VERSIONS = (1, 2)
 
 
 def task_name(room: str, options_version: int = 1) -> str:

@@ -8,7 +8,7 @@ import re
 
 from minigrid.core.constants import COLOR_NAMES
 
-from when2ask_manip.mediator.grid_translator import NOTHING, OBJECTS
+from when2ask_manip.mediator.tasks.minigrid.translator import NOTHING, OBJECTS
 from when2ask_manip.planner.free_facts import plain_words
 from when2ask_manip.planner.vocabulary import check_fact_list
 

@@ -1,5 +1,6 @@
-"""The asking policy network for grid tasks (paper appendix: three conv layers on the latest
-frame and the differences between consecutive frames, then MLP layers)."""
+"""The asking policy network for tasks whose frames are small images (MiniGrid's, any
+MediatorTask's; paper appendix: three conv layers on the latest frame and the differences
+between consecutive frames, then MLP layers)."""
 
 from __future__ import annotations
 

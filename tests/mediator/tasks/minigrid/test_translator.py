@@ -8,7 +8,12 @@ import json
 import pytest
 from minigrid.core.world_object import Key
 
-from when2ask_manip.mediator.grid_translator import NOTHING, candidates, expert_plan, translate
+from when2ask_manip.mediator.tasks.minigrid.translator import (
+    NOTHING,
+    candidates,
+    expert_plan,
+    translate,
+)
 from when2ask_manip.minigrid.rooms import UNSEEN, LockedRoomEnv
 from when2ask_manip.paths import assets_dir
 from when2ask_manip.planner.choice_planner import ChoicePrompt

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 from minigrid.core.constants import COLOR_NAMES, COLOR_TO_IDX, OBJECT_TO_IDX
 
+from when2ask_manip.mediator.tasks.minigrid.options import EXPLORE, KINDS
 from when2ask_manip.minigrid.rooms import LockedRoomEnv
-from when2ask_manip.skills.grid_options import EXPLORE, KINDS
 
 NOTHING = "observed nothing"
 OBJECTS = ("key", "box", "door")  # fact order: keys, boxes, doors, then what is carried

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import pytest
 
-from when2ask_manip.mediator.grid_task import MiniGridTask, shipped_grid_policy
+from when2ask_manip.mediator.tasks.minigrid.options import GridSkill, room_seen
+from when2ask_manip.mediator.tasks.minigrid.task import MiniGridTask, shipped_grid_policy
 from when2ask_manip.minigrid.names import ROOMS, TASK_NAMES, parse_task_name, task_name
 from when2ask_manip.minigrid.rooms import MAX_STEPS, TEST_SEEDS, LockedRoomEnv
-from when2ask_manip.skills.grid_options import GridSkill, room_seen
 
 
 def _explore(room: str, seed: int, version: int) -> int | None:

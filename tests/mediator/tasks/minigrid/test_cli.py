@@ -9,12 +9,12 @@ import pytest
 
 from when2ask_manip.cli import main
 from when2ask_manip.mediator.evaluate import evaluate
-from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner
 from when2ask_manip.mediator.methods import make_policy
 from when2ask_manip.mediator.ppo import PPOConfig
 from when2ask_manip.mediator.protocol import TaskMediatorConfig
 from when2ask_manip.mediator.task_env import TaskMediatorEnv
 from when2ask_manip.mediator.task_train import TrainTaskConfig, train_task_mediator
+from when2ask_manip.mediator.tasks.minigrid.task import MiniGridTask, grid_planner
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,9 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from when2ask_manip.mediator.grid_translator import candidates, translate
 from when2ask_manip.mediator.task_env import MediatorTask, TaskSkill
+from when2ask_manip.mediator.tasks.minigrid.options import GridSkill, option_names
+from when2ask_manip.mediator.tasks.minigrid.translator import candidates, translate
 from when2ask_manip.minigrid.names import (
     OPTIONS_VERSIONS,
     TASK_PREFIX,
@@ -25,7 +26,6 @@ from when2ask_manip.minigrid.rooms import (
     UNSEEN,
     LockedRoomEnv,
 )
-from when2ask_manip.skills.grid_options import GridSkill, option_names
 
 ADAPTER_DIR = "planner/minigrid_lora_v1"  # under assets/: the planner's MiniGrid adapter
 

@@ -7,9 +7,7 @@ import numpy as np
 import pytest
 from minigrid.core.world_object import Key
 
-from when2ask_manip.minigrid.names import ROOMS
-from when2ask_manip.minigrid.rooms import UNSEEN, LockedRoomEnv
-from when2ask_manip.skills.grid_options import (
+from when2ask_manip.mediator.tasks.minigrid.options import (
     DOOR,
     EXPLORE,
     KEY,
@@ -19,6 +17,8 @@ from when2ask_manip.skills.grid_options import (
     option_names,
     room_seen,
 )
+from when2ask_manip.minigrid.names import ROOMS
+from when2ask_manip.minigrid.rooms import UNSEEN, LockedRoomEnv
 
 
 def test_option_names_round_trip():

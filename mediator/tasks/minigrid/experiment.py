@@ -9,11 +9,15 @@ from pathlib import Path
 
 from when2ask_manip.atomic import save_figure_atomic, write_json_atomic, write_text_atomic
 from when2ask_manip.mediator.evaluate import evaluate
-from when2ask_manip.mediator.grid_table import METHOD_ORDER, grid_table
-from when2ask_manip.mediator.grid_task import MiniGridTask, grid_planner, shipped_grid_policy
 from when2ask_manip.mediator.methods import ASK_ON_TERMINATION, make_policy
 from when2ask_manip.mediator.task_env import TaskMediatorEnv
 from when2ask_manip.mediator.task_train import TrainTaskConfig, train_task_mediator
+from when2ask_manip.mediator.tasks.minigrid.table import METHOD_ORDER, grid_table
+from when2ask_manip.mediator.tasks.minigrid.task import (
+    MiniGridTask,
+    grid_planner,
+    shipped_grid_policy,
+)
 from when2ask_manip.minigrid.names import ROOMS
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from when2ask_manip.mediator.grid_table import grid_table
+from when2ask_manip.mediator.tasks.minigrid.table import grid_table
 
 
 def _report(method: str, seed: int, solved: list[bool], episode_seeds=None) -> dict:

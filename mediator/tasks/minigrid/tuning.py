@@ -6,12 +6,12 @@ from __future__ import annotations
 import random
 from pathlib import Path
 
-from when2ask_manip.mediator.grid_task import prompt_name
-from when2ask_manip.mediator.grid_translator import candidates, expert_plan, translate
+from when2ask_manip.mediator.tasks.minigrid.options import GridSkill
+from when2ask_manip.mediator.tasks.minigrid.task import prompt_name
+from when2ask_manip.mediator.tasks.minigrid.translator import candidates, expert_plan, translate
 from when2ask_manip.minigrid.rooms import TASKS, TRAIN_SEEDS, LockedRoomEnv
 from when2ask_manip.planner.choice_planner import ChoicePrompt
 from when2ask_manip.planner.finetune import FinetuneConfig, prompt_rows, tune_rows
-from when2ask_manip.skills.grid_options import GridSkill
 
 
 def collect_observations(task: str, seeds: range | list[int], explore_p: float = 0.2,

@@ -1,0 +1,1 @@
+"""The tasks the mediator runs besides Pick&Place, one folder a task."""

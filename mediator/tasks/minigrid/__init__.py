@@ -1,0 +1,1 @@
+"""MiniGrid as a mediator task: the rooms' MediatorTask, options, translator and tables."""
