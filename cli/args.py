@@ -39,12 +39,15 @@ def out_file(*suffixes: str):
     return parse
 
 
-ENGINE_FLAGS = ("num_envs", "workers", "torch_threads", "groups")  # the fields a command sets
+# the fields a command sets
+ENGINE_FLAGS = ("num_envs", "workers", "torch_threads", "groups", "worker_backend",
+                "ray_address")
 
 
 def add_engine_args(p: argparse.ArgumentParser, num_envs: int | None = None) -> None:
-    """--num-envs, --workers, --torch-threads, --groups: generated from EngineConfig (its
-    defaults, docs and bounds, checked as they parse; `num_envs` overrides that default)."""
+    """--num-envs, --workers, --torch-threads, --groups, --worker-backend, --ray-address: generated
+    from EngineConfig (its defaults, docs and bounds, checked as they parse; `num_envs`
+    overrides that default)."""
     from when2ask_manip.config_args import add_config_args
     from when2ask_manip.engine import EngineConfig
 

@@ -29,7 +29,7 @@ from when2ask_manip.skills.actor import ACTORS, load_learned_policies
 from when2ask_manip.skills.checkpoint import check_render_size
 from when2ask_manip.skills.learned import BatchedActor
 from when2ask_manip.skills.names import NAV_STOP_GATE, PICK_GRIP_GATE
-from when2ask_manip.worker_pool import SlotFactory, WorkerError, WorkerPool
+from when2ask_manip.worker_pool import SlotFactory, WorkerError, make_pool
 
 
 @dataclass
@@ -91,8 +91,9 @@ class VecMediatorEnv(EngineLanes, VecEnv):
             learned = frozenset(self.actor.options())
         self.learned = learned
         super().__init__(e.num_envs, observation_space(c), action_space(c))
-        self.pool = WorkerPool(SlotFactory(MediatorSlot, (c, learned)), e.num_envs, e.workers,
-                               threads_per_worker=e.worker_threads)
+        self.pool = make_pool(SlotFactory(MediatorSlot, (c, learned)), e.num_envs, e.workers,
+                              threads_per_worker=e.worker_threads, backend=e.worker_backend,
+                              ray_address=e.ray_address)
         self._episodes = episodes if episodes is not None else _default_episodes(seed)
         self._next_index = 0
         self._tracks = [_Track() for _ in range(e.num_envs)]

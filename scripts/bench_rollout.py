@@ -1,5 +1,6 @@
 """Benchmarks the rollout engine: learned-actor mediator steps/s for today's path
-(MediatorEnv in SubprocVecEnv), the engine at several N, and PickPlaceEnv alone."""
+(MediatorEnv in SubprocVecEnv), the engine at several N, and PickPlaceEnv alone; with
+--backend ray, the Ray backend against the local one at the same worker count."""
 
 from __future__ import annotations
 
@@ -127,6 +128,45 @@ def bench_rollout(sizes: tuple[int, ...] = (2, 8, 16, 32), workers: int = 2,
     return out
 
 
+def bench_backends(workers: int = 2, seconds: float = 30.0, depth_size: int = 64,
+                   num_envs: int = 16, torch_threads: int = 2, seed: int = 0,
+                   ray_address: str = "") -> dict:
+    """The engine's two backends in one run, alternating, at the same worker count: env-only
+    steps/s (PickPlaceEnv with random actions in the workers: what the backend itself adds)
+    and learned-actor engine steps/s at `num_envs`; "ray_vs_local" is each ratio."""
+    from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
+    from when2ask_manip.worker_pool import SlotFactory, make_pool
+
+    rng = np.random.default_rng(seed)
+    out: dict = {"machine": platform.platform(), "cpus": os.cpu_count(), "workers": workers,
+                 "depth_size": depth_size, "num_envs": num_envs, "seconds_per_figure": seconds,
+                 "torch_threads": torch_threads, "env_only": {}, "engine": {}}
+    for backend in ("local", "ray", "local", "ray"):  # twice each, in turn: machine noise
+        pool = make_pool(SlotFactory(_EnvOnly, (depth_size,), pass_slot=True), workers,
+                         workers, backend=backend, ray_address=ray_address)
+        rate = _rate(lambda n, pool=pool: sum(pool.call_all("run", n)), lambda: 20, seconds, 1)
+        pool.close()
+        out["env_only"].setdefault(backend, []).append(rate)
+        venv = VecMediatorEnv(rule_planner, MediatorConfig(split="train", depth_size=depth_size),
+                              actor="learned", seed=seed,
+                              engine=EngineConfig(num_envs=num_envs, workers=workers,
+                                                  torch_threads=torch_threads,
+                                                  worker_backend=backend,
+                                                  ray_address=ray_address))
+        venv.reset()
+
+        def step(a, venv=venv):
+            venv.step(a)
+            return num_envs
+
+        out["engine"].setdefault(backend, []).append(
+            _rate(step, lambda: rng.integers(0, 2, num_envs), seconds, 5))
+        venv.close()
+    out["ray_vs_local"] = {k: max(out[k]["ray"]) / max(out[k]["local"])
+                           for k in ("env_only", "engine")}
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--sizes", default="2,8,16,32", help="engine num_envs to measure")
@@ -137,9 +177,21 @@ def main() -> None:
                         help="main-process threads")
     parser.add_argument("--groups", default="1,2",
                         help="engine lane groups to measure at each N (1: no overlap)")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local",
+                        help="ray: the Ray backend against the local one (env-only and the "
+                             "engine at the largest --sizes), instead of the local figures")
+    parser.add_argument("--ray-address", default="", help="--backend ray: the cluster "
+                        "('' a Ray instance here, 'auto', or host:port)")
     parser.add_argument("--out", type=Path, default=Path("results/bench_rollout.json"))
     parser.add_argument("--json", action="store_true", help="one JSON object as the last line")
     args = parser.parse_args()
+    sizes = tuple(int(s) for s in args.sizes.split(","))
+    if args.backend == "ray":
+        result = bench_backends(max(1, args.workers), args.seconds, args.depth_size,
+                                max(sizes), args.torch_threads, ray_address=args.ray_address)
+        write_json_atomic(args.out, result)
+        print(json.dumps(result, indent=None if args.json else 1))
+        return
     result = bench_rollout(tuple(int(s) for s in args.sizes.split(",")), args.workers,
                            args.seconds, args.depth_size, args.torch_threads,
                            groups=tuple(int(g) for g in args.groups.split(",")))

@@ -11,10 +11,10 @@ from typing import Any
 
 # Threads of each worker's numerical libraries: a worker steps physics and renders; its BLAS
 # must not compete with the main process's batched forward for the same cores.
-_THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 # Mesa's software rasteriser (llvmpipe) starts one thread per core by default; for the small
 # depth frames here its own threads cost more than they save and take cores from the rest.
-_RENDER_THREAD_VAR = "LP_NUM_THREADS"
+RENDER_THREAD_VAR = "LP_NUM_THREADS"
 
 
 class WorkerError(RuntimeError):
@@ -26,9 +26,9 @@ class WorkerError(RuntimeError):
 
 
 def _serve(conn, factory: Callable[[int], Any], slots: list[int], threads: int) -> None:
-    for var in _THREAD_VARS:
+    for var in THREAD_VARS:
         os.environ[var] = str(threads)
-    os.environ.setdefault(_RENDER_THREAD_VAR, "0")
+    os.environ.setdefault(RENDER_THREAD_VAR, "0")
     try:
         import torch
 
@@ -74,6 +74,7 @@ class Ticket:
     method: str
     workers: list[int] = field(default_factory=list)
     done: dict[int, Any] = field(default_factory=dict)
+    refs: dict[int, Any] = field(default_factory=dict)  # the ray backend's: {worker: ObjectRef}
 
 
 @dataclass(frozen=True)
@@ -117,7 +118,7 @@ class WorkerPool:
             self._local = {s: factory(s) for s in range(n_slots)}
             return
         ctx = mp.get_context(start_method)
-        blocks = [list(b) for b in _split(range(n_slots), self.n_workers)]
+        blocks = [list(b) for b in split_blocks(range(n_slots), self.n_workers)]
         for w, block in enumerate(blocks):
             parent, child = ctx.Pipe()
             proc = ctx.Process(target=_serve, args=(child, factory, block, threads_per_worker),
@@ -241,8 +242,25 @@ class WorkerPool:
             pass
 
 
-def _split(items: range, parts: int) -> list[range]:
+def split_blocks(items: range, parts: int) -> list[range]:
     """Contiguous blocks of nearly equal size."""
     n = len(items)
     bounds = [round(k * n / parts) for k in range(parts + 1)]
     return [items[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+
+
+BACKENDS = ("local", "ray")  # EngineConfig.backend: this machine's processes, or Ray actors
+
+
+def make_pool(factory: Callable[[int], Any], n_slots: int, n_workers: int,
+              threads_per_worker: int = 1, backend: str = "local", ray_address: str = ""):
+    """The engine's worker pool on its backend: WorkerPool (processes here) or, with
+    backend "ray", ray_pool.RayWorkerPool (Ray actors; `ray_address` as ray_pool.connect)."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend={backend!r} is not allowed; use one of {BACKENDS}")
+    if backend == "local":
+        return WorkerPool(factory, n_slots, n_workers, threads_per_worker=threads_per_worker)
+    from when2ask_manip.ray_pool import RayWorkerPool
+
+    return RayWorkerPool(factory, n_slots, n_workers, threads_per_worker=threads_per_worker,
+                         address=ray_address)

@@ -1,0 +1,130 @@
+"""The engine's Ray backend and the Ray sweep on a real two-node Ray cluster on 127.0.0.1 (a
+head and one worker node, one CPU each): the same records and the same result files as the
+local backend, errors named by slot, a sweep that resumes."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from when2ask_manip.worker_pool import SlotFactory, WorkerError, make_pool
+
+ray = pytest.importorskip("ray")
+pytestmark = pytest.mark.slow  # a cluster's start costs tens of seconds on 2 cores
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    from ray.cluster_utils import Cluster
+
+    c = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
+    c.add_node(num_cpus=1)
+    c.wait_for_nodes()
+    ray.init(address=c.address, include_dashboard=False, log_to_driver=False)
+    yield c
+    ray.shutdown()
+    c.shutdown()
+
+
+def test_the_pool_answers_as_the_local_one_from_both_nodes(cluster):
+    pool = make_pool(SlotFactory(list), 4, 2, backend="ray", ray_address=cluster.address)
+    local = make_pool(SlotFactory(list), 4, 2, backend="local")
+    try:
+        for p in (pool, local):
+            p.call("append", {s: (10 * s,) for s in range(4)})
+            p.call("append", {1: ("b",), 2: ("c",)})
+        assert pool.call_all("copy") == local.call_all("copy") == [[0], [10, "b"], [20, "c"],
+                                                                     [30]]
+        assert [pool.owner(s) for s in range(4)] == [local.owner(s) for s in range(4)]
+        nodes = ray.get([a.ready.remote() for a in pool._actors])  # (status, pid) per actor
+        assert all(status == "ready" for status, _ in nodes)
+        assert len(ray.nodes()) == 2
+        first = pool.submit("pop", {0: ()})  # two calls in flight, collected in order
+        second = pool.submit("copy", {3: ()})
+        assert pool.collect(first) == {0: 0} and pool.collect(second) == {3: [30]}
+        with pytest.raises(WorkerError, match="slot 0: pop raised IndexError") as err:
+            pool.call("pop", {0: ()})
+        assert err.value.slot == 0 and pool.closed
+    finally:
+        pool.close()
+        local.close()
+
+
+def test_bad_backend_is_named():
+    with pytest.raises(ValueError, match="backend='spark' is not allowed"):
+        make_pool(SlotFactory(list), 2, 1, backend="spark")
+    from when2ask_manip.engine import EngineConfig
+
+    with pytest.raises(ValueError, match="worker_backend 'ray'"):
+        EngineConfig(workers=0, worker_backend="ray")
+
+
+def _records(worker_backend: str, address: str) -> list[dict]:
+    from when2ask_manip.engine import EngineConfig
+    from when2ask_manip.mediator.baselines import RandomMediator
+    from when2ask_manip.mediator.env import MediatorConfig
+    from when2ask_manip.mediator.evaluate import evaluate, rule_planner
+    from when2ask_manip.mediator.vec_env import VecMediatorEnv
+
+    venv = VecMediatorEnv(rule_planner, MediatorConfig(split="test", depth_size=32,
+                                                       max_episode_steps=120),
+                          engine=EngineConfig(num_envs=2, workers=2,
+                                              worker_backend=worker_backend,
+                                              ray_address=address))
+    try:
+        records = evaluate(venv, RandomMediator(0.3), 3, seed=4)["episodes"]
+    finally:
+        venv.close()
+    return [{k: v for k, v in r.items() if not k.endswith("wall_s")} for r in records]
+
+
+def test_the_engine_on_ray_gives_the_local_records(cluster):
+    assert _records("ray", cluster.address) == _records("local", "")
+
+
+def _without_walls(value):
+    if isinstance(value, dict):
+        return {k: _without_walls(v) for k, v in value.items() if "wall" not in k}
+    if isinstance(value, list):
+        return [_without_walls(v) for v in value]
+    return value
+
+
+def _sweep(out: Path, *extra: str) -> dict:
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "sweep.py"), "--out-dir", str(out),
+         "--methods", "hardcoded", "--regimes", "gated", "--episodes", "2", "--chunk", "1",
+         "--evaluate-args", "--actor scripted --num-envs 1 --workers 1", "--json", *extra],
+        capture_output=True, text=True, env=env, timeout=1200)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_a_sweep_on_the_cluster_writes_the_local_sweeps_files_and_resumes(cluster, tmp_path):
+    on_ray = _sweep(tmp_path / "ray", "--ray-address", cluster.address)
+    here = _sweep(tmp_path / "here")
+    assert on_ray["cells"] == here["cells"] == 2
+    for name in ("cells/gated_hardcoded_s0_e0-0.json", "cells/gated_hardcoded_s0_e1-1.json",
+                 "runs/gated_hardcoded_s0.json"):
+        a = json.loads((tmp_path / "ray" / name).read_text())
+        b = json.loads((tmp_path / "here" / name).read_text())
+        assert _without_walls(a) == _without_walls(b), name
+    merged = json.loads((tmp_path / "ray" / "runs/gated_hardcoded_s0.json").read_text())
+    assert [e["seed"] for e in merged["episodes"]] == [0, 1]
+    table = (tmp_path / "ray" / "table_gated.md").read_text()
+    assert "| hardcoded | 2 |" in table
+    # Resuming: a finished cell is not rerun; a lost one is.
+    lost = tmp_path / "ray" / "cells/gated_hardcoded_s0_e1-1.json"
+    kept = tmp_path / "ray" / "cells/gated_hardcoded_s0_e0-0.json"
+    kept_mtime = kept.stat().st_mtime_ns
+    lost.unlink()
+    _sweep(tmp_path / "ray", "--ray-address", cluster.address)
+    assert lost.exists() and kept.stat().st_mtime_ns == kept_mtime
