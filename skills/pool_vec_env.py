@@ -9,7 +9,7 @@ import numpy as np
 
 from when2ask_manip.skills.rollout import env_seeds, pool_depth
 from when2ask_manip.skills.skill_env import SkillEnv, SkillEnvConfig
-from when2ask_manip.worker_pool import SlotFactory, WorkerPool
+from when2ask_manip.worker_pool import SlotFactory, make_pool
 
 
 class AutoResetSkillEnv:
@@ -54,13 +54,14 @@ class PoolSkillVecEnv:
     `final_info["success"]`), `call(name)`, `close()`. Its depth is already at `input_size`."""
 
     def __init__(self, config: SkillEnvConfig, num_envs: int, input_size: int,
-                 workers: int = 2, seed: int | None = None) -> None:
+                 workers: int = 2, seed: int | None = None, backend: str = "local",
+                 ray_address: str = "") -> None:
         if config.depth_size % input_size:
             raise ValueError(f"depth_size={config.depth_size} must be a multiple of "
                              f"input_size={input_size}")
         self.num_envs = num_envs
-        self.pool = WorkerPool(SlotFactory(AutoResetSkillEnv, (config, input_size)), num_envs,
-                               workers)
+        self.pool = make_pool(SlotFactory(AutoResetSkillEnv, (config, input_size)), num_envs,
+                              workers, backend=backend, ray_address=ray_address)
         if seed is not None:
             self.reset(seed=env_seeds(seed, num_envs))
 

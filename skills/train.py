@@ -36,6 +36,7 @@ from when2ask_manip.skills.privileged_critic import PrivilegedCritic
 from when2ask_manip.skills.rollout import Collector, Rollout, make_vec_env
 from when2ask_manip.skills.skill_env import NAV_STOP_DIM, SkillEnvConfig
 from when2ask_manip.skills.train_eval import test_due, test_now
+from when2ask_manip.worker_pool import BACKENDS
 
 # TrainSkillConfig's fields that no flag sets: a skill trains on the training specs.
 DERIVED = ("env.split",)
@@ -54,6 +55,9 @@ class TrainSkillConfig:
     subprocess: bool = True  # run the environments in subprocesses
     engine_workers: int = setting(0, low=0)  # > 0: collect on the rollout engine's pool, this many
     # processes
+    engine_backend: str = setting("local", choices=BACKENDS)  # where that pool's workers
+    # run: "local" (processes here) or "ray" (Ray actors on a cluster, docs/scale.md)
+    ray_address: str = ""  # engine_backend "ray": "" a Ray instance here, "auto", or host:port
     input_size: int = setting(32, low=1)  # policy depth input side (32: ~3.5x the training rate of
     # 64 on CPU)
     base_planes: int = setting(32, low=1)  # ResNet18 width (Habitat: 32)
@@ -251,7 +255,8 @@ def _vec_env(cfg: TrainSkillConfig, seed: int):
     engine_workers > 0, else gymnasium's vector env. Both give the same episodes."""
     if cfg.engine_workers > 0:
         return PoolSkillVecEnv(cfg.env, cfg.num_envs, cfg.input_size,
-                               workers=cfg.engine_workers, seed=seed)
+                               workers=cfg.engine_workers, seed=seed,
+                               backend=cfg.engine_backend, ray_address=cfg.ray_address)
     return make_vec_env(cfg.env, cfg.num_envs, seed=seed, subprocess=cfg.subprocess)
 
 

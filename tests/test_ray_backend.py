@@ -89,6 +89,37 @@ def test_the_engine_on_ray_gives_the_local_records(cluster):
     assert _records("ray", cluster.address) == _records("local", "")
 
 
+def test_skill_collection_on_ray_gives_the_local_rollouts(cluster):
+    """train-skill's collection (--engine-workers W --engine-backend ray): the same rollouts
+    as on local worker processes, Navigate's early stops ending episodes in the actors."""
+    import numpy as np
+    import torch
+
+    from when2ask_manip.skills.checkpoint import build_policy
+    from when2ask_manip.skills.pool_vec_env import PoolSkillVecEnv
+    from when2ask_manip.skills.rollout import Collector
+    from when2ask_manip.skills.skill_env import SkillEnvConfig
+
+    def collect(backend: str):
+        vec = PoolSkillVecEnv(SkillEnvConfig(skill="navigate", depth_size=64), 2,
+                              input_size=32, workers=2, seed=5, backend=backend,
+                              ray_address=cluster.address)
+        torch.manual_seed(0)
+        collector = Collector(vec, build_policy("navigate", base_planes=8, hidden_size=32))
+        collector.restart(2)
+        try:
+            return [collector.collect(16, rng=np.random.default_rng(k)) for k in range(2)]
+        finally:
+            vec.close()
+
+    local, on_ray = collect("local"), collect("ray")
+    for a, b in zip(local, on_ray, strict=True):
+        for k in ("depth", "sensors"):
+            np.testing.assert_array_equal(a.obs[k], b.obs[k])
+        for k in ("actions", "rewards", "dones"):
+            np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+
+
 def _without_walls(value):
     if isinstance(value, dict):
         return {k: _without_walls(v) for k, v in value.items() if "wall" not in k}
