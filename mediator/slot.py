@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -24,6 +25,7 @@ class MediatorSlot:
                   else scripted_skill(o, config.skill_definitions) for o in OPTIONS}
         self.core = MediatorCore(config, skills)
         self.learned = learned
+        self.busy_s = 0.0  # seconds inside decide / act / step (the stage shares' worker time)
 
     def reset(self, reset: Reset) -> tuple:
         seed, options = reset
@@ -34,13 +36,21 @@ class MediatorSlot:
                next_reset: Reset | None) -> tuple[str, Any]:
         """("done", transition) if the episode ended in Reset Arm, else ("obs", the
         observation the new option's first action is computed from)."""
-        ended = self.core.decide(asked, planned, plan)
-        if ended is not None:
-            return "done", self._after(ended, next_reset)
-        return "obs", self.core.actor_obs()
+        t0 = time.perf_counter()
+        try:
+            ended = self.core.decide(asked, planned, plan)
+            if ended is not None:
+                return "done", self._after(ended, next_reset)
+            return "obs", self.core.actor_obs()
+        finally:
+            self.busy_s += time.perf_counter() - t0
 
     def act(self, action: np.ndarray | None, next_reset: Reset | None) -> tuple:
-        return self._after(self.core.act(action), next_reset)
+        t0 = time.perf_counter()
+        try:
+            return self._after(self.core.act(action), next_reset)
+        finally:
+            self.busy_s += time.perf_counter() - t0
 
     def snapshot(self) -> dict:
         return self.core.get_state()
@@ -52,10 +62,19 @@ class MediatorSlot:
 
     def step(self, asked: bool, planned: Option | None, plan: dict | None,
              action: np.ndarray | None, next_reset: Reset | None) -> tuple:
-        ended = self.core.decide(asked, planned, plan)
-        if ended is not None:
-            return self._after(ended, next_reset)
-        return self._after(self.core.act(action), next_reset)
+        t0 = time.perf_counter()
+        try:
+            ended = self.core.decide(asked, planned, plan)
+            if ended is not None:
+                return self._after(ended, next_reset)
+            return self._after(self.core.act(action), next_reset)
+        finally:
+            self.busy_s += time.perf_counter() - t0
+
+    def timings(self) -> dict[str, float]:
+        """Seconds this lane's worker spent on it: stepping (decide / act / step, resets at
+        an episode's end included) and, within that, rendering head depth."""
+        return {"busy_s": self.busy_s, "render_s": self.core.env.render_s}
 
     def _after(self, transition: tuple, next_reset: Reset | None) -> tuple:
         """(obs, reward, terminated, truncated, info, facts, actor obs, record, reset): at an

@@ -99,6 +99,10 @@ class VecMediatorEnv(EngineLanes, VecEnv):
         self._tracks = [_Track() for _ in range(e.num_envs)]
         self._actions: np.ndarray | None = None
         self.records: list[dict] = []  # every finished episode, in finishing order
+        # Where this process's step time goes (scripts/bench_rollout.py's stage shares): the
+        # planner, the learned skills' forward, waiting on the workers (their step and IPC).
+        self.timings = {"steps": 0, "step_s": 0.0, "planner_s": 0.0, "forward_s": 0.0,
+                        "wait_s": 0.0}
 
     # ------------------------------------------------------------------------- VecEnv API
     def reset(self) -> dict[str, np.ndarray]:
@@ -112,7 +116,10 @@ class VecMediatorEnv(EngineLanes, VecEnv):
         if self._actions is None:
             raise RuntimeError("step_wait() needs step_async(actions) first")
         actions, self._actions = self._actions, None
+        t0 = time.perf_counter()
         out = self._step_slots({k: int(actions[k]) for k in range(self.num_envs)})
+        self.timings["steps"] += 1
+        self.timings["step_s"] += time.perf_counter() - t0
         obs = _stack([out[k][0] for k in range(self.num_envs)])
         rewards = np.array([out[k][1] for k in range(self.num_envs)], np.float32)
         dones = np.array([out[k][2] for k in range(self.num_envs)], bool)
@@ -225,8 +232,10 @@ class VecMediatorEnv(EngineLanes, VecEnv):
                 decisions[k] = (False, None, None)
         if asks:
             queries = [(self._tracks[k].facts, self._tracks[k].option) for k in asks]
+            t0 = time.perf_counter()
             results = (self._plan_many(queries) if self._plan_many is not None
                        else [self.planner(f, o) for f, o in queries])
+            self.timings["planner_s"] += time.perf_counter() - t0
             for k, r in zip(asks, results, strict=True):
                 plan, cost = split_plan_record(r)
                 if cost is not None:
@@ -241,7 +250,9 @@ class VecMediatorEnv(EngineLanes, VecEnv):
         two_phase = [k for k in switching if self._tracks[k].option is not None
                      and decisions[k][1] in self.learned]
         if two_phase:
+            t0 = time.perf_counter()
             first = self._call("decide", {k: (*decisions[k], nexts[k]) for k in two_phase})
+            self.timings["wait_s"] += time.perf_counter() - t0
             for k, (kind, payload) in first.items():
                 if kind == "done":
                     staged[k] = payload
@@ -262,7 +273,9 @@ class VecMediatorEnv(EngineLanes, VecEnv):
         tickets = []
         for group in self._lane_groups([k for k in actions if k not in staged]):
             mine = {k: running[k] for k in group if k in running}
+            t0 = time.perf_counter()
             acts = self.actor.act(mine) if mine else {}
+            self.timings["forward_s"] += time.perf_counter() - t0
             calls = {k: ("act", (acts.get(k), nexts[k])) if k in obs_for else
                      ("step", (*decisions[k], acts.get(k), nexts[k])) for k in group}
             for method in ("act", "step"):
@@ -270,8 +283,10 @@ class VecMediatorEnv(EngineLanes, VecEnv):
                 if part:
                     tickets.append(self._submit(method, part))
         results: dict[int, tuple] = dict(staged)
+        t0 = time.perf_counter()
         for ticket in tickets:
             results.update(self._collect(ticket))
+        self.timings["wait_s"] += time.perf_counter() - t0
         return {k: self._absorb(k, results[k], nexts[k]) for k in actions}
 
     def _lane_groups(self, lanes: list[int]) -> list[list[int]]:

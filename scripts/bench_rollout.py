@@ -66,6 +66,24 @@ def _rate(step, actions, seconds: float, warmup: int) -> float:
     return n / (time.perf_counter() - start)
 
 
+def stage_shares(venv) -> dict:
+    """Each stage's share of the engine's step time since it was made: this process's
+    learned-skill forward, planner and other bookkeeping; a worker's own step (physics,
+    skills, frames) and its depth render, each the mean over workers; and the rest of the
+    wait on the workers (IPC, pickling, the slowest worker's lead). Without lane groups the
+    shares sum to 1; with groups the workers' time overlaps the forward."""
+    t = venv.timings
+    total = t["step_s"]
+    lanes = venv.pool.call_all("timings")
+    workers = max(1, venv.pool.n_workers)
+    busy = sum(lane["busy_s"] for lane in lanes) / workers
+    render = sum(lane["render_s"] for lane in lanes) / workers
+    return {"forward": t["forward_s"] / total, "planner": t["planner_s"] / total,
+            "main_other": (total - t["forward_s"] - t["planner_s"] - t["wait_s"]) / total,
+            "worker_step": (busy - render) / total, "render": render / total,
+            "ipc_and_wait": max(0.0, t["wait_s"] - busy) / total}
+
+
 def bench_rollout(sizes: tuple[int, ...] = (2, 8, 16, 32), workers: int = 2,
                   seconds: float = 30.0, depth_size: int = 64, torch_threads: int = 2,
                   seed: int = 0, groups: tuple[int, ...] = (1, 2)) -> dict:
@@ -75,7 +93,8 @@ def bench_rollout(sizes: tuple[int, ...] = (2, 8, 16, 32), workers: int = 2,
     workers (the limit: what stepping and rendering cost without any policy). With several
     `groups`, each N also runs in that many lane groups (engine.groups: one group's skill
     forward while the workers step another's); "overlap_gain" is the best grouped figure
-    over the ungrouped one at the same N."""
+    over the ungrouped one at the same N; "stage_shares" where each figure's step time went
+    (stage_shares())."""
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
@@ -118,6 +137,7 @@ def bench_rollout(sizes: tuple[int, ...] = (2, 8, 16, 32), workers: int = 2,
 
             key = str(n) if g == 1 else f"{n}/groups{g}"
             out["engine"][key] = _rate(step, lambda n=n: rng.integers(0, 2, n), seconds, 5)
+            out.setdefault("stage_shares", {})[key] = stage_shares(venv)
             venv.close()
     if len(groups) > 1 and 1 in groups:
         out["overlap_gain"] = {str(n): max(out["engine"][f"{n}/groups{g}"] for g in groups

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import gymnasium as gym
@@ -71,6 +72,9 @@ class PickPlaceEnv(gym.Env):
             obs_spaces = {"depth": depth_space, **obs_spaces}
         self.observation_space = spaces.Dict(obs_spaces)
         self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
+        # Seconds spent rendering head depth since construction (the engine's stage shares,
+        # scripts/bench_rollout.py: render against the rest of a worker's step).
+        self.render_s = 0.0
         self._depth = (DepthCamera(self.sim.model, HEAD_CAMERA, c.depth_size, c.depth_max)
                        if c.use_depth else None)
         self._rgb: RGBCamera | None = None
@@ -210,7 +214,9 @@ class PickPlaceEnv(gym.Env):
     def _observe(self) -> dict[str, np.ndarray]:
         obs = {"sensors": sensor_vector(self.sim)}
         if self._depth is not None:
+            t0 = time.perf_counter()
             depth = self._depth.render(self.sim.data)  # (S, S, 1) float32 in [0, 1]
+            self.render_s += time.perf_counter() - t0
             if self.config.depth_dtype == "uint8":
                 depth = np.rint(depth * 255.0).astype(np.uint8)
             obs = {"depth": depth, **obs}

@@ -211,3 +211,22 @@ def test_the_fixed_order_chain_records_how_each_option_ended():
     assert all(o["success"] for o in record["options"])  # each reached its sub-goal
     assert sum(o["steps"] for o in record["options"]) == record["steps"]
     assert record["env_steps"] > record["steps"]  # Reset Arm steps between the options
+
+
+def test_the_engine_times_its_stages():
+    """What bench_rollout's stage shares read: this process's step, planner and wait times,
+    and each lane's worker time with its depth render inside it."""
+    venv = VecMediatorEnv(rule_planner, SMALL, engine=EngineConfig(num_envs=2, workers=2),
+                          seed=3)
+    try:
+        venv.reset()
+        for _ in range(6):
+            venv.step(np.array([1, 0]))
+        t = venv.timings
+        assert t["steps"] == 6
+        assert t["step_s"] >= t["wait_s"] + t["planner_s"] + t["forward_s"] > 0
+        assert t["planner_s"] > 0  # env 0 asked at every step
+        lanes = venv.pool.call_all("timings")
+        assert all(lane["busy_s"] > lane["render_s"] > 0 for lane in lanes)
+    finally:
+        venv.close()
