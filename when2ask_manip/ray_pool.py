@@ -4,15 +4,18 @@
 from __future__ import annotations
 
 import os
-import traceback
 from collections.abc import Callable, Sequence
 from typing import Any
 
 from when2ask_manip.worker_pool import (
     RENDER_THREAD_VAR,
     THREAD_VARS,
+    PoolBase,
     Ticket,
-    WorkerError,
+    build_slots,
+    close_slots,
+    limit_threads,
+    run_slots,
     split_blocks,
 )
 
@@ -39,44 +42,23 @@ def connect(address: str = "") -> Any:
 
 class SlotHost:
     """One Ray actor: the objects of its block of slots, called as WorkerPool's workers are
-    (each slot's method in slot order; an error comes back as ("error", (slot, text)))."""
+    (worker_pool.run_slots: each slot's method in slot order; an error as ("error", ...))."""
 
     def __init__(self, factory: Callable[[int], Any], slots: list[int], threads: int) -> None:
-        try:
-            import torch
-
-            torch.set_num_threads(threads)
-        except ImportError:  # pragma: no cover - torch is a dependency, but the pool needs none
-            pass
-        self.objects: dict[int, Any] = {}
-        self.error: tuple[int, str] | None = None
-        try:
-            for s in slots:
-                self.objects[s] = factory(s)
-        except BaseException as err:  # noqa: BLE001 - reported by ready(), which the pool raises
-            self.error = (slots[len(self.objects)],
-                          f"{type(err).__name__}: {err}\n{traceback.format_exc()}")
+        limit_threads(threads)  # (the actor's env vars are set by its runtime_env already)
+        self.objects, self.error = build_slots(factory, slots)
 
     def ready(self) -> tuple[str, Any]:
         return ("error", self.error) if self.error else ("ready", os.getpid())
 
     def run(self, method: str, payload: dict[int, Sequence[Any]]) -> tuple[str, Any]:
-        out: dict[int, Any] = {}
-        for s, args in payload.items():
-            try:
-                out[s] = getattr(self.objects[s], method)(*args)
-            except BaseException as err:  # noqa: BLE001 - the pool raises WorkerError
-                return "error", (s, f"{type(err).__name__}: {err}\n{traceback.format_exc()}")
-        return "ok", out
+        return run_slots(self.objects, method, payload)
 
     def close(self) -> None:
-        for obj in self.objects.values():
-            close = getattr(obj, "close", None)
-            if close is not None:
-                close()
+        close_slots(self.objects)
 
 
-class RayWorkerPool:
+class RayWorkerPool(PoolBase):
     """WorkerPool's interface (call, submit, collect, call_all, owner, close) with each
     worker a Ray actor on any node of the cluster: the same slots dealt in the same
     contiguous blocks, so the same seeds give the same results as the local pool. Actors
@@ -109,50 +91,22 @@ class RayWorkerPool:
             for s in block:
                 self._owner[s] = w
         for w, actor in enumerate(self._actors):
-            self._check(w, self._get(w, actor.ready.remote(), "start"), "start")
-
-    def call(self, method: str, args: dict[int, Sequence[Any]]) -> dict[int, Any]:
-        """Runs `method` on the given slots; returns {slot: result} for exactly those slots."""
-        return self.collect(self.submit(method, args))
+            self._check(self._get(w, actor.ready.remote(), "start"), "start")
 
     def submit(self, method: str, args: dict[int, Sequence[Any]]) -> Ticket:
         """Starts `method` on the given slots and returns at once; collect(ticket) waits."""
-        if self.closed:
-            raise RuntimeError("the worker pool is closed")
-        bad = [s for s in args if not 0 <= s < self.n_slots]
-        if bad:
-            raise ValueError(f"slots {bad} do not exist; the pool has 0-{self.n_slots - 1}")
-        per_worker: dict[int, dict[int, tuple]] = {}
-        for s, a in args.items():
-            per_worker.setdefault(self._owner[s], {})[s] = tuple(a)
-        ticket = Ticket(method)
+        ticket = self._open(method, args)
         ticket.refs = {w: self._actors[w].run.remote(method, payload)
-                       for w, payload in per_worker.items()}
+                       for w, payload in self._per_worker(args).items()}
         ticket.workers = list(ticket.refs)
-        self._pending.append(ticket)
         return ticket
 
     def collect(self, ticket: Ticket) -> dict[int, Any]:
         """The results of a submitted call: {slot: result}, in submission order."""
-        if not self._pending or self._pending[0] is not ticket:
-            raise RuntimeError(f"collect({ticket.method!r}) out of order: collect the "
-                               "calls in the order they were submitted")
-        self._pending.pop(0)
+        self._take(ticket)
         for w, ref in ticket.refs.items():
-            ticket.done.update(self._check(w, self._get(w, ref, ticket.method), ticket.method))
+            ticket.done.update(self._check(self._get(w, ref, ticket.method), ticket.method))
         return ticket.done
-
-    def owner(self, slot: int) -> int:
-        """The worker (actor) that holds `slot`."""
-        return self._owner[slot]
-
-    def call_all(self, method: str, *args: Any) -> list[Any]:
-        """`method(*args)` on every slot; results in slot order."""
-        out = self.call(method, {s: args for s in range(self.n_slots)})
-        return [out[s] for s in range(self.n_slots)]
-
-    def _first(self, w: int) -> int:
-        return min(s for s, o in self._owner.items() if o == w)
 
     def _get(self, w: int, ref, method: str) -> Any:
         try:
@@ -161,16 +115,12 @@ class RayWorkerPool:
             self._fail(self._first(w), f"worker {w} (slots from {self._first(w)}) died "
                                        f"during {method}: {type(err).__name__}: {err}")
 
-    def _check(self, w: int, reply: tuple[str, Any], method: str) -> Any:
+    def _check(self, reply: tuple[str, Any], method: str) -> Any:
         status, payload = reply
         if status == "error":
             slot, text = payload
             self._fail(slot, f"slot {slot}: {method} raised {text}")
         return payload
-
-    def _fail(self, slot: int, message: str) -> None:
-        self.close(graceful=False)
-        raise WorkerError(slot, message)
 
     def close(self, graceful: bool = True) -> None:
         """Closes every object and ends the actors (at once when not graceful)."""

@@ -25,7 +25,9 @@ class WorkerError(RuntimeError):
         self.slot = slot
 
 
-def _serve(conn, factory: Callable[[int], Any], slots: list[int], threads: int) -> None:
+def limit_threads(threads: int) -> None:
+    """A worker's numerical libraries to `threads` threads each (Mesa's rasteriser to its
+    single-threaded path unless set), before they start any."""
     for var in THREAD_VARS:
         os.environ[var] = str(threads)
     os.environ.setdefault(RENDER_THREAD_VAR, "0")
@@ -35,14 +37,49 @@ def _serve(conn, factory: Callable[[int], Any], slots: list[int], threads: int) 
         torch.set_num_threads(threads)
     except ImportError:  # pragma: no cover - torch is a dependency, but the pool needs none
         pass
+
+
+def _error_text(err: BaseException) -> str:
+    return f"{type(err).__name__}: {err}\n{traceback.format_exc()}"
+
+
+def build_slots(factory: Callable[[int], Any], slots: list[int]
+                ) -> tuple[dict[int, Any], tuple[int, str] | None]:
+    """A worker's objects, and (the slot that failed, what it raised) or None."""
     objects: dict[int, Any] = {}
     try:
         for s in slots:
             objects[s] = factory(s)
-        conn.send(("ready", None))
-    except BaseException as err:  # noqa: BLE001 - reported to the parent, which raises
-        conn.send(("error", (slots[len(objects)] if len(objects) < len(slots) else -1,
-                             f"{type(err).__name__}: {err}\n{traceback.format_exc()}")))
+    except BaseException as err:  # noqa: BLE001 - reported to the pool, which raises
+        return objects, (slots[len(objects)], _error_text(err))
+    return objects, None
+
+
+def run_slots(objects: dict[int, Any], method: str, payload: dict[int, Sequence[Any]]
+              ) -> tuple[str, Any]:
+    """("ok", {slot: obj.method(*args)}) in slot order, or ("error", (slot, what it raised))
+    at the first slot that raises: a worker's answer to one call, whatever carries it."""
+    out: dict[int, Any] = {}
+    for s, args in payload.items():
+        try:
+            out[s] = getattr(objects[s], method)(*args)
+        except BaseException as err:  # noqa: BLE001 - the pool raises WorkerError
+            return "error", (s, _error_text(err))
+    return "ok", out
+
+
+def close_slots(objects: dict[int, Any]) -> None:
+    for obj in objects.values():
+        close = getattr(obj, "close", None)
+        if close is not None:
+            close()
+
+
+def _serve(conn, factory: Callable[[int], Any], slots: list[int], threads: int) -> None:
+    limit_threads(threads)
+    objects, error = build_slots(factory, slots)
+    conn.send(("error", error) if error else ("ready", None))
+    if error:
         return
     while True:
         try:
@@ -50,20 +87,10 @@ def _serve(conn, factory: Callable[[int], Any], slots: list[int], threads: int) 
         except (EOFError, KeyboardInterrupt):
             break
         if cmd == "close":
-            for obj in objects.values():
-                close = getattr(obj, "close", None)
-                if close is not None:
-                    close()
+            close_slots(objects)
             conn.send(("closed", None))
             break
-        out: dict[int, Any] = {}
-        try:
-            for s, args in payload.items():
-                out[s] = getattr(objects[s], cmd)(*args)
-        except BaseException as err:  # noqa: BLE001
-            conn.send(("error", (s, f"{type(err).__name__}: {err}\n{traceback.format_exc()}")))
-            continue
-        conn.send(("ok", out))
+        conn.send(run_slots(objects, cmd, payload))
 
 
 @dataclass
@@ -91,7 +118,71 @@ class SlotFactory:
         return self.cls(*self.args, slot) if self.pass_slot else self.cls(*self.args)
 
 
-class WorkerPool:
+class PoolBase:
+    """What both backends' pools share: tickets collected in submission order, the checks
+    of a call, the per-worker split of its slots, and shutting down on a failure."""
+
+    n_slots: int
+    closed: bool
+    _owner: dict[int, int]
+    _pending: list[Ticket]
+
+    def call(self, method: str, args: dict[int, Sequence[Any]]) -> dict[int, Any]:
+        """Runs `method` on the given slots; returns {slot: result} for exactly those slots."""
+        return self.collect(self.submit(method, args))
+
+    def call_all(self, method: str, *args: Any) -> list[Any]:
+        """`method(*args)` on every slot; results in slot order."""
+        out = self.call(method, {s: args for s in range(self.n_slots)})
+        return [out[s] for s in range(self.n_slots)]
+
+    def owner(self, slot: int) -> int:
+        """The worker that holds `slot` (0 for every slot of an in-process pool)."""
+        return self._owner.get(slot, 0)
+
+    def submit(self, method: str, args: dict[int, Sequence[Any]]) -> Ticket:
+        raise NotImplementedError
+
+    def collect(self, ticket: Ticket) -> dict[int, Any]:
+        raise NotImplementedError
+
+    def close(self, graceful: bool = True) -> None:
+        raise NotImplementedError
+
+    def _open(self, method: str, args: dict[int, Sequence[Any]]) -> Ticket:
+        """A new ticket for a call, after checking the pool is open and the slots exist."""
+        if self.closed:
+            raise RuntimeError("the worker pool is closed")
+        bad = [s for s in args if not 0 <= s < self.n_slots]
+        if bad:
+            raise ValueError(f"slots {bad} do not exist; the pool has 0-{self.n_slots - 1}")
+        ticket = Ticket(method)
+        self._pending.append(ticket)
+        return ticket
+
+    def _take(self, ticket: Ticket) -> None:
+        """Removes the oldest pending ticket, which must be `ticket`."""
+        if not self._pending or self._pending[0] is not ticket:
+            raise RuntimeError(f"collect({ticket.method!r}) out of order: collect the "
+                               "calls in the order they were submitted")
+        self._pending.pop(0)
+
+    def _per_worker(self, args: dict[int, Sequence[Any]]) -> dict[int, dict[int, tuple]]:
+        per_worker: dict[int, dict[int, tuple]] = {}
+        for s, a in args.items():
+            per_worker.setdefault(self._owner[s], {})[s] = tuple(a)
+        return per_worker
+
+    def _first(self, w: int) -> int:
+        """Worker w's first slot (how a failure of the whole worker is named)."""
+        return min(s for s, o in self._owner.items() if o == w)
+
+    def _fail(self, slot: int, message: str) -> None:
+        self.close(graceful=False)
+        raise WorkerError(slot, message)
+
+
+class WorkerPool(PoolBase):
     """`n_slots` objects built by `factory(slot)` in `n_workers` processes (slots dealt out
     in contiguous blocks); `call(method, {slot: args})` runs `obj.method(*args)` on those
     slots, each worker its own in order, all workers at once, and returns {slot: result}.
@@ -132,22 +223,12 @@ class WorkerPool:
         for w in range(self.n_workers):
             self._receive(w, "start")
 
-    def call(self, method: str, args: dict[int, Sequence[Any]]) -> dict[int, Any]:
-        """Runs `method` on the given slots; returns {slot: result} for exactly those slots."""
-        return self.collect(self.submit(method, args))
-
     def submit(self, method: str, args: dict[int, Sequence[Any]]) -> Ticket:
         """Starts `method` on the given slots and returns at once (in-process slots run now);
         collect(ticket) waits for the results. While the workers run it, this process is
         free: the engine computes another lane group's actions then. Tickets are collected
         in the order they were submitted (each worker answers its commands in order)."""
-        if self.closed:
-            raise RuntimeError("the worker pool is closed")
-        bad = [s for s in args if not 0 <= s < self.n_slots]
-        if bad:
-            raise ValueError(f"slots {bad} do not exist; the pool has 0-{self.n_slots - 1}")
-        ticket = Ticket(method)
-        self._pending.append(ticket)
+        ticket = self._open(method, args)
         if self._local is not None:
             for s, a in args.items():
                 try:
@@ -157,10 +238,7 @@ class WorkerPool:
                     raise WorkerError(s, f"slot {s}: {method} raised {type(err).__name__}: "
                                          f"{err}") from err
             return ticket
-        per_worker: dict[int, dict[int, Sequence[Any]]] = {}
-        for s, a in args.items():
-            per_worker.setdefault(self._owner[s], {})[s] = tuple(a)
-        for w, payload in per_worker.items():
+        for w, payload in self._per_worker(args).items():
             try:
                 self._conns[w].send((method, payload))
             except (BrokenPipeError, OSError):
@@ -171,26 +249,14 @@ class WorkerPool:
 
     def collect(self, ticket: Ticket) -> dict[int, Any]:
         """The results of a submitted call: {slot: result}."""
-        if not self._pending or self._pending[0] is not ticket:
-            raise RuntimeError(f"collect({ticket.method!r}) out of order: collect the "
-                               "calls in the order they were submitted")
-        self._pending.pop(0)
+        self._take(ticket)
         for w in ticket.workers:
             ticket.done.update(self._receive(w, ticket.method))
         return ticket.done
 
-    def owner(self, slot: int) -> int:
-        """The worker process that holds `slot` (0 for every slot of an in-process pool)."""
-        return self._owner.get(slot, 0)
-
-    def call_all(self, method: str, *args: Any) -> list[Any]:
-        """`method(*args)` on every slot; results in slot order."""
-        out = self.call(method, {s: args for s in range(self.n_slots)})
-        return [out[s] for s in range(self.n_slots)]
-
     def _receive(self, w: int, method: str) -> Any:
         conn, proc = self._conns[w], self._procs[w]
-        first = min(s for s, o in self._owner.items() if o == w)
+        first = self._first(w)
         while not conn.poll(1.0):
             if not proc.is_alive():
                 self._fail(first, f"worker {w} (slots from {first}) died with exit code "
@@ -203,12 +269,8 @@ class WorkerPool:
                               f"{proc.exitcode} during {method}")
         if status == "error":
             slot, text = payload
-            self._fail(slot if slot >= 0 else first, f"slot {slot}: {method} raised {text}")
+            self._fail(slot, f"slot {slot}: {method} raised {text}")
         return payload
-
-    def _fail(self, slot: int, message: str) -> None:
-        self.close(graceful=False)
-        raise WorkerError(slot, message)
 
     def close(self, graceful: bool = True) -> None:
         """Closes every object and stops the workers (at once when not graceful)."""
@@ -216,10 +278,7 @@ class WorkerPool:
             return
         self.closed = True
         if self._local is not None:
-            for obj in self._local.values():
-                close = getattr(obj, "close", None)
-                if close is not None:
-                    close()
+            close_slots(self._local)
             return
         for conn, proc in zip(self._conns, self._procs, strict=True):
             if graceful and proc.is_alive():
