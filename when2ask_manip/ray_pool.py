@@ -91,7 +91,7 @@ class RayWorkerPool(PoolBase):
             for s in block:
                 self._owner[s] = w
         for w, actor in enumerate(self._actors):
-            self._check(self._get(w, actor.ready.remote(), "start"), "start")
+            self._answer(self._get(w, actor.ready.remote(), "start"), "start")
 
     def submit(self, method: str, args: dict[int, Sequence[Any]]) -> Ticket:
         """Starts `method` on the given slots and returns at once; collect(ticket) waits."""
@@ -105,7 +105,7 @@ class RayWorkerPool(PoolBase):
         """The results of a submitted call: {slot: result}, in submission order."""
         self._take(ticket)
         for w, ref in ticket.refs.items():
-            ticket.done.update(self._check(self._get(w, ref, ticket.method), ticket.method))
+            ticket.done.update(self._answer(self._get(w, ref, ticket.method), ticket.method))
         return ticket.done
 
     def _get(self, w: int, ref, method: str) -> Any:
@@ -114,13 +114,6 @@ class RayWorkerPool(PoolBase):
         except self._ray.exceptions.RayError as err:  # the actor died or could not start
             self._fail(self._first(w), f"worker {w} (slots from {self._first(w)}) died "
                                        f"during {method}: {type(err).__name__}: {err}")
-
-    def _check(self, reply: tuple[str, Any], method: str) -> Any:
-        status, payload = reply
-        if status == "error":
-            slot, text = payload
-            self._fail(slot, f"slot {slot}: {method} raised {text}")
-        return payload
 
     def close(self, graceful: bool = True) -> None:
         """Closes every object and ends the actors (at once when not graceful)."""

@@ -177,6 +177,14 @@ class PoolBase:
         """Worker w's first slot (how a failure of the whole worker is named)."""
         return min(s for s, o in self._owner.items() if o == w)
 
+    def _answer(self, reply: tuple[str, Any], method: str) -> Any:
+        """A worker's reply (run_slots'): its payload, or WorkerError naming the slot."""
+        status, payload = reply
+        if status == "error":
+            slot, text = payload
+            self._fail(slot, f"slot {slot}: {method} raised {text}")
+        return payload
+
     def _fail(self, slot: int, message: str) -> None:
         self.close(graceful=False)
         raise WorkerError(slot, message)
@@ -267,10 +275,7 @@ class WorkerPool(PoolBase):
             proc.join(timeout=5.0)  # reap it, so that the report carries its exit code
             self._fail(first, f"worker {w} (slots from {first}) died with exit code "
                               f"{proc.exitcode} during {method}")
-        if status == "error":
-            slot, text = payload
-            self._fail(slot, f"slot {slot}: {method} raised {text}")
-        return payload
+        return self._answer((status, payload), method)
 
     def close(self, graceful: bool = True) -> None:
         """Closes every object and stops the workers (at once when not graceful)."""
