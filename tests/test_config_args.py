@@ -174,7 +174,7 @@ def test_train_mediator_reads_an_engine_from_its_dotted_and_its_old_flags():
                  ["--num-envs", "4", "--workers", "0"]):
         args = parser.parse_args(["train-mediator", *argv])
         config = config_from_args(TrainMediatorConfig, args)
-        assert config.engine == EngineConfig(num_envs=4, workers=0, torch_threads=2)
+        assert config.engine == EngineConfig(num_envs=4, workers=0)
     with pytest.raises(ValueError, match="num_envs=0 is not allowed"):
         config_from_args(TrainMediatorConfig, parser.parse_args(["train-mediator",
                                                                   "--num-envs", "0"]))

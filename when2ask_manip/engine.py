@@ -2,10 +2,25 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.worker_pool import BACKENDS
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity, which a container or `taskset`
+    narrows; os.cpu_count() where the platform has no affinity)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # macOS, Windows
+        return max(1, os.cpu_count() or 1)
+
+
+# The defaults fit the machine: one worker a core, and the main process's forward on every core,
+# since with one lane group the forward and the workers' stepping take turns (issue 38).
+CORES = available_cores()
 
 
 @dataclass(frozen=True)
@@ -13,8 +28,11 @@ class EngineConfig:
     """How the rollout engine runs: envs, worker processes and threads."""
 
     num_envs: int = setting(8, low=1)  # envs stepped together, the learned skills batched over them
-    workers: int = setting(2, low=0)  # worker processes holding the envs (2 for 2 cores; 0: here)
-    torch_threads: int = setting(2, low=1)  # torch threads of the main process (batched forwards)
+    # worker processes holding the envs (one a core, at most one an env; 0: in this process)
+    workers: int = setting(CORES, low=0)
+    # torch threads of the main process (batched forwards: every core, as with one lane group
+    # they and the workers' steps take turns; with groups > 1 leave the workers theirs)
+    torch_threads: int = setting(CORES, low=1)
     worker_threads: int = setting(1, low=1)  # BLAS / torch threads of each worker
     # lane groups stepped in turn: while the workers step one group, this process computes
     # the next group's learned-skill actions (Sample Factory's double buffering); 1: none
