@@ -1,5 +1,5 @@
-"""The training commands, train-skill and train-mediator: every flag generated from the run's
-config dataclass."""
+"""The training commands, train-skill, train-mediator and train-task-mediator: every flag
+generated from the run's config dataclass."""
 
 from __future__ import annotations
 
@@ -16,6 +16,10 @@ TRAIN_COMMANDS = {
                     "train one skill (navigate, pick, place): DAgger warm start, then PPO"),
     "train-mediator": ("when2ask_manip.mediator.train", "TrainMediatorConfig", "train_mediator",
                        "train the asking policy (when2ask) or the Never baseline with PPO"),
+    "train-task-mediator": ("when2ask_manip.mediator.tasks.minigrid.experiment",
+                            "TrainTaskConfig", "train_minigrid",
+                            "train the asking policy on a MiniGrid room (--task "
+                            "minigrid-<room>) with PPO"),
 }
 
 

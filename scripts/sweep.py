@@ -1,7 +1,8 @@
-"""Runs an evaluation grid as Ray tasks (or, without --ray-address, here, one cell after
+"""Runs an experiment grid as Ray tasks (or, without --ray-address, here, one cell after
 another): Pick&Place methods x skill regimes x seeds x episode chunks, or MiniGrid rooms x
-methods x seeds. Resumable: a cell whose report exists is not rerun. Then merges each run's
-chunks into one report and writes the tables."""
+methods x seeds, and with --penalties When2Ask trained per regime (room) x lambda x training
+seed, then evaluated like the baselines. Resumable: a finished cell is not rerun, an
+interrupted training resumes. Then merges each run's chunks and writes the tables."""
 
 from __future__ import annotations
 
@@ -37,6 +38,39 @@ class Cell:
     command: tuple[str, ...]
 
 
+def _penalties(args: argparse.Namespace) -> list[float]:
+    return [float(x) for x in args.penalties.split(",")] if args.penalties else []
+
+
+def _train_dir(args: argparse.Namespace, where: str, penalty: float, train_seed: int) -> Path:
+    return Path(args.out_dir) / "train" / f"{where}_pen{penalty:g}_t{train_seed}"
+
+
+def training_cells(args: argparse.Namespace) -> list[Cell]:
+    """One When2Ask training per regime (MiniGrid: room), lambda and training seed; its
+    `out` is the run's training.json, written when the run ends, and every command passes
+    --resume, so a cell that was stopped (or whose Ray worker died) goes on from its last
+    checkpoint."""
+    cli = [sys.executable, "-m", "when2ask_manip.cli"]
+    extra = shlex.split(args.train_args)
+    out = []
+    places = ([f"minigrid-{r}" for r in args.rooms.split(",")] if args.rooms
+              else args.regimes.split(","))
+    for where in places:
+        for penalty in _penalties(args):
+            for ts in (int(x) for x in args.train_seeds.split(",")):
+                d = _train_dir(args, where, penalty, ts)
+                if args.rooms:
+                    command = (*cli, "train-task-mediator", "--task", where)
+                else:
+                    command = (*cli, "train-mediator", "--method", "when2ask",
+                               "--skill-rules", where)
+                out.append(Cell(d.name, "", 0, str(d / "training.json"), (
+                    *command, "--penalty", f"{penalty:g}", "--seed", str(ts), "--out-dir",
+                    str(d), "--resume", *extra)))
+    return out
+
+
 def grid_cells(args: argparse.Namespace) -> list[Cell]:
     """Every cell of the grid the flags describe, in a fixed order (the same on any
     backend). Pick&Place: chunk c of seed s covers episodes s + c * chunk ... (evaluate's
@@ -46,33 +80,45 @@ def grid_cells(args: argparse.Namespace) -> list[Cell]:
     extra = shlex.split(args.evaluate_args)
     cells_dir = Path(args.out_dir) / "cells"
     out: list[Cell] = []
-    methods = args.methods.split(",")
     seeds = [int(s) for s in args.seeds.split(",")]
+
+    def variants(where: str) -> list[tuple[str, str, tuple[str, ...]]]:
+        """(method, run-name part, extra flags): the methods named, then each trained
+        When2Ask (its checkpoint; judged by its most likely action, evaluate's default)."""
+        out = [(m, m, ()) for m in args.methods.split(",") if m]
+        for penalty in _penalties(args):
+            for ts in (int(x) for x in args.train_seeds.split(",")):
+                d = _train_dir(args, where, penalty, ts)
+                out.append(("when2ask", f"when2ask-pen{penalty:g}-t{ts}",
+                            ("--checkpoint", str(d / "asking_policy.pt"))))
+        return out
+
+    out: list[Cell] = []
     if args.rooms:
         for room in args.rooms.split(","):
-            for method in methods:
+            for method, label, flags in variants(f"minigrid-{room}"):
                 for seed in seeds:
-                    run = f"minigrid-{room}_{method}_s{seed}"
+                    run = f"minigrid-{room}_{label}_s{seed}"
                     path = cells_dir / f"{run}.json"
                     out.append(Cell(run, run, 0, str(path), (
-                        *base, "--task", f"minigrid-{room}", "--method", method, "--seed",
-                        str(seed), "--episodes", str(args.episodes), *extra,
+                        *base, "--task", f"minigrid-{room}", "--method", method, *flags,
+                        "--seed", str(seed), "--episodes", str(args.episodes), *extra,
                         "--json", str(path))))
         return out
     chunk = args.chunk or args.episodes
     starts = list(range(0, args.episodes, chunk))
     for regime in args.regimes.split(","):
-        for method in methods:
+        for method, label, flags in variants(regime):
             for seed in seeds:
-                run = f"{regime}_{method}_s{seed}"
+                run = f"{regime}_{label}_s{seed}"
                 for c, start in enumerate(starts):
                     n = min(chunk, args.episodes - start)
                     name = f"{run}_e{start}-{start + n - 1}"
                     path = cells_dir / f"{name}.json"
                     out.append(Cell(name, run, c, str(path), (
-                        *base, "--method", method, "--skill-rules", regime, "--split", "test",
-                        "--seed", str(seed + start), "--episodes", str(n), *extra,
-                        "--json", str(path))))
+                        *base, "--method", method, *flags, "--skill-rules", regime,
+                        "--split", "test", "--seed", str(seed + start), "--episodes", str(n),
+                        *extra, "--json", str(path))))
     return out
 
 
@@ -87,11 +133,12 @@ def run_cell(command: tuple[str, ...], out: str, env: dict[str, str]) -> str:
     return out
 
 
-def run_cells(cells: list[Cell], ray_address: str = "", cpus_per_cell: float = 1.0) -> None:
+def run_cells(cells: list[Cell], ray_address: str = "", cpus_per_cell: float = 1.0,
+              what: str = "cells") -> None:
     """The cells without a report: as Ray tasks on the cluster at `ray_address` (a task
     whose worker dies is retried by Ray), or here in order."""
     todo = [c for c in cells if not Path(c.out).exists()]
-    print(f"{len(cells) - len(todo)} of {len(cells)} cells done; running {len(todo)}"
+    print(f"{len(cells) - len(todo)} of {len(cells)} {what} done; running {len(todo)}"
           + (f" on Ray ({ray_address})" if ray_address else " here"), flush=True)
     env = {k: os.environ[k] for k in PASSED_ENV if k in os.environ}
     for c in todo:
@@ -142,12 +189,18 @@ def write_tables(runs: dict[str, Path], out_dir: Path, minigrid: bool) -> list[P
     from when2ask_manip.mediator.results_table import load_report, results_table
 
     written = []
-    if minigrid:
+    if minigrid:  # one table per lambda trained (its When2Ask rows beside the baselines)
         from when2ask_manip.mediator.tasks.minigrid.table import grid_table
 
-        path = out_dir / "table.md"
-        write_text_atomic(path, grid_table([load_report(p) for p in runs.values()]) + "\n")
-        return [path]
+        trained = sorted({r.split("_")[1].split("-t")[0] for r in runs if "_when2ask-pen" in r})
+        for pen in trained or [""]:
+            path = out_dir / (f"table_{pen.removeprefix('when2ask-')}.md" if len(trained) > 1
+                              else "table.md")
+            chosen = [p for r, p in runs.items()
+                      if "_when2ask-pen" not in r or r.split("_")[1].split("-t")[0] == pen]
+            write_text_atomic(path, grid_table([load_report(p) for p in chosen]) + "\n")
+            written.append(path)
+        return written
     by_regime: dict[str, list[Path]] = {}
     for run, path in runs.items():
         by_regime.setdefault(run.split("_", 1)[0], []).append(path)
@@ -174,6 +227,14 @@ def main() -> None:
                    help="Pick&Place: episodes per cell (default: the whole run)")
     p.add_argument("--evaluate-args", default="", help="more evaluate flags for every cell, "
                    "e.g. '--actor scripted --num-envs 4 --workers 1'")
+    p.add_argument("--penalties", default="", help="comma-separated lambdas: train When2Ask "
+                   "per regime (room), lambda and training seed, then evaluate each policy "
+                   "as the methods are (default: none trained)")
+    p.add_argument("--train-seeds", default="0", help="with --penalties: comma-separated "
+                   "training seeds")
+    p.add_argument("--train-args", default="", help="more train-mediator (MiniGrid: "
+                   "train-task-mediator) flags for every training cell, e.g. '--total-steps "
+                   "131072 --fact-input'")
     p.add_argument("--ray-address", default="", help="run the cells as Ray tasks on this "
                    "cluster ('auto': the one this machine belongs to, or host:port); "
                    "without it they run here, one after another")
@@ -185,12 +246,20 @@ def main() -> None:
     bad += [r for r in args.rooms.split(",") if args.rooms and r not in ROOMS]
     if bad:
         p.error(f"unknown regime or room {bad}; regimes {list(SKILL_RULES)}, rooms {list(ROOMS)}")
-    cells = grid_cells(args)
+    if not args.methods and not args.penalties:
+        p.error("nothing to run: give --methods, --penalties or both")
+    try:
+        _penalties(args), [int(x) for x in args.train_seeds.split(",")]
+    except ValueError as err:
+        p.error(f"--penalties and --train-seeds take comma-separated numbers: {err}")
+    trainings, cells = training_cells(args), grid_cells(args)
+    if trainings:  # the trained policies first: their evaluation cells read them
+        run_cells(trainings, args.ray_address, args.cpus_per_cell, what="trainings")
     run_cells(cells, args.ray_address, args.cpus_per_cell)
     runs = merge_runs(cells, args.out_dir)
     tables = write_tables(runs, args.out_dir, minigrid=bool(args.rooms))
-    summary = {"cells": len(cells), "runs": {k: str(v) for k, v in runs.items()},
-               "tables": [str(t) for t in tables]}
+    summary = {"trainings": len(trainings), "cells": len(cells),
+               "runs": {k: str(v) for k, v in runs.items()}, "tables": [str(t) for t in tables]}
     print(json.dumps(summary) if args.json else
           f"{len(cells)} cells, {len(runs)} runs; wrote {', '.join(map(str, tables))}")
 

@@ -33,6 +33,13 @@ class Table1Config:
     out_dir: str = "results/minigrid"  # runs/, the evaluate JSONs, table.md, curves PNGs
 
 
+def train_minigrid(config: TrainTaskConfig) -> dict:
+    """`train-task-mediator`: one asking-policy training in the MiniGrid room `config.task`
+    names (minigrid-<room>[-v2]), with the tuned MiniGrid planner; returns its training.json."""
+    task = MiniGridTask.from_name(config.task)
+    return train_task_mediator(config, task, grid_planner(task, threads=config.torch_threads))
+
+
 def run_table1(config: Table1Config, log=print) -> str:
     """Trains what is missing (resuming interrupted runs), evaluates what is missing, writes
     table.md and <room>_curves.png; returns the table."""
