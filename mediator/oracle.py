@@ -9,7 +9,10 @@ Everything is deterministic (the learned skills act by their mean, the planner d
 greedily), so "keep" continued by Hard-coded is the trajectory already run: only the "switch"
 branches are new rollouts. The first candidate whose switch is strictly better is taken; the
 search goes on along the new trajectory. The result is a lower bound on what a perfect asking
-policy reaches, and never below the Hard-coded trajectory it starts from.
+policy reaches, and never below the Hard-coded trajectory it starts from. Each episode's
+record lists its candidates (`oracle_candidates`: the asking policy's own inputs there — the
+running option, its step, the facts, the latest sensors — and the stage "switch" and "keep"
+reached), the data of the learner issue's "is the information there?" probe.
 
 The rollouts run on the rollout engine's envs as lanes: any lane restores any saved state
 (VecMediatorEnv.snapshot / restore), so the switch branches of many episodes step together
@@ -25,6 +28,7 @@ from dataclasses import dataclass, field
 from when2ask_manip.mediator.protocol import ASK, NOT_ASK
 from when2ask_manip.mediator.vec_env import Reset, VecMediatorEnv
 from when2ask_manip.options import Option
+from when2ask_manip.task import SENSOR_DIM, SENSOR_NAMES
 
 CHECK_EVERY = 10  # mediator steps between two candidates of one trajectory
 
@@ -40,9 +44,11 @@ class _Job:
     step: int = 0  # the mediator step it starts at
     generation: int = 0  # the episode's trajectory it branches from (stale once replaced)
     candidates: list[tuple[int, dict]] = field(default_factory=list)  # (step, state)
+    inputs: dict[int, dict] = field(default_factory=dict)  # candidate step -> policy inputs
     last_candidate: int = -CHECK_EVERY
     steps_run: int = 0
     record: dict | None = None
+    sensors: list[float] | None = None  # the latest observation's sensors (SENSOR_NAMES)
 
 
 @dataclass
@@ -52,6 +58,8 @@ class _Episode:
     generation: int = 0
     candidates: list[tuple[int, dict]] = field(default_factory=list)
     results: dict[int, dict] = field(default_factory=dict)  # candidate step -> switch record
+    inputs: dict[int, dict] = field(default_factory=dict)  # the trajectory's candidates' inputs
+    candidate_log: list[dict] = field(default_factory=list)  # every candidate judged
     rollouts: int = 0
     rollout_steps: int = 0
     switches: list[int] = field(default_factory=list)  # the steps it switched at
@@ -125,7 +133,8 @@ class OracleSearch:
                 if done:
                     finished += 1
                     rec = dict(ep.record)
-                    rec.update(oracle_switches=ep.switches, oracle_rollouts=ep.rollouts,
+                    rec.update(oracle_candidates=ep.candidate_log,
+                               oracle_switches=ep.switches, oracle_rollouts=ep.rollouts,
                                oracle_rollout_steps=ep.rollout_steps,
                                oracle_hardcoded_stage=ep.hardcoded_stage)
                     ep.record = rec
@@ -147,14 +156,22 @@ class OracleSearch:
                 check.append(k)
         if check:
             answers = self.plan_many([(env.track(k)[2], env.track(k)[0]) for k in check])
-            differ = [k for k, a in zip(check, answers, strict=True)
+            differ = [(k, a) for k, a in zip(check, answers, strict=True)
                       if a.option is not env.track(k)[0]]
             if differ:
-                states = env.snapshot(differ)
-                for k in differ:
-                    step = lanes[k].step + lanes[k].steps_run
-                    lanes[k].candidates.append((step, states[k]))
-                    lanes[k].last_candidate = step
+                states = env.snapshot([k for k, _ in differ])
+                for k, answer in differ:
+                    job = lanes[k]
+                    step = job.step + job.steps_run
+                    job.candidates.append((step, states[k]))
+                    job.last_candidate = step
+                    option, info, facts = env.track(k)
+                    job.inputs[step] = {
+                        "step": step, "option": option.value, "answer": answer.option.value,
+                        "option_steps": int(info.get("option_steps", 0)),
+                        "facts": sorted(facts),
+                        "sensors": None if job.sensors is None else dict(zip(
+                            SENSOR_NAMES, job.sensors, strict=True))}
         actions = {}
         for k, job in lanes.items():
             info = env.track(k)[1]
@@ -163,7 +180,8 @@ class OracleSearch:
         ended = {}
         for k, job in lanes.items():
             job.steps_run += 1
-            _, _, done, info = out[k]
+            obs, _, done, info = out[k]
+            job.sensors = [float(v) for v in obs["sensors"][-SENSOR_DIM:]]
             if done:
                 job.record = info["episode_record"]
                 ended[k] = job
@@ -176,6 +194,9 @@ class OracleSearch:
             self._branch(ep, job, queue)
         elif job.generation == ep.generation:
             ep.results[job.step] = job
+            ep.candidate_log.append({**ep.inputs.get(job.step, {"step": job.step}),
+                                     "switch_stage": stage_reached(job.record),
+                                     "keep_stage": stage_reached(ep.record)})
         # Take the first candidate, in time, whose switch beats keeping (ties: keep).
         for step, _ in ep.candidates:
             result = ep.results.get(step)
@@ -200,6 +221,7 @@ class OracleSearch:
         ep.generation += 1
         ep.results = {}
         ep.candidates = [(s, None) for s, _ in trajectory.candidates]
+        ep.inputs, trajectory.inputs = trajectory.inputs, {}
         queue[:] = [j for j in queue if j.episode != trajectory.episode]  # stale branches
         for step, state in trajectory.candidates:
             queue.append(_Job(trajectory.episode, state, True, step=step,

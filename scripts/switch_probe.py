@@ -1,10 +1,17 @@
-"""Is the information there? (the learner issue, item 1): on the test episodes where OnChange
-and Hard-coded end differently, the asking policy's own inputs at OnChange's first switch
-(the running option, its step, the latest sensors, the facts) against whether the switch won
-the episode; a leave-one-out logistic regression and the best single-feature threshold
-against the majority guess.
+"""Is the information there? (the learner issue, item 1): the asking policy's own inputs at
+a switch (the running option, its step, the latest sensors, the facts) against whether the
+switch wins; a leave-one-out logistic regression and the best single-feature threshold
+against the majority guess. Two sources:
+
+- OnChange's first switch, on the test episodes where OnChange and Hard-coded end
+  differently (reruns them): won = OnChange solved the episode;
+- `--oracle REPORT`: every candidate of an `evaluate --method oracle` report (its
+  `oracle_candidates`, no rerun): won = switching there reached a higher stage than keeping,
+  on the candidates where the two differ; left out one episode at a time (an episode's
+  candidates, 10 steps apart, are alike).
 
     python scripts/switch_probe.py --out docs/records/learner/switch_probe.json
+    python scripts/switch_probe.py --oracle habitat_oracle.json.gz --out oracle_probe.json
 """
 
 from __future__ import annotations
@@ -72,28 +79,39 @@ def _features(row: dict, facts: list[str], options: list[str]) -> np.ndarray:
                      *(row["option"] == o for o in options)], np.float64)
 
 
-def logistic_loo(x: np.ndarray, y: np.ndarray, l2: float = 1.0, steps: int = 2000) -> float:
-    """Leave-one-out accuracy of an L2-regularised logistic regression (standardised
-    features, gradient descent)."""
+def _folds(n: int, groups: np.ndarray | None) -> list[np.ndarray]:
+    """The held-out index sets: one row at a time, or one group (episode) at a time."""
+    if groups is None:
+        return [np.array([i]) for i in range(n)]
+    return [np.flatnonzero(groups == g) for g in np.unique(groups)]
+
+
+def logistic_loo(x: np.ndarray, y: np.ndarray, l2: float = 1.0, steps: int = 2000,
+                 groups: np.ndarray | None = None) -> float:
+    """Leave-one-out (or leave-one-group-out) accuracy of an L2-regularised logistic
+    regression (standardised features, gradient descent)."""
     hits = 0
-    for i in range(len(y)):
-        keep = np.arange(len(y)) != i
+    for held in _folds(len(y), groups):
+        keep = np.ones(len(y), bool)
+        keep[held] = False
         mu, sd = x[keep].mean(0), x[keep].std(0) + 1e-9
         xt, w, b = (x[keep] - mu) / sd, np.zeros(x.shape[1]), 0.0
         for _ in range(steps):
             p = 1 / (1 + np.exp(-(xt @ w + b)))
             w -= 0.1 * (xt.T @ (p - y[keep]) / len(xt) + l2 * w / len(xt))
             b -= 0.1 * float(np.mean(p - y[keep]))
-        hits += int((((x[i] - mu) / sd) @ w + b > 0) == bool(y[i]))
+        hits += int(np.sum((((x[held] - mu) / sd) @ w + b > 0) == y[held].astype(bool)))
     return hits / len(y)
 
 
-def threshold_loo(x: np.ndarray, y: np.ndarray) -> tuple[float, int]:
-    """Leave-one-out accuracy of the best single-feature threshold chosen on the rest, and
-    the feature chosen most often."""
+def threshold_loo(x: np.ndarray, y: np.ndarray,
+                  groups: np.ndarray | None = None) -> tuple[float, int]:
+    """Leave-one-out (or leave-one-group-out) accuracy of the best single-feature threshold
+    chosen on the rest, and the feature chosen most often."""
     hits, chosen = 0, []
-    for i in range(len(y)):
-        keep = np.arange(len(y)) != i
+    for held in _folds(len(y), groups):
+        keep = np.ones(len(y), bool)
+        keep[held] = False
         best = (-1.0, 0, 0.0, 1)
         for j in range(x.shape[1]):
             for t in np.unique(x[keep, j]):
@@ -103,8 +121,47 @@ def threshold_loo(x: np.ndarray, y: np.ndarray) -> tuple[float, int]:
                         best = (acc, j, t, sign)
         _, j, t, sign = best
         chosen.append(j)
-        hits += int((sign * (x[i, j] - t) > 0) == bool(y[i]))
+        hits += int(np.sum((sign * (x[held, j] - t) > 0) == y[held].astype(bool)))
     return hits / len(y), int(np.bincount(chosen).argmax())
+
+
+def oracle_probe(report: dict) -> dict:
+    """The probe on an oracle report's candidates (those whose switch and keep differ)."""
+    rows, counts = [], {"candidates": 0, "win": 0, "loss": 0, "tie": 0, "no_sensors": 0}
+    for e in report["episodes"]:
+        for c in e.get("oracle_candidates", []):
+            counts["candidates"] += 1
+            d = c["switch_stage"] - c["keep_stage"]
+            counts["win" if d > 0 else "loss" if d < 0 else "tie"] += 1
+            if c.get("sensors") is None:
+                counts["no_sensors"] += 1
+            elif d != 0:
+                rows.append({"seed": e["seed"], "won": d > 0, "option": c["option"],
+                             "answer": c["answer"], "option_steps": c["option_steps"],
+                             "facts": c["facts"], **{n: c["sensors"][n] for n in SENSORS}})
+    if not counts["candidates"]:
+        raise ValueError("the report has no oracle_candidates: run evaluate --method oracle "
+                         "with this version")
+    facts = sorted({f for r in rows for f in r["facts"]})
+    options = sorted({r["option"] for r in rows})
+    x = np.stack([_features(r, facts, options) for r in rows])
+    y = np.array([r["won"] for r in rows], np.float64)
+    groups = np.array([r["seed"] for r in rows])
+    single, feature = threshold_loo(x, y, groups)
+    names = ["option_steps", *SENSORS, "abs_apple_bearing", *facts, *options]
+    by = {}
+    for r in rows:
+        key = f"{r['option']} -> {r['answer']}"
+        by.setdefault(key, {"win": 0, "loss": 0})["win" if r["won"] else "loss"] += 1
+    return {**counts, "rows": len(rows), "episodes_with_rows": len(set(groups.tolist())),
+            "features": names, "majority": max(y.mean(), 1 - y.mean()),
+            "logistic_leave_one_episode_out": logistic_loo(x, y, groups=groups),
+            "threshold_leave_one_episode_out": single, "threshold_feature": names[feature],
+            "by_switch": by,
+            "medians_win_loss": {n: [float(np.median([r[n] for r in rows if r["won"] == w]))
+                                     for w in (True, False)]
+                                 for n in ("apple_dist", "apple_bearing", "option_steps")},
+            "examples": rows}
 
 
 def main() -> None:
@@ -112,7 +169,19 @@ def main() -> None:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--num-envs", type=int, default=16)
     p.add_argument("--limit", type=int, default=0, help="the first N such episodes (0: all)")
+    p.add_argument("--oracle", type=Path, default=None, help="an evaluate --method oracle "
+                   "report (.json or .json.gz): probe its candidates instead")
     a = p.parse_args()
+    if a.oracle is not None:
+        from when2ask_manip.mediator.results_table import load_report
+
+        try:
+            out = oracle_probe(load_report(a.oracle))
+        except (ValueError, FileNotFoundError) as err:
+            p.error(str(err))
+        write_json_atomic(a.out, out)
+        print(json.dumps({k: v for k, v in out.items() if k != "examples"}, indent=1))
+        return
     hard, onchange = _load("habitat_hardcoded.json.gz"), _load("habitat_onchange.json.gz")
     won = {h["seed"] for h, o in zip(hard, onchange, strict=True) if o["stage3"] > h["stage3"]}
     lost = {h["seed"] for h, o in zip(hard, onchange, strict=True) if o["stage3"] < h["stage3"]}

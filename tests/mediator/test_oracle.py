@@ -239,3 +239,12 @@ def test_oracle_is_never_below_its_hardcoded_trajectory():
         assert r["oracle_rollouts"] >= 1 + 0 * len(r["oracle_switches"])
         assert (stage_reached(r) > r["oracle_hardcoded_stage"]) == bool(r["oracle_switches"])
         assert r["interactions"] >= 1
+        # every switch branch run is logged with the policy's inputs at its candidate
+        log = r["oracle_candidates"]
+        assert len(log) <= r["oracle_rollouts"] - 1
+        for c in log:
+            assert c["answer"] != c["option"] and c["option_steps"] >= 0
+            assert set(c["sensors"]) >= {"apple_dist", "is_holding"} and c["facts"]
+            assert 0 <= c["switch_stage"] <= 3 and 0 <= c["keep_stage"] <= 3
+        for step in r["oracle_switches"]:  # a switch taken beat keeping at its candidate
+            assert any(c["step"] == step and c["switch_stage"] > c["keep_stage"] for c in log)
