@@ -159,3 +159,29 @@ def test_a_sweep_on_the_cluster_writes_the_local_sweeps_files_and_resumes(cluste
     lost.unlink()
     _sweep(tmp_path / "ray", "--ray-address", cluster.address)
     assert lost.exists() and kept.stat().st_mtime_ns == kept_mtime
+
+
+def test_a_training_sweep_on_the_cluster_trains_and_evaluates_as_here(cluster, tmp_path):
+    """A MiniGrid When2Ask trained and evaluated as sweep cells: the same training curve and
+    the same episodes on the cluster as here."""
+    extra = ("--rooms", "simple-door-key", "--methods", "", "--penalties", "0.05",
+             "--episodes", "2", "--train-args", "--total-steps 64 --num-envs 2 --ppo.n-steps 32 "
+             "--ppo.batch-size 32 --checkpoint-every 64")
+
+    def sweep(out: Path, *more: str) -> dict:
+        proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "sweep.py"), "--out-dir",
+                               str(out), *extra, "--json", *more], capture_output=True,
+                              text=True, env=dict(os.environ), timeout=1200)
+        assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+        return json.loads(proc.stdout.strip().splitlines()[-1])
+
+    on_ray = sweep(tmp_path / "ray", "--ray-address", cluster.address)
+    here = sweep(tmp_path / "here")
+    assert on_ray["trainings"] == here["trainings"] == 1
+    train = "train/minigrid-simple-door-key_pen0.05_t0"
+    curves = [json.loads((tmp_path / d / train / "curves.json").read_text())
+              for d in ("ray", "here")]
+    assert _without_walls(curves[0]) == _without_walls(curves[1])
+    run = "runs/minigrid-simple-door-key_when2ask-pen0.05-t0_s0.json"
+    a, b = (json.loads((tmp_path / d / run).read_text())["episodes"] for d in ("ray", "here"))
+    assert _without_walls(a) == _without_walls(b) and len(a) == 2
