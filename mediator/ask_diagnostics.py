@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from when2ask_manip.mediator.protocol import ASK
+from when2ask_manip.mediator.protocol import ASK, TaskMediatorConfig, forced_decision
 
 
 def explained_variance(values: np.ndarray, returns: np.ndarray) -> float:
@@ -31,8 +31,11 @@ class AskDiagnostics:
     last ask (what OnChange asks on)."""
 
     def __init__(self, n_envs: int, ask_on_termination: bool,
-                 keep_unless_changed: bool = False) -> None:
-        self.aot, self.keep = ask_on_termination, keep_unless_changed
+                 keep_unless_changed: bool = False, decide_every: int = 0) -> None:
+        # the protocol's own rule decides what is forced (protocol.forced_decision)
+        self.rule = TaskMediatorConfig(ask_on_termination=ask_on_termination,
+                                       keep_unless_changed=keep_unless_changed,
+                                       decide_every=decide_every)
         self._forced = np.ones(n_envs, dtype=bool)  # the next decision is forced
         self._facts: list[list[str] | None] = [None] * n_envs  # what the next decision sees
         self._asked: list[list[str] | None] = [None] * n_envs  # the facts at the last ask
@@ -52,9 +55,7 @@ class AskDiagnostics:
             if done:
                 self._forced[e], self._facts[e], self._asked[e] = True, None, None
             else:
-                self._forced[e] = info.get("option") is None or (
-                    self.aot and bool(info.get("option_done"))) or (
-                    self.keep and not info.get("facts_changed", True))  # a forced keep
+                self._forced[e] = forced_decision(self.rule, info)
                 self._facts[e] = facts
 
     def summary(self, actions: np.ndarray, advantages: np.ndarray, values: np.ndarray,

@@ -91,12 +91,14 @@ def mediator_sizes(payload: dict) -> dict[str, int | bool]:
             **decision_settings(payload)}
 
 
-def decision_settings(payload: dict) -> dict[str, bool]:
+def decision_settings(payload: dict) -> dict[str, bool | int]:
     """How a policy (of any task) was trained to decide: only where the facts changed
-    (keep_unless_changed), and with its forced decisions marked (mark_forced)."""
+    (keep_unless_changed) or every N steps with a change pending (decide_every), and with its
+    forced decisions marked (mark_forced)."""
+    mediator = _mediator_config(payload)
     return {"mark_forced": "forced" in payload["observation_shapes"],
-            "keep_unless_changed": bool(_mediator_config(payload).get("keep_unless_changed",
-                                                                      False))}
+            "keep_unless_changed": bool(mediator.get("keep_unless_changed", False)),
+            "decide_every": int(mediator.get("decide_every", 0))}
 
 
 class SB3AskingPolicy(AskingPolicy):

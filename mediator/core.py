@@ -97,7 +97,7 @@ class MediatorCore:
                 "trace": copy.deepcopy(self.trace), "ask_hist": copy.deepcopy(self.ask_hist.counts),
                 "noise": (copy.deepcopy(self._noise_rng.bit_generator.state), self._noisy),
                 "episode_key": self._episode_key, "asked_facts": self._asked_facts.copy(),
-                "last_facts": self._watch.last, "facts_changed": self._watch.changed}
+                "facts_watch": self._watch.get_state()}
 
     def set_state(self, state: dict) -> tuple[dict[str, np.ndarray], list[str]]:
         """Restores get_state's dict; returns the mediator observation and the facts."""
@@ -110,8 +110,7 @@ class MediatorCore:
         rng_state, self._noisy = state["noise"]
         self._episode_key = state["episode_key"]
         self._asked_facts = state["asked_facts"].copy()
-        self._watch = FactsWatch()
-        self._watch.last, self._watch.changed = state["last_facts"], state["facts_changed"]
+        self._watch = FactsWatch.from_state(state["facts_watch"])
         # A fresh generator: the oracle restores onto cores that have never been reset.
         self._noise_rng = np.random.default_rng()
         self._noise_rng.bit_generator.state = copy.deepcopy(rng_state)
@@ -161,6 +160,7 @@ class MediatorCore:
                               goal_distance(self.option, self.env.privileged_state()), asked)
         if asked:
             self.interactions += 1
+            self._watch.ask()
             if self.config.fact_input:
                 self._asked_facts = self._fact_vector()
             seg.reward -= ask_penalty(self.config, planned, self.option)  # eq. 1
@@ -243,12 +243,14 @@ class MediatorCore:
         out.update(interactions=self.interactions, asked=asked, option_done=done_test,
                    option=None if self.option is None else self.option.value,
                    option_steps=self.executor.option_steps, plan=plan, facts=facts,
-                   facts_changed=changed)
+                   facts_changed=changed, facts_pending=self._watch.pending)
         return out
 
     def decision_info(self) -> dict:
         """What the next step's ask rule reads (asks()): the running option, whether its
-        test passed on the last step, whether the last step's facts were new. The core's
-        own state, so a restored state decides as the saved one would."""
+        test passed on the last step, its steps, whether the last step's facts were new and
+        whether they differ from those at the last ask. The core's own state, so a restored
+        state decides as the saved one would."""
         return {"option": None if self.option is None else self.option.value,
-                "option_done": self._done_now, "facts_changed": self._watch.changed}
+                "option_done": self._done_now, "option_steps": self.executor.option_steps,
+                "facts_changed": self._watch.changed, "facts_pending": self._watch.pending}

@@ -45,23 +45,39 @@ class TaskMediatorConfig:
     keep_unless_changed: bool = False  # the policy's ask counts only on a step whose facts
     # differ from the step before's (elsewhere the option is kept whatever it says: an ask
     # with unchanged facts can only repeat the running option), so it decides once per change
+    decide_every: int = setting(0, low=0)  # N: the policy's ask counts only on every N-th
+    # step of the running option, where the facts differ from those at the last ask (a change
+    # not yet acted on); elsewhere the option is kept: it decides *when* to act on a change,
+    # at most once every N steps (the oracle's candidates are 10 apart); 0: off
     mark_forced: bool = False  # add obs["forced"]: 1 where the next step's ask does not
     # depend on the policy (forced_decision); the training policy pins its logits there, so
     # PPO learns from the free decisions alone (mediator/policy.py: DecisionMaskedPolicy)
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if self.decide_every and self.keep_unless_changed:
+            raise ValueError(f"decide_every={self.decide_every!r} and keep_unless_changed=True "
+                             "are exclusive: one decision per change, or one every N steps "
+                             "while a change is pending; set one of them")
 
 
 def asks(config: TaskMediatorConfig, action: int, info: dict) -> bool:
     """Whether a mediator step asks, given the policy's action and the last step's info (its
     "option", "option_done", "facts_changed"): it must where no option runs, or
     (ask_on_termination) the running option's test passed; else on the policy's ASK, which
-    keep_unless_changed counts only where the facts changed. One rule for every task."""
+    keep_unless_changed counts only where the facts changed, decide_every only every N-th
+    step of the option ("option_steps") with a change pending ("facts_pending"). One rule for
+    every task."""
     if info.get("option") is None or (config.ask_on_termination and info.get("option_done")):
         return True
-    return action == ASK and (not config.keep_unless_changed or
-                              bool(info.get("facts_changed", True)))
+    if action != ASK:
+        return False
+    if config.keep_unless_changed:
+        return bool(info.get("facts_changed", True))
+    if config.decide_every:
+        return (bool(info.get("facts_pending", True))
+                and int(info.get("option_steps", 0)) % config.decide_every == 0)
+    return True
 
 
 def forced_decision(config: TaskMediatorConfig, info: dict) -> bool:
@@ -107,15 +123,35 @@ def forced_vector(config: TaskMediatorConfig, info: dict) -> np.ndarray:
 
 
 class FactsWatch:
-    """Whether the translator's facts changed since the step before (as a set: their order
-    and repeats do not count); the first facts of an episode count as changed."""
+    """Whether the translator's facts changed since the step before, and whether they differ
+    from those at the last ask (`pending`: a change not yet acted on), as sets: their order
+    and repeats do not count; the first facts of an episode count as changed."""
 
     def __init__(self) -> None:
         self.last: frozenset[str] | None = None
         self.changed = True
+        self.asked: frozenset[str] | None = None  # the facts when the planner was last asked
 
     def see(self, facts: Iterable[str]) -> bool:
         now = frozenset(facts)
         self.changed = self.last is None or now != self.last
         self.last = now
         return self.changed
+
+    def ask(self) -> None:
+        """The planner is asked on the facts seen last."""
+        self.asked = self.last
+
+    @property
+    def pending(self) -> bool:
+        return self.asked is None or self.last != self.asked
+
+    def get_state(self) -> tuple:
+        return self.last, self.changed, self.asked
+
+    @classmethod
+    def from_state(cls, state: tuple) -> FactsWatch:
+        watch = cls()
+        watch.last, watch.changed, *rest = state
+        watch.asked = rest[0] if rest else None
+        return watch

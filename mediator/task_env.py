@@ -122,6 +122,7 @@ class TaskCore:
         self._asked, self._plan, self._reward = asked, None, 0.0
         if asked:
             self.interactions += 1
+            self._watch.ask()
             self._plan = plan if plan is not None else {"option": planned}
             self._reward -= ask_penalty(self.config, planned, self.option)  # eq. 1
             # (an ended option named again goes on here: restarting MiniGrid's options at
@@ -184,13 +185,15 @@ class TaskCore:
     def decision_info(self) -> dict:
         """What the next step's ask rule reads (asks())."""
         return {"option": self.option, "option_done": self._done_test,
-                "facts_changed": self._watch.changed}
+                "option_steps": self.option_steps, "facts_changed": self._watch.changed,
+                "facts_pending": self._watch.pending}
 
     def _info(self, info: dict, asked: bool, plan: dict | None) -> dict:
         return {"success": self.task.success(info), "interactions": self.interactions,
                 "asked": asked, "option": self.option, "option_done": self._done_test,
                 "option_steps": self.option_steps, "plan": plan,
                 "facts": self._facts, "facts_changed": self._watch.changed,
+                "facts_pending": self._watch.pending,
                 **({"option_timeout": info["option_timeout"]} if "option_timeout" in info
                    else {})}
 

@@ -77,7 +77,8 @@ def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) ->
                        config.resume, TASK_MEASURES, export, f"train {config.task}",
                        config.mediator.ask_on_termination,
                        keep_unless_changed=config.mediator.keep_unless_changed,
-                       ent_coef_at=entropy_schedule(config.ppo, config.total_steps))
+                       ent_coef_at=entropy_schedule(config.ppo, config.total_steps),
+                       decide_every=config.mediator.decide_every)
     meta = {"config": asdict(config), **meta}
     write_json_atomic(out / "training.json", meta)
     return meta

@@ -122,7 +122,8 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
                            lambda m: export_policy(m, config, out), f"train {config.method}",
                            config.mediator.ask_on_termination, validate, config.val_every,
                            config.mediator.keep_unless_changed,
-                           entropy_schedule(config.ppo, config.total_steps))
+                           entropy_schedule(config.ppo, config.total_steps),
+                           decide_every=config.mediator.decide_every)
     meta = {"config": asdict(config), **meta}
     _write_json(out / "training.json", meta)
     return meta
@@ -136,14 +137,15 @@ DIAGNOSTICS_LOGGED = ("explained_variance", "forced_share", "ask_rate_free",
 def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int,
              resume: bool, measures: tuple[str, ...], export, desc: str,
              ask_on_termination: bool = False, validate=None, val_every: int = 0,
-             keep_unless_changed: bool = False, ent_coef_at=None) -> tuple:
+             keep_unless_changed: bool = False, ent_coef_at=None,
+             decide_every: int = 0) -> tuple:
     """PPO on `venv` to `total_steps`: from out/last.zip if `resume` and it exists, else
     new_model(); atomic checkpoints (last.zip, curves.json, diagnostics.json, progress.json
     and export(model), the self-describing policy) every `checkpoint_every` steps, between
     rollouts; curves.png. `measures`: the info keys averaged per rollout over its finished
     episodes; diagnostics.json: per rollout, the critic's fit and the advantages of the asks
-    (ask_diagnostics.py; `ask_on_termination` and `keep_unless_changed` say which decisions
-    were forced);
+    (ask_diagnostics.py; `ask_on_termination`, `keep_unless_changed` and `decide_every` say
+    which decisions were forced);
     validation.json: `validate(model)` (held-out episodes, mediator/validation.py) before the
     first update, every `val_every` steps and at the end; `ent_coef_at(step)`, if given,
     sets each update's entropy coefficient (TensorBoard: train/ent_coef_now). Returns
@@ -176,7 +178,8 @@ def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int
             self.episodes: list[dict] = []
             self.next_save = model.num_timesteps + checkpoint_every
             self.bar = tqdm(desc=desc, unit="ep")
-            self.diag = AskDiagnostics(venv.num_envs, ask_on_termination, keep_unless_changed)
+            self.diag = AskDiagnostics(venv.num_envs, ask_on_termination, keep_unless_changed,
+                                       decide_every)
             self.train_episodes = sum(c["episodes"] for c in curves)
             self.next_val = validation[-1]["step"] + val_every if validation else 0
 
