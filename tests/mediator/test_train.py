@@ -32,7 +32,7 @@ def test_ppo_smoke_run_resumes_and_reloads(tmp_path):
     assert payload["kind"] == "when2ask_asking_policy" and payload["step"] == resumed["steps"]
     assert mediator_sizes(payload) == {"depth_size": 32, "render_size": 0, "option_status": False,
                                        "fact_input": False, "mark_forced": False,
-                                       "keep_unless_changed": False}
+                                       "keep_unless_changed": False, "decide_every": 0}
     assert json.loads((tmp_path / "run_config.json").read_text())["total_steps"] == 192
     mediator = WhenToAskMediator(tmp_path / "asking_policy.pt")
     obs = {"depth": np.zeros((5, 32, 32), np.float32), "sensors": np.zeros(120, np.float32),
