@@ -149,15 +149,26 @@ def oracle_probe(report: dict) -> dict:
     groups = np.array([r["seed"] for r in rows])
     single, feature = threshold_loo(x, y, groups)
     names = ["option_steps", *SENSORS, "abs_apple_bearing", *facts, *options]
-    by = {}
+    by: dict[str, dict[str, int]] = {}
     for r in rows:
         key = f"{r['option']} -> {r['answer']}"
         by.setdefault(key, {"win": 0, "loss": 0})["win" if r["won"] else "loss"] += 1
+    per_switch = {}  # the same probe within each kind of switch with enough rows
+    for key in by:
+        sel = np.array([f"{r['option']} -> {r['answer']}" == key for r in rows])
+        if sel.sum() >= 20 and 0 < y[sel].mean() < 1:
+            acc, j = threshold_loo(x[sel], y[sel], groups[sel])
+            per_switch[key] = {"rows": int(sel.sum()),
+                               "majority": float(max(y[sel].mean(), 1 - y[sel].mean())),
+                               "logistic_leave_one_episode_out": logistic_loo(
+                                   x[sel], y[sel], groups=groups[sel]),
+                               "threshold_leave_one_episode_out": acc,
+                               "threshold_feature": names[j]}
     return {**counts, "rows": len(rows), "episodes_with_rows": len(set(groups.tolist())),
             "features": names, "majority": max(y.mean(), 1 - y.mean()),
             "logistic_leave_one_episode_out": logistic_loo(x, y, groups=groups),
             "threshold_leave_one_episode_out": single, "threshold_feature": names[feature],
-            "by_switch": by,
+            "by_switch": by, "per_switch": per_switch,
             "medians_win_loss": {n: [float(np.median([r[n] for r in rows if r["won"] == w]))
                                      for w in (True, False)]
                                  for n in ("apple_dist", "apple_bearing", "option_steps")},
