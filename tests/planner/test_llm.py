@@ -144,3 +144,13 @@ def test_branch_scores_equal_constrained_decoding_on_a_plain_forward():
         assert score == pytest.approx(want, abs=1e-3)
     assert sum(torch.tensor(scores).exp()) == pytest.approx(1.0, abs=1e-4)
     assert lm.score(messages, names[:1])[0] == [0.0]  # one candidate: nothing to choose
+
+
+def test_auto_dtype_is_bf16_only_where_the_cpu_has_avx512():
+    import torch
+
+    from when2ask_manip.planner.local_model import resolve_dtype
+
+    avx512 = torch.backends.cpu.get_cpu_capability().startswith("AVX512")
+    assert resolve_dtype("auto") == ("bfloat16" if avx512 else "float32")
+    assert resolve_dtype("bfloat16") == "bfloat16" and resolve_dtype("float32") == "float32"

@@ -61,7 +61,7 @@ class ChoicePlanner:
     each once."""
 
     def __init__(self, prompt: ChoicePrompt, model=None, adapter: str | None = None,
-                 dtype: str = "bfloat16", threads: int | None = None) -> None:
+                 dtype: str = "auto", threads: int | None = None) -> None:
         from when2ask_manip.planner.local_model import LocalModel
 
         self.prompt = prompt

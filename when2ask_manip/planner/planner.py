@@ -74,7 +74,8 @@ class PlannerConfig:
     http_scoring: str = setting("guided_choice", choices=HTTP_SCORING)  # http + score: vLLM's
     # guided_choice, "grammar" (llama.cpp's GBNF grammar field) or "logprobs"
     # (/v1/completions echo log-probabilities)
-    dtype: str = setting("bfloat16", choices=DTYPES)  # transformers: weight dtype
+    dtype: str = setting("auto", choices=DTYPES)  # transformers: weight dtype ("auto":
+    # bfloat16 on a CPU with AVX-512, else float32, the faster here)
     threads: int | None = setting(None, low=1)  # transformers: torch threads (None = torch's
     # default)
 
