@@ -87,7 +87,7 @@ def test_the_asking_protocol_is_declared_once_for_every_task():
 
     shared = set(TaskMediatorConfig.__annotations__)
     assert shared == {"penalty", "ask_cost", "frames", "option_status", "ask_on_termination",
-                      "keep_unless_changed", "mark_forced"}
+                      "keep_unless_changed", "decide_every", "mark_forced"}
     assert issubclass(MediatorConfig, TaskMediatorConfig)
     assert not shared & set(MediatorConfig.__annotations__)
 
