@@ -48,7 +48,7 @@ class _Job:
     last_candidate: int = -CHECK_EVERY
     steps_run: int = 0
     record: dict | None = None
-    sensors: list[float] | None = None  # the latest observation's sensors (SENSOR_NAMES)
+    sensors: object = None  # the latest observation's stacked sensors (read at a candidate)
 
 
 @dataclass
@@ -171,7 +171,8 @@ class OracleSearch:
                         "option_steps": int(info.get("option_steps", 0)),
                         "facts": sorted(facts),
                         "sensors": None if job.sensors is None else dict(zip(
-                            SENSOR_NAMES, job.sensors, strict=True))}
+                            SENSOR_NAMES, map(float, job.sensors[-SENSOR_DIM:]),
+                            strict=True))}
         actions = {}
         for k, job in lanes.items():
             info = env.track(k)[1]
@@ -181,7 +182,7 @@ class OracleSearch:
         for k, job in lanes.items():
             job.steps_run += 1
             obs, _, done, info = out[k]
-            job.sensors = [float(v) for v in obs["sensors"][-SENSOR_DIM:]]
+            job.sensors = obs["sensors"]  # kept as it is: only a candidate reads it
             if done:
                 job.record = info["episode_record"]
                 ended[k] = job
