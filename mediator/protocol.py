@@ -152,6 +152,5 @@ class FactsWatch:
     @classmethod
     def from_state(cls, state: tuple) -> FactsWatch:
         watch = cls()
-        watch.last, watch.changed, *rest = state
-        watch.asked = rest[0] if rest else None
+        watch.last, watch.changed, watch.asked = state
         return watch
