@@ -1,5 +1,5 @@
-"""The evaluate command: one path for every task (Pick&Place on the rollout engine, a MiniGrid
-room in this process), the oracle's lookahead beside it."""
+"""The evaluate command: one path for every task (Pick&Place and the MiniGrid rooms, both on the
+rollout engine), the oracle's lookahead beside it."""
 
 from __future__ import annotations
 
@@ -190,7 +190,7 @@ def _minigrid_run(args: argparse.Namespace) -> tuple:
     schema; (policy, the room's mediator MDP, report fields)."""
     from when2ask_manip.mediator.checkpoint import decision_settings, reads_option_status
     from when2ask_manip.mediator.protocol import TaskMediatorConfig
-    from when2ask_manip.mediator.task_env import TaskMediatorEnv
+    from when2ask_manip.mediator.task_env import TaskVecEnv
     from when2ask_manip.mediator.tasks.minigrid.table import METHOD_ORDER as GRID_METHODS
     from when2ask_manip.mediator.tasks.minigrid.task import (
         MiniGridTask,
@@ -199,6 +199,7 @@ def _minigrid_run(args: argparse.Namespace) -> tuple:
     )
 
     task = MiniGridTask.from_name(args.task)
+    engine = _engine(args)  # a bad --num-envs fails here, before anything loads
     if args.method in ("never", "oracle"):
         raise ValueError(f"--method {args.method} is Pick&Place only; MiniGrid's methods are "
                          f"{', '.join(GRID_METHODS)} (the paper's Table 1 and the rule "
@@ -214,10 +215,10 @@ def _minigrid_run(args: argparse.Namespace) -> tuple:
         raise ValueError("MiniGrid tasks run the bundled local model (with --no-tuned: without "
                          f"its MiniGrid adapter); --backend {planner_cfg.backend!r} / --model "
                          f"{planner_cfg.model!r} are Pick&Place only")
-    planner = grid_planner(task, tuned=planner_cfg.tuned, threads=args.torch_threads)
+    planner = grid_planner(task, tuned=planner_cfg.tuned, threads=engine.torch_threads)
     meta = getattr(policy, "meta", None)  # a trained policy reads the status if it was trained so
-    env = TaskMediatorEnv(task, planner, TaskMediatorConfig(
+    env = TaskVecEnv(task, planner, TaskMediatorConfig(
         penalty=args.penalty, option_status=bool(meta) and reads_option_status(meta),
         ask_on_termination=ask_on_termination_for(args),
-        **(decision_settings(meta) if meta else {})))
+        **(decision_settings(meta) if meta else {})), engine=engine)
     return policy, env, lambda: {"planner": planner.describe()}

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-
-from when2ask_manip.options import Option
+from typing import Any
 
 
 class EngineLanes:
-    """Mixed into VecMediatorEnv (its _tracks, _call, actor and schedule): the calls that
+    """Mixed into the rollout engine (its _tracks, _call, actor and schedule): the calls that
     drive its envs one by one instead of as SB3's VecEnv."""
 
     def start_episodes(self, resets: dict[int, tuple[int, dict | None]]) -> dict[int, dict]:
@@ -31,7 +30,7 @@ class EngineLanes:
         """One mediator step of the named envs only: {env: (obs, reward, done, info)}."""
         return self._step_slots(actions)
 
-    def track(self, k: int) -> tuple[Option | None, dict, list[str]]:
+    def track(self, k: int) -> tuple[Any, dict, list[str]]:
         """Env k's running option, last info and facts (the main process's copy)."""
         t = self._tracks[k]
         return t.option, t.info, t.facts

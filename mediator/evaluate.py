@@ -13,8 +13,9 @@ from tqdm import tqdm
 
 from when2ask_manip.mediator.baselines import AskingPolicy
 from when2ask_manip.mediator.env import MediatorEnv
+from when2ask_manip.mediator.rollout_engine import Reset, RolloutEngine
 from when2ask_manip.mediator.task_env import TaskMediatorEnv
-from when2ask_manip.mediator.vec_env import Reset, VecMediatorEnv
+from when2ask_manip.mediator.vec_env import VecMediatorEnv
 from when2ask_manip.options import TASK_ORDER, Option
 from when2ask_manip.planner.vocabulary import correct_option
 from when2ask_manip.skills.chain import wilson_interval
@@ -77,7 +78,7 @@ def summarize_episodes(records: list[dict], measures: tuple[str, ...] = MEASURES
     return out
 
 
-def evaluate(env: MediatorEnv | VecMediatorEnv | TaskMediatorEnv, policy: AskingPolicy,
+def evaluate(env: MediatorEnv | TaskMediatorEnv | RolloutEngine, policy: AskingPolicy,
              episodes: int, seed: int = 0, on_episode: Callable[[dict], None] | None = None,
              progress: bool = True) -> dict:
     """Every task's evaluation: episode k is test_schedule's k, whatever the number of envs,
@@ -91,8 +92,9 @@ def evaluate(env: MediatorEnv | VecMediatorEnv | TaskMediatorEnv, policy: Asking
         if on_episode is not None:
             on_episode(record)
 
-    if isinstance(env, VecMediatorEnv):
-        records = env.run_episodes(policy, schedule, progress=finished)
+    if isinstance(env, RolloutEngine):
+        records = env.run_episodes(policy, schedule, progress=finished,
+                                   policy_seeds=[seed + k for k in range(episodes)])
         engine = env.engine.to_dict()
     else:
         records = []

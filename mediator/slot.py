@@ -1,4 +1,4 @@
-"""The worker-side object of one engine lane: a MediatorCore fed by the main process."""
+"""The worker-side object of one Pick&Place engine lane: a MediatorCore fed by the main process."""
 
 from __future__ import annotations
 
@@ -8,29 +8,28 @@ from typing import Any
 import numpy as np
 
 from when2ask_manip.mediator.core import OPTIONS, MediatorCore
-from when2ask_manip.mediator.env import MediatorConfig
+from when2ask_manip.mediator.env import MediatorConfig, observation_space
+from when2ask_manip.mediator.lane_slot import LaneSlot, LaneTask, Reset
 from when2ask_manip.options import Option
 from when2ask_manip.skills.executor import ExternalSkill
 from when2ask_manip.skills.experts import scripted_skill
+from when2ask_manip.worker_pool import SlotFactory
 
-Reset = tuple[int, dict | None]  # (reset seed, reset options) of one episode
+__all__ = ["MediatorSlot", "Reset", "pickplace_lanes"]
 
 
-class MediatorSlot:
-    """The worker-side object of one env: a MediatorCore whose learned options are
-    ExternalSkill (actions from the main process), auto-reset to the episode it is given."""
+class MediatorSlot(LaneSlot):
+    """One Pick&Place env: a MediatorCore whose learned options are ExternalSkill (actions
+    from the main process, computed from actor_obs()), auto-reset to the episode it is given."""
 
     def __init__(self, config: MediatorConfig, learned: frozenset[Option]) -> None:
         skills = {o: ExternalSkill(o) if o in learned
                   else scripted_skill(o, config.skill_definitions) for o in OPTIONS}
-        self.core = MediatorCore(config, skills)
+        super().__init__(MediatorCore(config, skills))
         self.learned = learned
-        self.busy_s = 0.0  # seconds inside decide / act / step (the stage shares' worker time)
 
-    def reset(self, reset: Reset) -> tuple:
-        seed, options = reset
-        obs, info = self.core.reset(seed=seed, options=options)
-        return obs, info, info["facts"], self.core.actor_obs()
+    def actor_obs(self) -> dict[str, np.ndarray]:
+        return self.core.actor_obs()
 
     def decide(self, asked: bool, planned: Option | None, plan: dict | None,
                next_reset: Reset | None) -> tuple[str, Any]:
@@ -60,35 +59,12 @@ class MediatorSlot:
         _, facts = self.core.set_state(state)
         return facts, self.core.actor_obs()
 
-    def step(self, asked: bool, planned: Option | None, plan: dict | None,
-             action: np.ndarray | None, next_reset: Reset | None) -> tuple:
-        t0 = time.perf_counter()
-        try:
-            ended = self.core.decide(asked, planned, plan)
-            if ended is not None:
-                return self._after(ended, next_reset)
-            return self._after(self.core.act(action), next_reset)
-        finally:
-            self.busy_s += time.perf_counter() - t0
+    def _act(self, action: np.ndarray | None) -> tuple:
+        return self.core.act(action)
 
-    def timings(self) -> dict[str, float]:
-        """Seconds this lane's worker spent on it: stepping (decide / act / step, resets at
-        an episode's end included) and, within that, rendering head depth."""
-        return {"busy_s": self.busy_s, "render_s": self.core.env.render_s}
 
-    def _after(self, transition: tuple, next_reset: Reset | None) -> tuple:
-        """(obs, reward, terminated, truncated, info, facts, actor obs, record, reset): at an
-        episode's end `record` describes it and `reset` is the next episode's (obs, info,
-        facts, actor obs). The actor obs is the latest full-size frame the skills read."""
-        obs, reward, terminated, truncated, info = transition
-        record = reset = None
-        if terminated or truncated:
-            record = self.core.record(info, terminated)
-            if next_reset is not None:
-                reset = self.reset(next_reset)
-        return (obs, reward, terminated, truncated, info, info["facts"],
-                self.core.actor_obs(), record, reset)
-
-    def close(self) -> None:
-        self.core.close()
-
+def pickplace_lanes(config: MediatorConfig, learned: frozenset[Option]) -> LaneTask:
+    """Pick&Place as the rollout engine runs it (`learned`: the options whose actions the
+    main process's batched skills compute)."""
+    return LaneTask(tuple(OPTIONS), observation_space(config),
+                    SlotFactory(MediatorSlot, (config, learned)), parse_option=Option)

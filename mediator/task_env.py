@@ -1,17 +1,20 @@
 """A task interface for the mediator (MediatorTask, TaskSkill) and its MDP side over any such
-task (TaskCore; TaskMediatorEnv: mdp.AskingMDP over it)."""
+task (TaskCore; TaskMediatorEnv: mdp.AskingMDP over it; task_lanes: the rollout engine's)."""
 
 from __future__ import annotations
 
 import abc
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from functools import partial
 from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from when2ask_manip.engine import EngineConfig
+from when2ask_manip.mediator.lane_slot import LaneSlot, LaneTask, Reset
 from when2ask_manip.mediator.mdp import AskingMDP
 from when2ask_manip.mediator.protocol import (
     FactsWatch,
@@ -22,6 +25,7 @@ from when2ask_manip.mediator.protocol import (
     starts_option,
     status_vector,
 )
+from when2ask_manip.mediator.rollout_engine import RolloutEngine
 
 # A planner maps (facts, current option, the options it may answer) to a result with .option
 # (and .to_dict() for the record): planner.choice_planner.ChoicePlanner, or a rule.
@@ -77,6 +81,19 @@ class MediatorTask(abc.ABC):
         return bool(info.get("success"))
 
 
+def task_observation_space(task: MediatorTask, config: TaskMediatorConfig) -> spaces.Dict:
+    """The asking policy's observation over a task: its frames, option, status, forced flag."""
+    c = config
+    channels, height, width = task.frame_shape
+    keys = {"frames": spaces.Box(0.0, 1.0, (c.frames * channels, height, width), np.float32),
+            "option": spaces.Box(0.0, 1.0, (len(task.options) + 1,), np.float32)}
+    if c.option_status:
+        keys["status"] = spaces.Box(0.0, 1.0, (2,), np.float32)
+    if c.mark_forced:  # 1 where the next decision is forced (forced_decision)
+        keys["forced"] = spaces.Box(0.0, 1.0, (1,), np.float32)
+    return spaces.Dict(keys)
+
+
 class TaskCore:
     """One env's side of the mediator MDP over a MediatorTask (mdp.MediatorCoreProtocol): the
     task env, the running option's skill and time limit, the frame stack, eq. 1 and the info."""
@@ -90,15 +107,7 @@ class TaskCore:
         self.seed: int | None = None
 
     def observation_space(self) -> spaces.Dict:
-        c = self.config
-        channels, height, width = self.task.frame_shape
-        keys = {"frames": spaces.Box(0.0, 1.0, (c.frames * channels, height, width), np.float32),
-                "option": spaces.Box(0.0, 1.0, (len(self.task.options) + 1,), np.float32)}
-        if c.option_status:
-            keys["status"] = spaces.Box(0.0, 1.0, (2,), np.float32)
-        if c.mark_forced:  # 1 where the next decision is forced (forced_decision)
-            keys["forced"] = spaces.Box(0.0, 1.0, (1,), np.float32)
-        return spaces.Dict(keys)
+        return task_observation_space(self.task, self.config)
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
@@ -131,8 +140,9 @@ class TaskCore:
                 self._switch(planned)
         return None
 
-    def act(self) -> tuple:
-        """The second half: one env step of the running option's skill."""
+    def act(self, action: None = None) -> tuple:
+        """The second half: one env step of the running option's skill (the task's own:
+        `action`, an outside actor's, is never given)."""
         obs, env_reward, terminated, truncated, info = self.env.step(self.skill.act(self.env))
         reward = self._reward + float(env_reward)
         self.steps += 1
@@ -216,10 +226,8 @@ class TaskMediatorEnv(AskingMDP):
         config = config or TaskMediatorConfig()
         core = TaskCore(task, config)
 
-        def plan(facts: list[str], option: str | None):  # the task's candidates for these facts
-            return planner(facts, option, task.candidates(facts))
-
-        super().__init__(core, plan, config, task.options, core.observation_space())
+        super().__init__(core, partial(plan_among_candidates, task, planner), config,
+                         task.options, core.observation_space())
 
     @property
     def seed_used(self) -> int | None:
@@ -230,3 +238,41 @@ class TaskMediatorEnv(AskingMDP):
             seeds = self.task.train_seeds
             seed = int(seeds[int(self.np_random.integers(len(seeds)))])
         return seed
+
+
+class TaskSlot(LaneSlot):
+    """One env of a MediatorTask in the rollout engine's worker: its TaskCore."""
+
+    def __init__(self, task: MediatorTask, config: TaskMediatorConfig) -> None:
+        super().__init__(TaskCore(task, config))
+
+
+def plan_among_candidates(task: MediatorTask, planner: TaskPlanFn, facts: list[str],
+                          option: str | None):
+    """The task's planner asked to choose among the options these facts allow."""
+    return planner(facts, option, task.candidates(facts))
+
+
+def task_lanes(task: MediatorTask, config: TaskMediatorConfig) -> LaneTask:
+    """A MediatorTask as the rollout engine runs it: TaskSlot lanes, the planner choosing
+    among the facts' candidates, an ended option named again going on (TaskCore.decide),
+    training episodes on the task's training seeds."""
+    from when2ask_manip.worker_pool import SlotFactory
+
+    return LaneTask(tuple(task.options), task_observation_space(task, config),
+                    SlotFactory(TaskSlot, (task, config)), partial(plan_among_candidates, task),
+                    restart_ended=False, train_seeds=task.train_seeds)
+
+
+class TaskVecEnv(RolloutEngine):
+    """N TaskMediatorEnvs of `task` on the rollout engine (rollout_engine.RolloutEngine):
+    the same observation, action, reward and info; the task's skills act in its workers (or
+    here, with engine.workers 0: its envs are cheap), the planner here. Default schedule:
+    episode k on the task's training seed (seed + k) mod their number."""
+
+    def __init__(self, task: MediatorTask, planner: TaskPlanFn,
+                 config: TaskMediatorConfig | None = None, engine: EngineConfig | None = None,
+                 seed: int = 0, episodes: Iterator[Reset] | None = None) -> None:
+        config = config or TaskMediatorConfig()
+        self.task = task
+        super().__init__(planner, config, task_lanes(task, config), engine, seed, episodes)

@@ -1,5 +1,5 @@
-"""PPO training of the asking policy on a task given as an argument (MiniGrid): SB3 envs in
-this process, checkpoints, resume, learning curves."""
+"""PPO training of the asking policy on a task given as an argument (MiniGrid): the rollout
+engine, checkpoints, resume, learning curves."""
 
 from __future__ import annotations
 
@@ -8,9 +8,10 @@ from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.config_args import check_fields, setting
+from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.ppo import PPOConfig, entropy_schedule, make_ppo
 from when2ask_manip.mediator.protocol import TaskMediatorConfig
-from when2ask_manip.mediator.task_env import MediatorTask, TaskMediatorEnv
+from when2ask_manip.mediator.task_env import MediatorTask, TaskVecEnv
 from when2ask_manip.mediator.train import ppo_loop
 
 TASK_MEASURES = ("success", "interactions")
@@ -27,25 +28,22 @@ class TrainTaskConfig:
     mediator: TaskMediatorConfig = TaskMediatorConfig(option_status=True,
                                                       ask_on_termination=True)
     total_steps: int = setting(50_000, low=1)  # mediator steps
-    num_envs: int = setting(8, low=1)  # envs stepped together (in this process)
+    # the rollout engine: 8 envs in this process (the grid envs are cheap: worker processes
+    # would cost more than they save), one torch thread (PPO and the planner)
+    engine: EngineConfig = EngineConfig(num_envs=8, workers=0, torch_threads=1)
     ppo: PPOConfig = PPOConfig()  # PPO's settings (rollout, minibatch, lr, entropy, gamma)
     out_dir: str = "runs/minigrid"  # checkpoints, TensorBoard logs, curves
     checkpoint_every: int = setting(8192, low=1)  # steps between atomic checkpoints
     resume: bool = False  # continue from out_dir/last.zip
-    torch_threads: int = setting(1, low=1)  # torch threads (PPO and the planner)
 
     def __post_init__(self) -> None:
         check_fields(self)
 
 
 def make_task_env(task: MediatorTask, planner, config: TrainTaskConfig):
-    """`num_envs` task mediators sharing one planner, as an SB3 DummyVecEnv (the grid envs
-    are cheap: worker processes would cost more than they save)."""
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    return DummyVecEnv([lambda: Monitor(TaskMediatorEnv(task, planner, config.mediator))
-                        for _ in range(config.num_envs)])
+    """The rollout engine's `engine.num_envs` task mediators sharing one planner; episode k
+    on the task's training seed (seed + k) mod their number."""
+    return TaskVecEnv(task, planner, config.mediator, engine=config.engine, seed=config.seed)
 
 
 def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) -> dict:
@@ -57,12 +55,11 @@ def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) ->
     from when2ask_manip.mediator.frame_policy import GRID_POLICY_KWARGS
     from when2ask_manip.paths import git_sha
 
-    torch.set_num_threads(config.torch_threads)
+    torch.set_num_threads(config.engine.torch_threads)
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "run_config.json", asdict(config))
     venv = make_task_env(task, planner, config)
-    venv.seed(config.seed)
 
     def new_model():
         return make_ppo(venv, config.ppo, config.seed, GRID_POLICY_KWARGS, out)

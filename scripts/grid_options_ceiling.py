@@ -14,11 +14,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.baselines import RULES
 from when2ask_manip.mediator.evaluate import evaluate
 from when2ask_manip.mediator.methods import ASK_ON_TERMINATION
 from when2ask_manip.mediator.protocol import TaskMediatorConfig
-from when2ask_manip.mediator.task_env import TaskMediatorEnv
+from when2ask_manip.mediator.task_env import TaskVecEnv
 from when2ask_manip.mediator.tasks.minigrid.task import MiniGridTask
 from when2ask_manip.mediator.tasks.minigrid.translator import expert_plan
 from when2ask_manip.minigrid.names import OPTIONS_VERSIONS, ROOMS
@@ -45,10 +46,14 @@ def main() -> None:
     for room in ROOMS:
         for version in OPTIONS_VERSIONS:
             for method in ("hardcoded", "onchange", "always", "random"):
-                env = TaskMediatorEnv(MiniGridTask(room, options_version=version),
-                                      rule_planner, TaskMediatorConfig(
-                                          ask_on_termination=method in ASK_ON_TERMINATION))
-                report = evaluate(env, RULES[method](0), a.episodes, progress=False)
+                env = TaskVecEnv(MiniGridTask(room, options_version=version), rule_planner,
+                                 TaskMediatorConfig(
+                                     ask_on_termination=method in ASK_ON_TERMINATION),
+                                 engine=EngineConfig(workers=0, torch_threads=1))
+                try:
+                    report = evaluate(env, RULES[method](0), a.episodes, progress=False)
+                finally:
+                    env.close()
                 lost = Counter(e["options"][-1]["option"].split(" ")[0] if e["options"]
                                else "none" for e in report["episodes"] if not e["success"])
                 s = report["summary"]

@@ -66,7 +66,8 @@ def test_the_core_folder_holds_only_the_core():
 # The mediator's task-generic modules: they take the task as an argument and import nothing
 # of Pick&Place (env, skills, translator, options) or MiniGrid.
 TASK_GENERIC = ["protocol.py", "mdp.py", "task_env.py", "task_train.py", "frame_policy.py",
-                "baselines.py", "paired_test.py"]
+                "baselines.py", "paired_test.py", "rollout_engine.py", "lane_slot.py",
+                "engine_lanes.py"]
 TASK_SPECIFIC = ("when2ask_manip.env", "when2ask_manip.task", "when2ask_manip.options",
                  "when2ask_manip.specs", "when2ask_manip.minigrid", "when2ask_manip.skills.",
                  "when2ask_manip.mediator.env", "when2ask_manip.mediator.tasks",

@@ -10,10 +10,11 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils.env_checker import check_env
 
-from when2ask_manip.mediator.baselines import AlwaysMediator, HardCodedMediator
+from when2ask_manip.engine import EngineConfig
+from when2ask_manip.mediator.baselines import AlwaysMediator, HardCodedMediator, RandomMediator
 from when2ask_manip.mediator.evaluate import evaluate
 from when2ask_manip.mediator.protocol import TaskMediatorConfig
-from when2ask_manip.mediator.task_env import MediatorTask, TaskMediatorEnv
+from when2ask_manip.mediator.task_env import MediatorTask, TaskMediatorEnv, TaskVecEnv
 
 LENGTH = 6  # cells from the start to the door
 
@@ -122,3 +123,45 @@ def test_ask_cost_charges_every_ask_and_eq1_the_repeats():
     assert reward == -0.75
     _, reward, *_ = env.step(0)  # no ask, no cost
     assert reward == 0.0
+
+
+def _outcomes(report: dict) -> list[dict]:
+    return [{k: e[k] for k in ("seed", "success", "interactions", "steps", "end", "options")}
+            for e in report["episodes"]]
+
+
+def test_the_new_task_runs_on_the_rollout_engine_as_in_its_own_env():
+    """The same task on the engine (3 envs for 7 episodes: envs start and end episodes out of
+    step): every method's records are the single env's, Random's draws included (episode k's
+    policy seeded seed + k either way)."""
+    config = TaskMediatorConfig(penalty=0.05)
+    single = TaskMediatorEnv(CorridorTask(), planner, config)
+    engine = TaskVecEnv(CorridorTask(), planner, config,
+                        engine=EngineConfig(num_envs=3, workers=0, torch_threads=1))
+    try:
+        for policy in (HardCodedMediator(), AlwaysMediator(), RandomMediator(0.5, seed=0)):
+            ran = evaluate(engine, policy, episodes=7, seed=3, progress=False)
+            assert ran["engine"]["num_envs"] == 3
+            assert _outcomes(ran) == _outcomes(evaluate(single, policy, episodes=7, seed=3,
+                                                        progress=False)), policy.name
+    finally:
+        engine.close()
+
+
+def test_the_engine_trains_on_the_tasks_training_seeds_in_turn():
+    """SB3's VecEnv interface; training episode k (auto-reset) is on training seed
+    (seed + k) mod their number, never a test seed."""
+    task = CorridorTask(train_seeds=range(5))
+    venv = TaskVecEnv(task, planner, TaskMediatorConfig(), seed=3,
+                      engine=EngineConfig(num_envs=2, workers=0, torch_threads=1))
+    try:
+        venv.reset()
+        records = []
+        while len(records) < 6:
+            _, _, dones, infos = venv.step(np.ones(2, np.int64))
+            records += [i["episode_record"] for i, d in zip(infos, dones, strict=True) if d]
+        assert venv.observation_space == TaskMediatorEnv(task, planner).observation_space
+        assert all(r["seed"] == (3 + r["index"]) % 5 for r in records), records
+        assert len({r["index"] for r in records}) == len(records)
+    finally:
+        venv.close()

@@ -10,7 +10,7 @@ from pathlib import Path
 from when2ask_manip.atomic import save_figure_atomic, write_json_atomic, write_text_atomic
 from when2ask_manip.mediator.evaluate import evaluate
 from when2ask_manip.mediator.methods import ASK_ON_TERMINATION, make_policy
-from when2ask_manip.mediator.task_env import TaskMediatorEnv
+from when2ask_manip.mediator.task_env import TaskVecEnv
 from when2ask_manip.mediator.task_train import TrainTaskConfig, train_task_mediator
 from when2ask_manip.mediator.tasks.minigrid.table import METHOD_ORDER, grid_table
 from when2ask_manip.mediator.tasks.minigrid.task import (
@@ -37,7 +37,8 @@ def train_minigrid(config: TrainTaskConfig) -> dict:
     """`train-task-mediator`: one asking-policy training in the MiniGrid room `config.task`
     names (minigrid-<room>[-v2]), with the tuned MiniGrid planner; returns its training.json."""
     task = MiniGridTask.from_name(config.task)
-    return train_task_mediator(config, task, grid_planner(task, threads=config.torch_threads))
+    planner = grid_planner(task, threads=config.engine.torch_threads)
+    return train_task_mediator(config, task, planner)
 
 
 def run_table1(config: Table1Config, log=print) -> str:
@@ -47,7 +48,7 @@ def run_table1(config: Table1Config, log=print) -> str:
     reports = []
     for room in config.rooms:
         task = MiniGridTask(room, options_version=config.options_version)
-        planner = grid_planner(task, threads=config.train.torch_threads)
+        planner = grid_planner(task, threads=config.train.engine.torch_threads)
         for seed in config.seeds:
             run = out / "runs" / f"{room}_seed{seed}"
             train = replace(config.train, task=task.name, seed=seed, out_dir=str(run),
@@ -65,9 +66,13 @@ def run_table1(config: Table1Config, log=print) -> str:
                 # sampled, as Table 1's records were made (the MiniGrid issue moves it to
                 # the argmax with the sampled beside it)
                 policy = make_policy(method, seed, checkpoint, deterministic=False)
-                env = TaskMediatorEnv(task, planner, replace(
-                    train.mediator, ask_on_termination=method in ASK_ON_TERMINATION))
-                report = evaluate(env, policy, config.episodes, seed, progress=False)
+                env = TaskVecEnv(task, planner, replace(
+                    train.mediator, ask_on_termination=method in ASK_ON_TERMINATION),
+                    engine=train.engine)
+                try:
+                    report = evaluate(env, policy, config.episodes, seed, progress=False)
+                finally:
+                    env.close()
                 report["planner"] = planner.describe()
                 report["ask_on_termination"] = env.config.ask_on_termination
                 path.parent.mkdir(parents=True, exist_ok=True)

@@ -8,6 +8,7 @@ import json
 import pytest
 
 from when2ask_manip.cli import main
+from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.evaluate import evaluate
 from when2ask_manip.mediator.methods import make_policy
 from when2ask_manip.mediator.ppo import PPOConfig
@@ -61,7 +62,8 @@ def test_evaluate_task_refuses_a_remote_planner_by_name(capsys):
 
 def test_ppo_trains_a_few_hundred_steps_and_the_policy_loads(tmp_path, planner):
     task = MiniGridTask("colored-door-key")
-    config = TrainTaskConfig(task=task.name, total_steps=512, num_envs=2,
+    config = TrainTaskConfig(task=task.name, total_steps=512,
+                             engine=EngineConfig(num_envs=2, workers=0, torch_threads=1),
                              ppo=PPOConfig(n_steps=128, batch_size=128), checkpoint_every=256,
                              out_dir=str(tmp_path / "run"))
     meta = train_task_mediator(config, task, planner)
