@@ -27,9 +27,9 @@ from when2ask_manip.mediator.translator import (
 from when2ask_manip.options import Option
 from when2ask_manip.planner.vocabulary import FACTS
 from when2ask_manip.skills.base import Skill
+from when2ask_manip.skills.catalog import option_succeeded
 from when2ask_manip.skills.chain import episode_end
 from when2ask_manip.skills.executor import OptionExecutor, Segment
-from when2ask_manip.skills.termination import option_succeeded
 
 if TYPE_CHECKING:  # (mediator.env imports this module)
     from when2ask_manip.mediator.env import MediatorConfig

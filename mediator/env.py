@@ -18,7 +18,7 @@ from when2ask_manip.mediator.translator import TRANSLATOR_PHRASINGS
 from when2ask_manip.options import Option
 from when2ask_manip.planner.vocabulary import FACTS
 from when2ask_manip.skills.base import Skill
-from when2ask_manip.skills.experts import scripted_skill
+from when2ask_manip.skills.catalog import scripted_skill
 from when2ask_manip.skills.names import SKILL_DEFINITIONS
 from when2ask_manip.specs import SPLIT_SIZES
 from when2ask_manip.task import SENSOR_DIM

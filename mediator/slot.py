@@ -11,8 +11,8 @@ from when2ask_manip.mediator.core import OPTIONS, MediatorCore
 from when2ask_manip.mediator.env import MediatorConfig, observation_space
 from when2ask_manip.mediator.lane_slot import LaneSlot, LaneTask, Reset
 from when2ask_manip.options import Option
+from when2ask_manip.skills.catalog import scripted_skill
 from when2ask_manip.skills.executor import ExternalSkill
-from when2ask_manip.skills.experts import scripted_skill
 from when2ask_manip.worker_pool import SlotFactory
 
 __all__ = ["MediatorSlot", "Reset", "pickplace_lanes"]

@@ -12,8 +12,8 @@ from when2ask_manip.options import Option
 from when2ask_manip.skills.checkpoint import load_skill_policy, skill_depth_size
 from when2ask_manip.skills.failure_replay import parse_failure_replay_args
 from when2ask_manip.skills.learned import SkillStepper
+from when2ask_manip.skills.navigate import NAV_TARGET_SENSORS, navigate_succeeded
 from when2ask_manip.skills.skill_env import NAV_STOP_DIM, SkillEnv, SkillEnvConfig
-from when2ask_manip.skills.termination import NAV_TARGET_SENSORS, navigate_succeeded
 
 
 def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int) -> dict:

@@ -14,8 +14,9 @@ from when2ask_manip.sim import GRASP_RADIUS
 from when2ask_manip.skills.checkpoint import load_skill_policy, skill_depth_size
 from when2ask_manip.skills.failure_replay import parse_failure_replay_args
 from when2ask_manip.skills.learned import SkillStepper
+from when2ask_manip.skills.pick import APPLE_REL_EE_SENSORS
 from when2ask_manip.skills.skill_env import PICK_GRIP_DIM, SkillEnv, SkillEnvConfig
-from when2ask_manip.skills.termination import APPLE_REL_EE_SENSORS, HOLDING_SENSOR
+from when2ask_manip.skills.termination import HOLDING_SENSOR
 
 
 def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int) -> dict:

@@ -7,8 +7,8 @@ from pathlib import Path
 from when2ask_manip.options import Option
 from when2ask_manip.paths import assets_dir
 from when2ask_manip.skills.base import Skill
+from when2ask_manip.skills.catalog import scripted_skill
 from when2ask_manip.skills.checkpoint import load_skill_policy
-from when2ask_manip.skills.experts import scripted_skill
 from when2ask_manip.skills.learned import LearnedSkill
 from when2ask_manip.skills.names import ACTORS, NAV_STOP_GATE, PICK_GRIP_GATE, SKILL_DEFINITIONS
 from when2ask_manip.skills.policy import SkillPolicy

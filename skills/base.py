@@ -9,7 +9,7 @@ import numpy as np
 
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
-from when2ask_manip.skills.termination import TIME_LIMITS, is_option_done
+from when2ask_manip.skills.termination import TIME_LIMITS
 from when2ask_manip.task import PrivilegedState
 
 
@@ -30,7 +30,10 @@ class Skill(abc.ABC):
         privileged state."""
 
     def is_done(self, state: PrivilegedState, stop: bool) -> bool:
-        """The option's termination test (one implementation for every kind of skill)."""
+        """The option's termination test (one implementation for every kind of skill: its
+        SkillDefinition's)."""
+        from when2ask_manip.skills.catalog import is_option_done  # (the skills import this)
+
         return is_option_done(self.option, state, stop)
 
     def get_state(self) -> dict:

@@ -10,8 +10,8 @@ import numpy as np
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import TASK_ORDER, Option
 from when2ask_manip.skills.base import Skill
+from when2ask_manip.skills.catalog import scripted_skill
 from when2ask_manip.skills.executor import OnStep, OptionExecutor
-from when2ask_manip.skills.experts import scripted_skill
 
 
 @dataclass

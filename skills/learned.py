@@ -11,6 +11,8 @@ from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
 from when2ask_manip.skills.base import Skill
 from when2ask_manip.skills.names import NAV_STOP_GATE, PICK_GRIP_GATE
+from when2ask_manip.skills.navigate import check_nav_stop_gate, navigate_gate
+from when2ask_manip.skills.pick import check_pick_grip_gate, pick_grip_gate
 from when2ask_manip.skills.policy import SkillPolicy
 from when2ask_manip.skills.rollout import pool_depth
 from when2ask_manip.skills.skill_env import (
@@ -23,13 +25,7 @@ from when2ask_manip.skills.skill_env import (
     skill_of,
     to_env_action,
 )
-from when2ask_manip.skills.termination import (
-    HOLDING_SENSOR,
-    check_nav_stop_gate,
-    check_pick_grip_gate,
-    navigate_gate,
-    pick_grip_gate,
-)
+from when2ask_manip.skills.termination import HOLDING_SENSOR
 
 
 class SkillStepper:

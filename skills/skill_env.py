@@ -1,4 +1,5 @@
-"""Per-skill training environments over PickPlaceEnv: start distributions, dense rewards."""
+"""Per-skill training environments over PickPlaceEnv: one env class, each skill's start
+distribution, dense reward and teacher its SkillDefinition's (skills/catalog.py)."""
 
 from __future__ import annotations
 
@@ -11,20 +12,18 @@ from gymnasium import spaces
 
 from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.env import PickPlaceEnv
-from when2ask_manip.floorplan import GeodesicField
 from when2ask_manip.options import Option
+from when2ask_manip.skills.catalog import SKILL_CLASSES
 from when2ask_manip.skills.executor import OptionExecutor
-from when2ask_manip.skills.experts import MobileExpert, NavigateExpert, PickExpert, PlaceExpert
+from when2ask_manip.skills.expert_actions import wrap_angle
 from when2ask_manip.skills.names import SKILL_DEFINITIONS, SKILLS
+from when2ask_manip.skills.pick import PickExpert
+from when2ask_manip.skills.place import PlaceExpert
 from when2ask_manip.skills.privileged_critic import critic_features
 from when2ask_manip.skills.termination import (
     HABITAT_BASE_ANGLE_NOISE,
     HABITAT_SPAWN_MAX_DISTANCE,
     TIME_LIMITS,
-    ee_at_rest,
-    is_option_done,
-    navigate_succeeded,
-    navigate_success,
 )
 from when2ask_manip.specs import PRE_APPROACH_STANDOFF, SPLIT_SIZES
 from when2ask_manip.task import SENSOR_DIM, PrivilegedState
@@ -89,10 +88,6 @@ def to_env_action(skill: str, action: np.ndarray, holding: bool) -> np.ndarray:
     full[11] = -1.0
     full[list(skill_action_index(skill, len(action)))] = action
     return full
-
-
-def _wrap(a: float) -> float:
-    return float((a + np.pi) % (2 * np.pi) - np.pi)
 
 
 @dataclass(frozen=True)
@@ -170,7 +165,7 @@ class SkillEnv(gym.Env):
         n = len(self.action_index)
         self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
         self.option = SKILL_OPTIONS[c.skill][0]
-        self._fields: dict[tuple[int, Option], GeodesicField] = {}
+        self.definition = SKILL_CLASSES[c.skill]()  # what the skill is (its start, reward...)
         self._expert = None
 
     @staticmethod
@@ -181,35 +176,17 @@ class SkillEnv(gym.Env):
     # ------------------------------------------------------------------------------ episodes
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        c, rng = self.config, self.np_random
+        rng = self.np_random
         obs, info = self.env.reset(seed=int(rng.integers(2**31)), options=options)
-        spec = self.env.episode_spec
-        if c.skill == "navigate":
-            self.option = SKILL_OPTIONS["navigate"][int(rng.integers(2))]
-            to_sink = self.option is Option.NAVIGATE_SINK
-            holding = to_sink != (rng.random() < c.nav_holding_prob)
-            # Drawn only when enabled, so that the default's seeded episodes stay as they were.
-            # The draw happens whatever the targets, so that "sink" keeps the episodes' seeds.
-            if c.nav_handoff_prob > 0 and rng.random() < c.nav_handoff_prob and (
-                    to_sink or c.nav_handoff_targets == "both"):
-                obs = self._hand_over(Option.PICK if to_sink else Option.PLACE)
-                holding = False  # no start_holding: the played option left the apple as it is
-        else:
-            self.option = SKILL_OPTIONS[c.skill][0]
-            if c.definitions == "habitat":
-                obs = self._spawn_near(spec.apple_xy if c.skill == "pick" else spec.sink_xy)
-            else:
-                obs = self._start_near(spec.table_approach() if c.skill == "pick"
-                                       else spec.sink_approach())
-            holding = c.skill == "place"
+        self.option, obs, holding = self.definition.start(self, obs)
         if holding:
             obs = self.env.start_holding()
         state = self.env.privileged_state()
         self._steps = 0
-        self._event = False
-        self._released = 0
-        self._was_holding = state.holding
-        self._potential = self._potential_of(state)
+        self.event = False  # the skill's event bonus paid (Pick: grasped; Place: released in)
+        self.released = 0  # steps since the apple left the grip (Place)
+        self.was_holding = state.holding  # the holding state the last step ended in
+        self._potential = self.definition.potential(self, state)
         self._expert = None
         return self._obs(obs), {"success": False, "option": self.option.value,
                                 "spec_index": info["spec_index"]}
@@ -220,36 +197,18 @@ class SkillEnv(gym.Env):
         if action.shape != self.action_space.shape:
             raise ValueError(f"action has shape {action.shape}; the {self.skill} skill takes "
                              f"{self.action_space.shape}")
-        # _was_holding is the holding state the last step ended in: no second state read.
+        # was_holding is the holding state the last step ended in: no second state read.
         obs, _, terminated, truncated, info = self.env.step(
-            to_env_action(self.skill, action, self._was_holding))
+            to_env_action(self.skill, action, self.was_holding))
         self._steps += 1
         state = self.env.privileged_state()
-        potential = self._potential_of(state)
+        potential = self.definition.potential(self, state)
         reward = potential - self._potential - c.slack_penalty
         self._potential = potential
-        success, failure = False, terminated and state.on_floor or truncated
-        if self.skill == "navigate":
-            if info["stop"]:
-                success = navigate_success(c.definitions, self.option, state, obs["sensors"])
-                failure = not success
-        else:
-            if self.skill == "pick" and state.holding and not self._event:
-                self._event = True
-                reward += c.event_bonus
-            if self.skill == "place" and not state.holding:
-                if state.in_sink and not self._event:
-                    self._event = True
-                    reward += c.event_bonus
-                self._released += 1
-                # Let go outside the basin: once the apple has settled elsewhere it is lost.
-                if not state.in_sink and self._released > 10 and \
-                        np.linalg.norm(state.apple_vel) < 0.05:
-                    failure = True
-            if self._was_holding and not state.holding and self.skill == "pick":
-                failure = True  # dropped it
-            success = is_option_done(self.option, state, False)
-        self._was_holding = state.holding
+        bonus, success, failure = self.definition.judge(
+            self, state, obs, info, terminated and state.on_floor or truncated)
+        reward += bonus
+        self.was_holding = state.holding
         if success:
             reward += c.success_bonus
         elif failure:
@@ -260,7 +219,7 @@ class SkillEnv(gym.Env):
                 "spec_index": info["spec_index"]}
         return self._obs(obs), float(reward), done, timeout and not done, info
 
-    def _start_near(self, goal: np.ndarray) -> dict[str, np.ndarray]:
+    def start_near(self, goal: np.ndarray) -> dict[str, np.ndarray]:
         """Teleports the base to a noisy pose behind `goal` (x, y, yaw): offsets in the approach
         frame, never forward, where the table or counter edge is only a few centimetres ahead
         of the footprint."""
@@ -274,7 +233,7 @@ class SkillEnv(gym.Env):
                          heading + rng.uniform(-c.start_yaw_noise, c.start_yaw_noise)])
         return self.env.teleport_base(pose)
 
-    def _spawn_near(self, target: np.ndarray) -> dict[str, np.ndarray]:
+    def spawn_near(self, target: np.ndarray) -> dict[str, np.ndarray]:
         """habitat-lab's Pick and Place start (get_robot_spawns): a free base pose within
         HABITAT_SPAWN_MAX_DISTANCE of the object (xy `target`), from which the standing point
         can be reached, turned towards the object with normal noise of
@@ -294,17 +253,17 @@ class SkillEnv(gym.Env):
         else:  # no free spawn drawn (not seen on the shipped specs): the lining-up pose
             xy = lining_up[:2]
         heading = np.arctan2(target[1] - xy[1], target[0] - xy[0])
-        yaw = _wrap(heading + rng.normal(0.0, HABITAT_BASE_ANGLE_NOISE))
+        yaw = wrap_angle(heading + rng.normal(0.0, HABITAT_BASE_ANGLE_NOISE))
         return self.env.teleport_base(np.array([xy[0], xy[1], yaw]))
 
-    def _hand_over(self, before: Option) -> dict[str, np.ndarray]:
+    def hand_over(self, before: Option) -> dict[str, np.ndarray]:
         """The state in which the chain starts Navigate: the scripted expert of the option
         `before` it (Pick: at the table; Place: at the counter, holding) played from that
         option's start until its termination test or time limit, then Reset Arm. Its end
         state (the arm's servo lag, the apple in the fingers) differs from a teleported start
         with the arm at rest, and the learner must not mistake it for its own goal."""
         spec = self.env.episode_spec
-        obs = self._start_near(spec.table_approach() if before is Option.PICK
+        obs = self.start_near(spec.table_approach() if before is Option.PICK
                                else spec.sink_approach())
         if before is Option.PLACE:
             obs = self.env.start_holding()
@@ -325,29 +284,9 @@ class SkillEnv(gym.Env):
         """Within the approach pose's box (`fraction` scales both tolerances): where the DAgger
         labels may stop."""
         goal = self.goal_pose()
+        yaw_err = abs(wrap_angle(state.base_pose[2] - goal[2]))
         return bool(np.linalg.norm(state.base_pose[:2] - goal[:2]) < fraction * NAV_POS_TOLERANCE
-                    and abs(_wrap(state.base_pose[2] - goal[2])) < fraction * NAV_YAW_TOLERANCE)
-
-    def _potential_of(self, s: PrivilegedState) -> float:
-        """Negative distance-to-sub-goal (reward = its increase, Habitat's dense term)."""
-        if self.skill == "navigate":
-            spec = self.env.episode_spec
-            key = (spec.index, self.option)
-            if key not in self._fields:
-                self._fields[key] = GeodesicField(spec.floor_plan(), self.goal_pose()[:2])
-            dist = self._fields[key].distance(s.base_pose[:2])
-            yaw = abs(_wrap(s.base_pose[2] - self.goal_pose()[2]))
-            # Heading only matters close to the goal, where the base has to line up.
-            return -2.0 * dist - 0.5 * yaw * max(0.0, 1.0 - dist / 0.5)
-        if self.skill == "pick":
-            if not s.holding:
-                return -2.0 * float(np.linalg.norm(s.apple_pos - s.ee_pos))
-            return -2.0 * float(np.linalg.norm(s.ee_pos - s.ee_rest_pos))
-        if s.holding:
-            drop = s.sink_center.copy()
-            drop[2] += 0.1
-            return -2.0 * float(np.linalg.norm(s.apple_pos - drop))
-        return -2.0 * float(np.linalg.norm(s.ee_pos - s.ee_rest_pos)) * (not ee_at_rest(s))
+                    and yaw_err < fraction * NAV_YAW_TOLERANCE)
 
     def _obs(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         return {"depth": obs["depth"], "sensors": obs["sensors"],
@@ -355,41 +294,16 @@ class SkillEnv(gym.Env):
 
     # ------------------------------------------------------------------------------ labels
     def expert_action(self) -> np.ndarray:
-        """The scripted expert's action in this skill's dims (a DAgger label). The expert
+        """The skill's teacher's action in this skill's dims (a DAgger label). The teacher
         shadows the episode from its start, whoever is acting."""
         env = self.env
-        habitat = self.config.definitions == "habitat"
-        mobile = habitat and self.skill != "navigate"
         if self._expert is None:
-            share = self.config.stop_label_fraction or 1.0
-            self._expert = {"navigate": lambda: NavigateExpert(self.option, habitat, share),
-                            "pick": lambda: PickExpert(self.config.pick_teacher == "funnel"),
-                            "place": PlaceExpert}[self.skill]() if not mobile \
-                else MobileExpert(self.option, funnel=self.config.pick_teacher == "funnel",
-                                  settle=self.config.mobile_teacher == "settle")
+            self._expert = self.definition.teacher(self)
             self._expert.reset(env)
         elif self._steps % 10 == 0:  # the learner may have left the expert's path
-            if self.skill == "navigate" and not self._expert._final:
-                self._expert._replan(env)
-            elif mobile:
-                self._expert.replan(env)
-        full = self._expert.act(env._last_obs, env)
-        if self.skill == "navigate" and self._extra_stop_label() and \
-                navigate_succeeded(self.option, env._last_obs["sensors"]):
-            full[:3], full[11] = 0.0, 1.0
+            self.definition.replan(self, self._expert)
+        full = self.definition.relabel(self, self._expert.act(env._last_obs, env))
         return full[list(self.action_index)].astype(np.float32)
-
-    def _extra_stop_label(self) -> bool:
-        """Where Navigate's labels stop although the expert would drive on (the sensed test
-        must hold too): well inside the success box, since the learner's control is coarser
-        than the expert's final 3 cm; and, for Navigate(table), anywhere with the apple in hand
-        (stop_label_in_hand)."""
-        c = self.config
-        if c.definitions == "habitat" or not (c.stop_label_fraction > 0 or c.stop_label_in_hand):
-            return False
-        state = self.env.privileged_state()
-        return (c.stop_label_fraction > 0 and self.at_goal(state, c.stop_label_fraction)) or \
-            (c.stop_label_in_hand and self.option is Option.NAVIGATE_TABLE and state.holding)
 
     def critic_state(self) -> np.ndarray:
         """What the asymmetric critic reads in this state (skills/privileged_critic.py); the
@@ -398,7 +312,7 @@ class SkillEnv(gym.Env):
         goal = spec.sink_approach() if self.option in (Option.NAVIGATE_SINK, Option.PLACE) \
             else spec.table_approach()
         return critic_features(self.env.privileged_state(), goal,
-                               self._steps / TIME_LIMITS[self.option], self._event)
+                               self._steps / TIME_LIMITS[self.option], self.event)
 
     def close(self) -> None:
         self.env.close()

@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 from when2ask_manip.options import Option
+from when2ask_manip.skills.catalog import is_option_done
 from when2ask_manip.skills.chain import run_chain, summarize
-from when2ask_manip.skills.experts import GRIP_OPEN, NavigateExpert, PickExpert
-from when2ask_manip.skills.termination import is_option_done
+from when2ask_manip.skills.expert_actions import GRIP_OPEN
+from when2ask_manip.skills.navigate import NavigateExpert
+from when2ask_manip.skills.pick import PickExpert
 from when2ask_manip.task import STAGE_REWARDS
 
 

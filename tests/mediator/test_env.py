@@ -185,7 +185,8 @@ def test_habitat_definitions_run_habitats_experts_and_facts():
     options are habitat's (Navigate stopping on NavToObjSuccess, Pick and Place driving the
     base), and the planner reads the facts that hand over where those start; a Hard-coded
     episode of them reaches the sink."""
-    from when2ask_manip.skills.experts import MobileExpert, NavigateExpert
+    from when2ask_manip.skills.experts import MobileExpert
+    from when2ask_manip.skills.navigate import NavigateExpert
 
     planner = ScriptedPlanner()
     env = MediatorEnv(planner, MediatorConfig(depth_size=32, split="test",

@@ -179,7 +179,7 @@ def test_navigate_stop_gates_stop_still_where_their_rule_holds():
     """A gate's slots stop with the base still; the others get the network's own action,
     the same as with no gate."""
     from when2ask_manip.skills.learned import SkillStepper
-    from when2ask_manip.skills.termination import NAV_MAX_DISTANCE
+    from when2ask_manip.skills.navigate import NAV_MAX_DISTANCE
 
     torch.manual_seed(1)
     nav = build_policy("navigate", hidden_size=32).eval()

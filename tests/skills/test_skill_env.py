@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from when2ask_manip.options import Option
-from when2ask_manip.skills.experts import HOVER_HEIGHT, PickExpert, funnel_target
+from when2ask_manip.skills.pick import HOVER_HEIGHT, PickExpert, funnel_target
 from when2ask_manip.skills.skill_env import NAV_POS_TOLERANCE, SkillEnv, SkillEnvConfig
 
 
@@ -278,7 +278,7 @@ def test_habitat_mobile_teacher_settles_or_drives_back(settle):
 
 
 def test_habitat_navigate_stops_where_nav_to_obj_success_first_holds(habitat_envs):
-    from when2ask_manip.skills.termination import (
+    from when2ask_manip.skills.navigate import (
         HABITAT_STOP_MARGIN,
         nav_to_obj_measures,
         nav_to_obj_succeeded,
@@ -303,10 +303,7 @@ def test_habitat_navigate_stops_where_nav_to_obj_success_first_holds(habitat_env
 
 
 def test_habitat_stop_labels_inside_a_share_of_the_limits():
-    from when2ask_manip.skills.termination import (
-        HABITAT_NAV_SUCCESS_DISTANCE,
-        nav_to_obj_measures,
-    )
+    from when2ask_manip.skills.navigate import HABITAT_NAV_SUCCESS_DISTANCE, nav_to_obj_measures
 
     env = SkillEnv(SkillEnvConfig(skill="navigate", depth_size=32, definitions="habitat",
                                   stop_label_fraction=0.6))

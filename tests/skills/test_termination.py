@@ -7,15 +7,15 @@ import pytest
 
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
-from when2ask_manip.skills.termination import (
+from when2ask_manip.skills.navigate import (
     NAV_GATE_MARGIN,
     NAV_HALT_SPEED,
     NAV_MAX_BEARING,
     NAV_MAX_DISTANCE,
     navigate_gate,
     navigate_succeeded,
-    pick_grip_gate,
 )
+from when2ask_manip.skills.pick import pick_grip_gate
 from when2ask_manip.task import sensor_vector
 
 
@@ -190,7 +190,7 @@ def habitat_state():
     (0.5, 0.0, False, False),  # must_call_stop
 ])
 def test_habitat_nav_to_obj_success(habitat_state, back, turn, stop, ok):
-    from when2ask_manip.skills.termination import nav_to_obj_measures, nav_to_obj_succeeded
+    from when2ask_manip.skills.navigate import nav_to_obj_measures, nav_to_obj_succeeded
 
     make, standing = habitat_state
     spec_apple = make(standing).spec.apple_xy
@@ -206,7 +206,7 @@ def test_habitat_nav_to_obj_success(habitat_state, back, turn, stop, ok):
 def test_habitat_success_is_the_targets_own(habitat_state):
     """At the table, facing the apple: Navigate(table) succeeds, Navigate(sink) does not (the
     counter's standing point is metres away); Pick is no Navigate option."""
-    from when2ask_manip.skills.termination import nav_to_obj_succeeded, navigate_success
+    from when2ask_manip.skills.navigate import nav_to_obj_succeeded, navigate_success
 
     make, standing = habitat_state
     state = make(standing)
