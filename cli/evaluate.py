@@ -136,8 +136,9 @@ def ask_on_termination_for(args: argparse.Namespace) -> bool:
 def _evaluate_oracle(args: argparse.Namespace) -> int:
     """evaluate --method oracle: the privileged-lookahead headroom row (mediator/oracle.py)."""
     from when2ask_manip.atomic import JsonLines, episodes_log_path
+    from when2ask_manip.engine import episode_schedule
     from when2ask_manip.mediator.env import MediatorConfig
-    from when2ask_manip.mediator.evaluate import episode_schedule, summarize_episodes
+    from when2ask_manip.mediator.evaluate import summarize_episodes
     from when2ask_manip.mediator.oracle import CHECK_EVERY, evaluate_oracle
     from when2ask_manip.mediator.vec_env import VecMediatorEnv
     from when2ask_manip.planner import Planner

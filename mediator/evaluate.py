@@ -11,24 +11,17 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from when2ask_manip.engine import Reset, episode_schedule
 from when2ask_manip.mediator.baselines import AskingPolicy
 from when2ask_manip.mediator.env import MediatorEnv
-from when2ask_manip.mediator.rollout_engine import Reset, RolloutEngine
+from when2ask_manip.mediator.rollout_engine import RolloutEngine
 from when2ask_manip.mediator.task_env import TaskMediatorEnv
 from when2ask_manip.mediator.vec_env import VecMediatorEnv
 from when2ask_manip.options import TASK_ORDER, Option
 from when2ask_manip.planner.vocabulary import correct_option
 from when2ask_manip.skills.chain import wilson_interval
-from when2ask_manip.specs import SPLIT_SIZES
 
 MEASURES = ("stage1", "stage2", "stage3")  # Pick&Place's; a task's (MiniGrid) is "success"
-
-
-def episode_schedule(episodes: int, seed: int, split: str) -> list[Reset]:
-    """Pick&Place's episode k: reset seed seed + k on spec (seed + k) mod the split's size."""
-    _check_episodes(episodes)
-    n_specs = SPLIT_SIZES[split]
-    return [(seed + k, {"spec_index": (seed + k) % n_specs}) for k in range(episodes)]
 
 
 def test_schedule(env: Any, episodes: int, seed: int) -> list[Reset]:

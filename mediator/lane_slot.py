@@ -10,7 +10,9 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-Reset = tuple[int, dict | None]  # (reset seed, reset options) of one episode
+from when2ask_manip.engine import Reset
+
+__all__ = ["LaneSlot", "LaneTask", "Reset", "ask_planner", "same_option"]
 
 
 def ask_planner(planner: Callable, facts: list[str], option: Any) -> Any:

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from when2ask_manip.engine import Reset, episode_schedule
 from when2ask_manip.options import Option
 from when2ask_manip.skills.chain import wilson_interval
 from when2ask_manip.skills.checkpoint import check_render_size, load_skill_policy, skill_depth_size
@@ -25,8 +26,8 @@ class SkillSlot:
     def __init__(self, config: SkillEnvConfig) -> None:
         self.env = SkillEnv(config)
 
-    def reset(self, seed: int) -> tuple:
-        return self.env.reset(seed=seed)
+    def reset(self, seed: int, options: dict | None = None) -> tuple:
+        return self.env.reset(seed=seed, options=options)
 
     def step(self, action: np.ndarray | None) -> tuple:
         if action is None:
@@ -45,7 +46,8 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
                    pick_grip_gate: str = PICK_GRIP_GATE,
                    definitions: str = "benchmark") -> dict:
     """Success rate (95 % Wilson interval) over `episodes` seeded episodes (episode k: reset
-    seed seed + k, the same whatever num_envs is).
+    seed seed + k on spec (seed + k) mod the split's size, engine.episode_schedule, the same
+    whatever num_envs is).
 
     actor: a checkpoint path (deterministic actions), "scripted" (the expert) or "random"
     (uniform actions in [-1, 1], seeded per episode: the floor any learned skill must beat).
@@ -86,7 +88,7 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
     t0 = time.perf_counter()
     try:
         records = _run(pool, n, stepper, actor, len(SkillEnv.action_index_of(config)),
-                       episodes, seed, progress)
+                       episode_schedule(episodes, seed, split), progress)
     except WorkerError as err:
         raise WorkerError(err.slot, f"{skill} evaluation, env {err.slot}: {err}") from err
     finally:
@@ -107,9 +109,10 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
 
 
 def _run(pool: WorkerPool, n: int, stepper: SkillStepper | ComposedStepper | None, actor,
-         a_dim: int, episodes: int, seed: int, progress) -> list[dict]:
-    """Episodes seed .. seed + episodes - 1 over n slots; records in episode order."""
-    queue = list(range(episodes))
+         a_dim: int, schedule: list[Reset], progress) -> list[dict]:
+    """The schedule's episodes over n slots (a random actor's draws seeded by each episode's
+    reset seed); records in episode order."""
+    queue = list(range(len(schedule)))
     current: dict[int, dict] = {}  # slot -> the running episode's bookkeeping
     obs: dict[int, dict] = {}
 
@@ -119,8 +122,8 @@ def _run(pool: WorkerPool, n: int, stepper: SkillStepper | ComposedStepper | Non
             if queue:
                 k = queue.pop(0)
                 current[s] = {"k": k, "ret": 0.0, "steps": 0,
-                              "rng": np.random.default_rng(seed + k)}
-                todo[s] = (seed + k,)
+                              "rng": np.random.default_rng(schedule[k][0])}
+                todo[s] = schedule[k]
             else:
                 current.pop(s, None)
         for s, (o, info) in pool.call("reset", todo).items():
@@ -149,7 +152,7 @@ def _run(pool: WorkerPool, n: int, stepper: SkillStepper | ComposedStepper | Non
             ep["ret"] += reward
             ep["steps"] += 1
             if term or trunc:
-                records[ep["k"]] = {"seed": seed + ep["k"], "spec_index": info["spec_index"],
+                records[ep["k"]] = {"seed": schedule[ep["k"]][0], "spec_index": info["spec_index"],
                                     "option": info["option"], "success": bool(info["success"]),
                                     "timeout": bool(trunc), "steps": ep["steps"],
                                     "return": round(ep["ret"], 3)}
@@ -158,5 +161,5 @@ def _run(pool: WorkerPool, n: int, stepper: SkillStepper | ComposedStepper | Non
                     progress(records[ep["k"]])
         if done:
             start(done)
-    return [records[k] for k in range(episodes)]
+    return [records[k] for k in range(len(schedule))]
 

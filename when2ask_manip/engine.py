@@ -1,4 +1,5 @@
-"""The rollout engine's settings, one home for every command that runs it."""
+"""The rollout engine's settings and its episode schedule, one home for every command that runs
+episodes."""
 
 from __future__ import annotations
 
@@ -6,7 +7,21 @@ import os
 from dataclasses import dataclass
 
 from when2ask_manip.config_args import check_fields, setting
+from when2ask_manip.specs import SPLIT_SIZES
 from when2ask_manip.worker_pool import BACKENDS
+
+Reset = tuple[int, dict | None]  # (reset seed, reset options) of one episode
+
+
+def episode_schedule(episodes: int, seed: int, split: str) -> list[Reset]:
+    """Every seeded evaluation's episodes (the asking policies', the chain's, a skill's):
+    episode k is reset seed seed + k on spec (seed + k) mod the split's size."""
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes <= 0:
+        raise ValueError(f"episodes={episodes!r} is not allowed; it must be a positive int")
+    if split not in SPLIT_SIZES:
+        raise ValueError(f"split={split!r} is not allowed; use one of {sorted(SPLIT_SIZES)}")
+    n_specs = SPLIT_SIZES[split]
+    return [(seed + k, {"spec_index": (seed + k) % n_specs}) for k in range(episodes)]
 
 
 def available_cores() -> int:

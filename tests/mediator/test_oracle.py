@@ -9,10 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from when2ask_manip.engine import episode_schedule
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.mediator.baselines import HardCodedMediator, OnChangeMediator
 from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
-from when2ask_manip.mediator.evaluate import episode_schedule, rule_planner, run_episode
+from when2ask_manip.mediator.evaluate import rule_planner, run_episode
 from when2ask_manip.mediator.oracle import OracleSearch, stage_reached
 from when2ask_manip.mediator.protocol import ASK, NOT_ASK, starts_option
 from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv

@@ -9,9 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from when2ask_manip.engine import episode_schedule
 from when2ask_manip.mediator.baselines import HardCodedMediator, RandomMediator
 from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
-from when2ask_manip.mediator.evaluate import episode_schedule, evaluate, rule_planner
+from when2ask_manip.mediator.evaluate import evaluate, rule_planner
 from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
 from when2ask_manip.skills.actor import make_actor
 from when2ask_manip.worker_pool import WorkerError

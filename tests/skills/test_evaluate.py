@@ -30,6 +30,13 @@ def test_records_are_the_same_whatever_num_envs():
     three = evaluate_skill("pick", "random", 3, seed=9, depth_size=32, num_envs=3, workers=2)
     assert one["episodes"] == three["episodes"] and three["engine"]["num_envs"] == 3
     assert [e["seed"] for e in one["episodes"]] == [9, 10, 11]
+    # the one episode schedule (engine.episode_schedule): episode k on test spec (seed + k) mod 100
+    assert [e["spec_index"] for e in one["episodes"]] == [9, 10, 11]
+
+
+def test_episodes_run_on_the_schedules_specs_past_the_splits_end():
+    report = evaluate_skill("place", "random", 2, seed=99, depth_size=32, num_envs=2, workers=0)
+    assert [(e["seed"], e["spec_index"]) for e in report["episodes"]] == [(99, 99), (100, 0)]
 
 
 @pytest.mark.parametrize("field,value", [("num_envs", 0), ("workers", -1), ("seed", -1),
@@ -69,7 +76,7 @@ def test_the_stop_gate_ends_navigate_table_with_the_apple_in_hand_at_once():
 
     env = SkillEnv(SkillEnvConfig(skill="navigate", split="test", depth_size=64))
     try:
-        obs, info = env.reset(seed=22)
+        obs, info = env.reset(seed=22, options={"spec_index": 22})  # episode 0 of seed 22
     finally:
         env.close()
     assert info["option"] == "Navigate(table)" and obs["sensors"][10] > 0.5
