@@ -68,3 +68,51 @@ class SkillDefinition(abc.ABC):
     def relabel(self, env: SkillEnv, label: np.ndarray) -> np.ndarray:
         """The teacher's (12,) label, changed where the skill's labels say otherwise."""
         return label
+
+
+class ArmSkill(SkillDefinition):
+    """Pick and Place: the arm's work from a standing point in front of its object. Under
+    habitat-lab's definitions the skill drives the base there too (experts.MobileExpert) and
+    its training episodes start up to 2 m from the object; under the benchmark's, near the
+    standing point, the base still."""
+
+    option: Option  # the one option it runs
+    holding_at_start: bool  # whether its training episodes start with the apple in the grip
+
+    @abc.abstractmethod
+    def object_xy(self, spec) -> np.ndarray:
+        """Where its object is (xy, m): habitat's spawn is drawn around it."""
+
+    @abc.abstractmethod
+    def standing_pose(self, spec) -> np.ndarray:
+        """The base pose (x, y, yaw) its arm works from."""
+
+    @abc.abstractmethod
+    def arm_expert(self, pick_teacher: str = "phased") -> Skill:
+        """The arm's scripted expert (its DAgger teacher with `pick_teacher`)."""
+
+    def scripted(self, option: Option, definitions: str) -> Skill:
+        if definitions == "habitat":
+            from when2ask_manip.skills.experts import MobileExpert  # (it composes the skills')
+
+            return MobileExpert(option)
+        return self.arm_expert()
+
+    def start(self, env: SkillEnv, obs: dict) -> tuple[Option, dict, bool]:
+        spec = env.env.episode_spec
+        if env.config.definitions == "habitat":
+            return self.option, env.spawn_near(self.object_xy(spec)), self.holding_at_start
+        return self.option, env.start_near(self.standing_pose(spec)), self.holding_at_start
+
+    def teacher(self, env: SkillEnv) -> Skill:
+        c = env.config
+        if c.definitions == "habitat":
+            from when2ask_manip.skills.experts import MobileExpert
+
+            return MobileExpert(self.option, funnel=c.pick_teacher == "funnel",
+                                settle=c.mobile_teacher == "settle")
+        return self.arm_expert(c.pick_teacher)
+
+    def replan(self, env: SkillEnv, teacher: Skill) -> None:
+        if env.config.definitions == "habitat":
+            teacher.replan(env.env)

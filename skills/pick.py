@@ -11,7 +11,7 @@ from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
 from when2ask_manip.sim import GRASP_RADIUS
 from when2ask_manip.skills.base import Skill
-from when2ask_manip.skills.definition import SkillDefinition
+from when2ask_manip.skills.definition import ArmSkill
 from when2ask_manip.skills.expert_actions import (
     GRIP_CLOSE,
     GRIP_OPEN,
@@ -122,14 +122,16 @@ class PickExpert(Skill):
         return env_action(arm=arm_toward_rest(env, s), grip=GRIP_CLOSE)
 
 
-class Pick(SkillDefinition):
+class Pick(ArmSkill):
     """Pick the apple off the table: done when it is held and the arm is back at rest. Training
     episodes start near the table's standing point (habitat's definitions: up to 2 m from the
     apple, the base driven too); the dense reward is the grip's distance to the apple, then
     the arm's to rest; the first grasp earns the event bonus, a drop fails."""
 
     name = "pick"
+    option = Option.PICK
     options = (Option.PICK,)
+    holding_at_start = False
 
     def is_done(self, option: Option, state: PrivilegedState, stop: bool) -> bool:
         return state.holding and ee_at_rest(state)
@@ -138,18 +140,14 @@ class Pick(SkillDefinition):
                   stop: bool, definitions: str) -> bool:
         return self.is_done(option, state, stop)
 
-    def scripted(self, option: Option, definitions: str) -> Skill:
-        if definitions == "habitat":
-            from when2ask_manip.skills.experts import MobileExpert  # (it composes this skill's)
+    def object_xy(self, spec) -> np.ndarray:
+        return spec.apple_xy
 
-            return MobileExpert(option)
-        return PickExpert()
+    def standing_pose(self, spec) -> np.ndarray:
+        return spec.table_approach()
 
-    def start(self, env: SkillEnv, obs: dict) -> tuple[Option, dict, bool]:
-        spec = env.env.episode_spec
-        if env.config.definitions == "habitat":
-            return Option.PICK, env.spawn_near(spec.apple_xy), False
-        return Option.PICK, env.start_near(spec.table_approach()), False
+    def arm_expert(self, pick_teacher: str = "phased") -> Skill:
+        return PickExpert(pick_teacher == "funnel")
 
     def potential(self, env: SkillEnv, s: PrivilegedState) -> float:
         if not s.holding:
@@ -165,16 +163,3 @@ class Pick(SkillDefinition):
         if env.was_holding and not state.holding:
             failure = True  # dropped it
         return bonus, self.is_done(Option.PICK, state, False), failure
-
-    def teacher(self, env: SkillEnv) -> Skill:
-        c = env.config
-        if c.definitions == "habitat":
-            from when2ask_manip.skills.experts import MobileExpert
-
-            return MobileExpert(Option.PICK, funnel=c.pick_teacher == "funnel",
-                                settle=c.mobile_teacher == "settle")
-        return PickExpert(c.pick_teacher == "funnel")
-
-    def replan(self, env: SkillEnv, teacher: Skill) -> None:
-        if env.config.definitions == "habitat":
-            teacher.replan(env.env)

@@ -9,7 +9,7 @@ import numpy as np
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
 from when2ask_manip.skills.base import Skill
-from when2ask_manip.skills.definition import SkillDefinition
+from when2ask_manip.skills.definition import ArmSkill
 from when2ask_manip.skills.expert_actions import (
     GRIP_CLOSE,
     GRIP_OPEN,
@@ -57,7 +57,7 @@ class PlaceExpert(Skill):
         return env_action(arm=arm_toward_rest(env, s), grip=GRIP_OPEN)
 
 
-class Place(SkillDefinition):
+class Place(ArmSkill):
     """Put the held apple into the sink: done when it is released, at rest in the basin, and
     the arm is back at rest (its success: the apple placed, Stage3, which ends the episode
     before the arm is back). Training episodes start near the sink's standing point holding
@@ -66,7 +66,9 @@ class Place(SkillDefinition):
     release into the basin earns the event bonus, an apple let go elsewhere fails."""
 
     name = "place"
+    option = Option.PLACE
     options = (Option.PLACE,)
+    holding_at_start = True
 
     def is_done(self, option: Option, state: PrivilegedState, stop: bool) -> bool:
         return state.placed and ee_at_rest(state)
@@ -75,18 +77,14 @@ class Place(SkillDefinition):
                   stop: bool, definitions: str) -> bool:
         return state.placed
 
-    def scripted(self, option: Option, definitions: str) -> Skill:
-        if definitions == "habitat":
-            from when2ask_manip.skills.experts import MobileExpert  # (it composes this skill's)
+    def object_xy(self, spec) -> np.ndarray:
+        return spec.sink_xy
 
-            return MobileExpert(option)
+    def standing_pose(self, spec) -> np.ndarray:
+        return spec.sink_approach()
+
+    def arm_expert(self, pick_teacher: str = "phased") -> Skill:
         return PlaceExpert()
-
-    def start(self, env: SkillEnv, obs: dict) -> tuple[Option, dict, bool]:
-        spec = env.env.episode_spec
-        if env.config.definitions == "habitat":
-            return Option.PLACE, env.spawn_near(spec.sink_xy), True
-        return Option.PLACE, env.start_near(spec.sink_approach()), True
 
     def potential(self, env: SkillEnv, s: PrivilegedState) -> float:
         if s.holding:
@@ -108,16 +106,3 @@ class Place(SkillDefinition):
                     np.linalg.norm(state.apple_vel) < 0.05:
                 failure = True
         return bonus, self.is_done(Option.PLACE, state, False), failure
-
-    def teacher(self, env: SkillEnv) -> Skill:
-        c = env.config
-        if c.definitions == "habitat":
-            from when2ask_manip.skills.experts import MobileExpert
-
-            return MobileExpert(Option.PLACE, funnel=c.pick_teacher == "funnel",
-                                settle=c.mobile_teacher == "settle")
-        return PlaceExpert()
-
-    def replan(self, env: SkillEnv, teacher: Skill) -> None:
-        if env.config.definitions == "habitat":
-            teacher.replan(env.env)
