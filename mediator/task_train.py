@@ -13,6 +13,11 @@ from when2ask_manip.mediator.ppo import PPOConfig, entropy_schedule, make_ppo
 from when2ask_manip.mediator.protocol import TaskMediatorConfig
 from when2ask_manip.mediator.task_env import MediatorTask, TaskVecEnv
 from when2ask_manip.mediator.train import ppo_loop
+from when2ask_manip.mediator.validation import (
+    HeldOutValidation,
+    held_in,
+    task_validation_schedule,
+)
 
 TASK_MEASURES = ("success", "interactions")
 
@@ -35,6 +40,10 @@ class TrainTaskConfig:
     out_dir: str = "runs/minigrid"  # checkpoints, TensorBoard logs, curves
     checkpoint_every: int = setting(8192, low=1)  # steps between atomic checkpoints
     resume: bool = False  # continue from out_dir/last.zip
+    val_every: int = setting(0, low=0)  # steps between held-out evaluations of the argmax
+    # policy (0: none); with them, training draws from all but the task's last 100 training
+    # seeds, and those are the validation episodes' (mediator/validation.py)
+    val_episodes: int = setting(100, low=1)  # episodes per held-out evaluation
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -59,7 +68,13 @@ def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) ->
     out = Path(config.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "run_config.json", asdict(config))
-    venv = make_task_env(task, planner, config)
+    train_task = held_in(task) if config.val_every else task
+    venv = make_task_env(train_task, planner, config)
+    validate = None
+    if config.val_every:  # an engine of its own on the held-out training seeds
+        validate = HeldOutValidation(
+            lambda: TaskVecEnv(task, planner, config.mediator, engine=config.engine),
+            task_validation_schedule(task, config.val_episodes), ("success",))
 
     def new_model():
         return make_ppo(venv, config.ppo, config.seed, GRID_POLICY_KWARGS, out)
@@ -72,7 +87,7 @@ def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) ->
 
     _, meta = ppo_loop(venv, new_model, out, config.total_steps, config.checkpoint_every,
                        config.resume, TASK_MEASURES, export, f"train {config.task}",
-                       config.mediator.ask_on_termination,
+                       config.mediator.ask_on_termination, validate, config.val_every,
                        keep_unless_changed=config.mediator.keep_unless_changed,
                        ent_coef_at=entropy_schedule(config.ppo, config.total_steps),
                        decide_every=config.mediator.decide_every)

@@ -16,7 +16,11 @@ from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.env import MediatorConfig
 from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE, LEARNED, RUN_FILES
 from when2ask_manip.mediator.ppo import PPOConfig, entropy_schedule, make_ppo
-from when2ask_manip.mediator.validation import TRAIN_SPEC_POOL, HeldOutValidation
+from when2ask_manip.mediator.validation import (
+    TRAIN_SPEC_POOL,
+    HeldOutValidation,
+    validation_schedule,
+)
 from when2ask_manip.paths import git_sha
 from when2ask_manip.skills.names import (
     ACTORS,
@@ -105,9 +109,9 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
     validate = None
     if config.val_every:  # an engine of its own, sharing the training env's planner
         planner = getattr(venv.planner, "__self__", None)  # the bound Planner.plan's owner
-        validate = HeldOutValidation(
-            lambda mediator: make_training_env(config, planner, mediator), config.mediator,
-            config.val_episodes)
+        every_spec = replace(config.mediator, spec_pool=0)  # so the held-out ones can be named
+        validate = HeldOutValidation(lambda: make_training_env(config, planner, every_spec),
+                                     validation_schedule(config.val_episodes))
 
     def new_model():
         model = make_ppo(venv, config.ppo, config.seed, POLICY_KWARGS, out)
@@ -200,8 +204,9 @@ def ppo_loop(venv, new_model, out: Path, total_steps: int, checkpoint_every: int
                    **validate(model)}
             validation.append(row)
             _write_json(val_path, validation)
-            for k in ("stage3", "interactions"):
-                self.logger.record(f"validation/{k}", row[k])
+            for k in (*measures,):
+                if k in row:
+                    self.logger.record(f"validation/{k}", row[k])
 
         def _on_rollout_start(self) -> None:
             if validate is not None and self.num_timesteps >= self.next_val:
@@ -323,7 +328,8 @@ def plot_curves(curves: list[dict], path: Path, window: int = 50, title: str = "
     """Stage1/2/3 success and interactions per episode against training episodes (the
     paper's Fig. 4), each a running mean over the last `window` episodes. The stage lines
     differ in style as well as colour: where two stages coincide both stay visible. With
-    `validation` rows, the held-out argmax policy's Stage3 and interactions as markers."""
+    `validation` rows, the held-out argmax policy's last rate (Stage3, a task's success) and
+    interactions as markers."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -341,8 +347,10 @@ def plot_curves(curves: list[dict], path: Path, window: int = 50, title: str = "
     ax2.plot(sm["episodes"], sm["interactions"], color="tab:red")
     if validation:
         x = [v["train_episodes"] for v in validation]
-        ax1.plot(x, [v["stage3"] for v in validation], "o-", color="black", markersize=4,
-                 linewidth=1, label=f"Stage3, held-out argmax ({validation[0]['episodes']})")
+        goal = rates[-1]  # Stage3, or a task's success
+        ax1.plot(x, [v[goal] for v in validation], "o-", color="black", markersize=4,
+                 linewidth=1, label=f"{goal.capitalize()}, held-out argmax "
+                                    f"({validation[0]['episodes']})")
         ax1.legend()
         ax2.plot(x, [v["interactions"] for v in validation], "o-", color="black",
                  markersize=4, linewidth=1, label="held-out argmax")

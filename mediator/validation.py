@@ -1,18 +1,20 @@
-"""Held-out validation during training: the argmax asking policy on training specs that
-training never draws (model selection stays off the test specs)."""
+"""Held-out validation during training: the argmax asking policy on training specs (a task's:
+training seeds) that training never draws (model selection stays off the test specs)."""
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable
-from dataclasses import replace
 
 from when2ask_manip.mediator.checkpoint import SB3AskingPolicy
-from when2ask_manip.mediator.evaluate import Reset, summarize_episodes
+from when2ask_manip.mediator.evaluate import MEASURES, Reset, summarize_episodes
+from when2ask_manip.mediator.task_env import MediatorTask
 from when2ask_manip.specs import SPLIT_SIZES
 
 VAL_SPECS = 100  # the last training specs (900-999) are held out when validation is on
 TRAIN_SPEC_POOL = SPLIT_SIZES["train"] - VAL_SPECS  # what training draws from then
 VAL_SEED = 50_000  # validation episode k: reset seed VAL_SEED + k (no test or training seed)
+VAL_TASK_SEEDS = 100  # a task's last training seeds, held out when validation is on
 
 
 def validation_schedule(episodes: int) -> list[Reset]:
@@ -22,28 +24,44 @@ def validation_schedule(episodes: int) -> list[Reset]:
             for k in range(episodes)]
 
 
-class HeldOutValidation:
-    """Calls model -> {stage1..3, interactions, episodes}: the policy's most likely action
-    (as the authors evaluate their mediator) on `episodes` validation episodes, in an engine
-    of its own built at the first call (`make_env(mediator_config)`: the training MDP with
-    every training spec allowed, so that the held-out ones can be named)."""
+def task_validation_schedule(task: MediatorTask, episodes: int) -> list[Reset]:
+    """A task's validation episode k: its held-out training seed k mod VAL_TASK_SEEDS (the
+    last VAL_TASK_SEEDS of task.train_seeds)."""
+    held_out = task.train_seeds[-VAL_TASK_SEEDS:]
+    return [(int(held_out[k % len(held_out)]), None) for k in range(episodes)]
 
-    def __init__(self, make_env: Callable, mediator, episodes: int) -> None:
-        self.make_env, self.episodes = make_env, episodes
-        self.mediator = replace(mediator, spec_pool=0)
+
+def held_in(task: MediatorTask) -> MediatorTask:
+    """The task with its held-out validation seeds taken from the training seeds."""
+    out = copy.copy(task)
+    out.train_seeds = task.train_seeds[:-VAL_TASK_SEEDS]
+    return out
+
+
+class HeldOutValidation:
+    """Calls model -> {each measure, interactions, episodes}: the policy's most likely action
+    (as the authors evaluate their mediator) on the `schedule`'s held-out episodes, in an
+    engine of its own built at the first call (`make_env()`: the training MDP on an engine
+    whose specs or seeds include the held-out ones). `measures`: Pick&Place's stages, or a
+    task's "success"."""
+
+    def __init__(self, make_env: Callable, schedule: list[Reset],
+                 measures: tuple[str, ...] = MEASURES) -> None:
+        self.make_env, self.schedule, self.measures = make_env, schedule, measures
         self.env = None
 
     def __call__(self, model) -> dict:
         if self.env is None:
-            self.env = self.make_env(self.mediator)
+            self.env = self.make_env()
         space = model.policy.observation_space
         meta = {"observation_shapes": {k: list(s.shape) for k, s in space.spaces.items()},
                 "n_actions": int(model.action_space.n), "config": {}}
         policy = SB3AskingPolicy(model.policy, meta, deterministic=True)
-        records = self.env.run_episodes(policy, validation_schedule(self.episodes))
-        s = summarize_episodes(records)
+        records = self.env.run_episodes(policy, self.schedule)
+        s = summarize_episodes(records, self.measures)
         return {"episodes": len(records),
-                **{f"stage{i}": s[f"stage{i}_success"]["mean"] for i in (1, 2, 3)},
+                **{k: s[k if k == "success" else f"{k}_success"]["mean"]
+                   for k in self.measures},
                 "interactions": s["interactions"]["mean"]}
 
     def close(self) -> None:

@@ -165,3 +165,13 @@ def test_the_engine_trains_on_the_tasks_training_seeds_in_turn():
         assert len({r["index"] for r in records}) == len(records)
     finally:
         venv.close()
+
+
+def test_validation_holds_out_the_tasks_last_training_seeds():
+    from when2ask_manip.mediator.validation import held_in, task_validation_schedule
+
+    task = CorridorTask()
+    assert held_in(task).train_seeds == range(900) and task.train_seeds == range(1000)
+    schedule = task_validation_schedule(task, 102)
+    assert [s for s, _ in schedule[:2]] == [900, 901] and schedule[100][0] == 900
+    assert not set(s for s, _ in schedule) & set(task.test_seeds)

@@ -65,9 +65,15 @@ def test_ppo_trains_a_few_hundred_steps_and_the_policy_loads(tmp_path, planner):
     config = TrainTaskConfig(task=task.name, total_steps=512,
                              engine=EngineConfig(num_envs=2, workers=0, torch_threads=1),
                              ppo=PPOConfig(n_steps=128, batch_size=128), checkpoint_every=256,
-                             out_dir=str(tmp_path / "run"))
+                             out_dir=str(tmp_path / "run"), val_every=256, val_episodes=2)
     meta = train_task_mediator(config, task, planner)
     assert meta["steps"] >= 512
+    # the held-out argmax policy on training seeds training does not draw: before the first
+    # update, every 256 steps and at the end
+    validation = json.loads((tmp_path / "run" / "validation.json").read_text())
+    assert [v["step"] for v in validation] == [0, 256, 512]
+    assert all(v["episodes"] == 2 and {"success", "interactions"} <= set(v) for v in validation)
+    assert meta["validation"] == validation
     curves = json.loads((tmp_path / "run" / "curves.json").read_text())
     assert curves and {"success", "interactions"} <= set(curves[-1])
     policy = make_policy("when2ask", 0, tmp_path / "run" / "asking_policy.pt")
