@@ -10,16 +10,17 @@ import numpy as np
 from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.options import Option
 from when2ask_manip.skills.checkpoint import load_skill_policy, skill_depth_size
-from when2ask_manip.skills.failure_replay import parse_failure_replay_args
+from when2ask_manip.skills.failure_replay import parse_failure_replay_args, replay_options
 from when2ask_manip.skills.learned import SkillStepper
 from when2ask_manip.skills.navigate import NAV_TARGET_SENSORS, navigate_succeeded
 from when2ask_manip.skills.skill_env import NAV_STOP_DIM, SkillEnv, SkillEnvConfig
 
 
-def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int) -> dict:
+def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int,
+                  options: dict | None = None) -> dict:
     """One episode with deterministic actions; per step, whether the sensed test would pass
     if the policy stopped there ("at goal") and its stop output."""
-    obs, info = env.reset(seed=seed)
+    obs, info = env.reset(seed=seed, options=options)  # (failure_replay.replay_options)
     option = Option(info["option"])
     stepper.reset([0])
     holding = env.env.privileged_state().holding
@@ -53,7 +54,7 @@ def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int) -> dict:
 
 def main() -> None:
     args, report = parse_failure_replay_args("navigate", __doc__)
-    failed = [e["seed"] for e in report["episodes"] if not e["success"]]
+    failed = [e for e in report["episodes"] if not e["success"]]
     policy, payload = load_skill_policy(args.checkpoint)
     env = SkillEnv(SkillEnvConfig(skill="navigate", split="test",
                                   depth_size=skill_depth_size(payload),
@@ -65,14 +66,14 @@ def main() -> None:
     # alone tells), over every episode of the report.
     slices: dict[str, list[int]] = {}
     for e in report["episodes"]:
-        env.reset(seed=e["seed"])
+        env.reset(seed=e["seed"], options=replay_options(report, e))
         key = f"{e['option']}, apple in hand: {env.env.privileged_state().holding}"
         hits = slices.setdefault(key, [0, 0])
         hits[0] += bool(e["success"])
         hits[1] += 1
     records = []
-    for seed in failed:
-        records.append(trace_episode(env, stepper, seed))
+    for e in failed:
+        records.append(trace_episode(env, stepper, e["seed"], replay_options(report, e)))
         print(json.dumps(records[-1]), flush=True)
     env.close()
     counts: dict[str, dict[str, int]] = {}

@@ -12,16 +12,18 @@ from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.options import Option
 from when2ask_manip.sim import GRASP_RADIUS
 from when2ask_manip.skills.checkpoint import load_skill_policy, skill_depth_size
-from when2ask_manip.skills.failure_replay import parse_failure_replay_args
+from when2ask_manip.skills.failure_replay import parse_failure_replay_args, replay_options
 from when2ask_manip.skills.learned import SkillStepper
 from when2ask_manip.skills.pick import APPLE_REL_EE_SENSORS
 from when2ask_manip.skills.skill_env import PICK_GRIP_DIM, SkillEnv, SkillEnvConfig
 from when2ask_manip.skills.termination import HOLDING_SENSOR
 
 
-def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int) -> dict:
-    """One episode with deterministic actions, replayed as the report ran it."""
-    obs, info = env.reset(seed=seed)
+def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int,
+                  options: dict | None = None) -> dict:
+    """One episode with deterministic actions, replayed as the report ran it (`options`:
+    failure_replay.replay_options)."""
+    obs, info = env.reset(seed=seed, options=options)
     stepper.reset([0])
     start = env.env.privileged_state()
     stand = start.spec.table_approach()[:2]  # where the mobile (habitat) Pick's drive ends
@@ -68,8 +70,8 @@ def main() -> None:
     stepper = SkillStepper(policy, "pick", 1,
                            pick_grip_gate=report.get("pick_grip_gate", "none"))
     records = []
-    for seed in [e["seed"] for e in report["episodes"] if not e["success"]]:
-        records.append(trace_episode(env, stepper, seed))
+    for e in [e for e in report["episodes"] if not e["success"]]:
+        records.append(trace_episode(env, stepper, e["seed"], replay_options(report, e)))
         print(json.dumps(records[-1]), flush=True)
     env.close()
     counts: dict[str, int] = {}

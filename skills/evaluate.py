@@ -101,6 +101,9 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
             "nav_stop_gate": stepper.nav_stop_gate if stepper is not None else "none",
             "pick_grip_gate": stepper.pick_grip_gate if stepper is not None else "none",
             "split": split, "seed": seed, "n": episodes, "depth_size": render,
+            # episode k on spec (seed + k) mod n (engine.episode_schedule); reports without the
+            # field drew each spec from the env's generator (replays: failure_replay)
+            "schedule": "episode_schedule",
             "engine": {"num_envs": n, "workers": pool.n_workers,
                        "torch_threads": torch.get_num_threads()},
             "success_rate": hits / episodes, "ci95": list(wilson_interval(hits, episodes)),

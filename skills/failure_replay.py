@@ -31,3 +31,12 @@ def parse_failure_replay_args(skill: str, description: str | None
         parser.error(f"--report {args.report}: a {skill} test report is needed, got "
                      f"{report['skill']!r} on {report['split']!r}")
     return args, report
+
+
+def replay_options(report: dict, episode: dict) -> dict | None:
+    """The reset options that replay `episode` of an eval-skill report: its spec, where the
+    report ran the one episode schedule; none for a report from before it (its specs were
+    drawn by the env's generator, which a reset with the seed alone draws again)."""
+    if report.get("schedule") == "episode_schedule":
+        return {"spec_index": int(episode["spec_index"])}
+    return None

@@ -14,9 +14,9 @@ from when2ask_manip.skills.actor import shipped_skill_checkpoint
 from when2ask_manip.skills.evaluate import evaluate_skill
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "pick_failures.py"
-# Test episode seed 158: the shipped Pick's network brings the grip site onto the apple and
-# keeps its grip output under -0.7 there, so the fingers push the apple off the table.
-PUSHED_OFF = 158
+# Test episode seed 84 (spec 84): the shipped Pick's network brings the grip site onto the apple
+# and keeps its grip output open there, so the fingers push the apple off the table.
+PUSHED_OFF = 84
 
 
 @pytest.fixture(scope="module")
@@ -59,3 +59,13 @@ def test_a_report_of_another_skill_is_refused_by_name(reports, tmp_path):
     proc = _run(tmp_path, {**reports["none"], "skill": "place"})
     assert proc.returncode == 2
     assert "a pick test report is needed, got 'place'" in proc.stderr
+
+
+def test_a_replay_resets_on_the_reports_spec_only_where_the_report_ran_the_schedule(reports):
+    from when2ask_manip.skills.failure_replay import replay_options
+
+    episode = reports["none"]["episodes"][0]
+    assert reports["none"]["schedule"] == "episode_schedule"
+    assert replay_options(reports["none"], episode) == {"spec_index": PUSHED_OFF}
+    old = {k: v for k, v in reports["none"].items() if k != "schedule"}  # before the schedule
+    assert replay_options(old, episode) is None  # its spec was the env's draw: seed alone
