@@ -1,4 +1,5 @@
-"""The worker-side object of one engine lane over any task's core (the engine's slot)."""
+"""The worker-side object of one engine lane over any task's core, and what the engine needs of a
+task (LaneTask)."""
 
 from __future__ import annotations
 
@@ -28,8 +29,8 @@ def same_option(value: Any) -> Any:
 @dataclass(frozen=True)
 class LaneTask:
     """A task as the rollout engine runs it: its options and observations, the worker-side
-    object of one lane, and how its planner is asked (built by the task's MDP module:
-    mediator.env for Pick&Place, mediator.task_env for any MediatorTask)."""
+    object of one lane, and how its planner is asked (slot.pickplace_lanes for Pick&Place,
+    task_env.task_lanes for any MediatorTask)."""
 
     options: tuple  # every option, in the order of mode "options"' actions
     observation_space: spaces.Dict
