@@ -26,6 +26,7 @@ from when2ask_manip.mediator.protocol import (
     status_vector,
 )
 from when2ask_manip.mediator.rollout_engine import RolloutEngine
+from when2ask_manip.worker_pool import SlotFactory
 
 # A planner maps (facts, current option, the options it may answer) to a result with .option
 # (and .to_dict() for the record): planner.choice_planner.ChoicePlanner, or a rule.
@@ -98,6 +99,9 @@ class TaskCore:
     """One env's side of the mediator MDP over a MediatorTask (mdp.MediatorCoreProtocol): the
     task env, the running option's skill and time limit, the frame stack, eq. 1 and the info."""
 
+    # an ended option named again goes on (protocol.starts_option; the engine reads it too)
+    restart_ended = False
+
     def __init__(self, task: MediatorTask, config: TaskMediatorConfig) -> None:
         self.task, self.config = task, config
         self.env = task.make_env()
@@ -136,13 +140,13 @@ class TaskCore:
             self._reward -= ask_penalty(self.config, planned, self.option)  # eq. 1
             # (an ended option named again goes on here: restarting MiniGrid's options at
             # their end cut Hard-coded from 45 to 36 % in ColoredDoorKey, docs/headroom.md)
-            if starts_option(planned, self.option, self._done_test, restart_ended=False):
+            if starts_option(planned, self.option, self._done_test,
+                             restart_ended=self.restart_ended):
                 self._switch(planned)
         return None
 
-    def act(self, action: None = None) -> tuple:
-        """The second half: one env step of the running option's skill (the task's own:
-        `action`, an outside actor's, is never given)."""
+    def act(self) -> tuple:
+        """The second half: one env step of the running option's skill."""
         obs, env_reward, terminated, truncated, info = self.env.step(self.skill.act(self.env))
         reward = self._reward + float(env_reward)
         self.steps += 1
@@ -257,11 +261,9 @@ def task_lanes(task: MediatorTask, config: TaskMediatorConfig) -> LaneTask:
     """A MediatorTask as the rollout engine runs it: TaskSlot lanes, the planner choosing
     among the facts' candidates, an ended option named again going on (TaskCore.decide),
     training episodes on the task's training seeds."""
-    from when2ask_manip.worker_pool import SlotFactory
-
     return LaneTask(tuple(task.options), task_observation_space(task, config),
                     SlotFactory(TaskSlot, (task, config)), partial(plan_among_candidates, task),
-                    restart_ended=False, train_seeds=task.train_seeds)
+                    restart_ended=TaskCore.restart_ended, train_seeds=task.train_seeds)
 
 
 class TaskVecEnv(RolloutEngine):

@@ -47,8 +47,9 @@ class VecMediatorEnv(RolloutEngine):
             check_depth_sizes(c.render, self.skill_payloads)
             batched = BatchedActor(policies, e.num_envs, nav_stop_gate=nav_stop_gate,
                                    pick_grip_gate=pick_grip_gate)
-        self.learned: frozenset[Option] = frozenset(batched.options()) if batched else frozenset()
-        super().__init__(planner, c, pickplace_lanes(c, self.learned), e, seed, episodes,
+        # the options the batched skills act for (the engine derives self.learned from them)
+        learned = frozenset(batched.options()) if batched else frozenset()
+        super().__init__(planner, c, pickplace_lanes(c, learned), e, seed, episodes,
                          plan_many, batched)
 
 

@@ -1,6 +1,6 @@
 """The composed scripted experts (Reset Arm; habitat-lab's mobile Pick and Place, which drive
-to their standing point first) and every skill's expert by name. Each skill's own expert lives
-with its skill: skills/navigate.py, pick.py, place.py."""
+to their standing point first). Each skill's own expert lives with its skill
+(skills/navigate.py, pick.py, place.py); skills/catalog.py gives an option's."""
 
 from __future__ import annotations
 
@@ -10,7 +10,6 @@ from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
 from when2ask_manip.scene import ARM_REST_QPOS
 from when2ask_manip.skills.base import Skill
-from when2ask_manip.skills.catalog import scripted_skill
 from when2ask_manip.skills.expert_actions import (
     arm_toward_rest,
     env_action,
@@ -20,7 +19,7 @@ from when2ask_manip.skills.expert_actions import (
 from when2ask_manip.skills.navigate import NavigateExpert
 from when2ask_manip.skills.pick import PickExpert
 from when2ask_manip.skills.place import PlaceExpert
-from when2ask_manip.skills.termination import RESET_ARM_STEPS, ee_at_rest
+from when2ask_manip.skills.termination import RESET_ARM_STEPS
 from when2ask_manip.task import PrivilegedState
 
 
@@ -92,5 +91,4 @@ class MobileExpert(Skill):
         return self._arm.act(obs, env)
 
 
-__all__ = ["MobileExpert", "NavigateExpert", "PickExpert", "PlaceExpert", "ResetArmExpert",
-           "ee_at_rest", "scripted_skill"]
+__all__ = ["MobileExpert", "ResetArmExpert"]
