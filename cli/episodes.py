@@ -18,7 +18,8 @@ from when2ask_manip.cli.args import (
 )
 from when2ask_manip.cli.evaluate import evaluate_command
 from when2ask_manip.cli.planner import add_planner_args
-from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE, METHODS
+from when2ask_manip.mediator.methods import METHODS
+from when2ask_manip.mediator.tasks.pickplace.shipped import EXPERIMENT_SKILL_RULE
 from when2ask_manip.minigrid.names import TASK_NAMES
 from when2ask_manip.skills.names import (
     ACTORS,
@@ -29,7 +30,7 @@ from when2ask_manip.skills.names import (
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from when2ask_manip.mediator.demo import DemoConfig, run_demo
+    from when2ask_manip.mediator.tasks.pickplace.demo import DemoConfig, run_demo
 
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
     print(f"skill regime: {regime_label(args.actor, args.skill_rules)} "

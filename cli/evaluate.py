@@ -39,20 +39,22 @@ def evaluate_command(args: argparse.Namespace) -> int:
     return _report_out(args, report, log, f"steps {report['summary']['steps']['mean']:.1f}")
 
 
-def _method_policy(args: argparse.Namespace, **kw):
+def _method_policy(args: argparse.Namespace):
     """The asking policy of --policy (a user's) or --method (the registry's)."""
     from when2ask_manip.mediator.methods import make_policy, user_policy
 
     if args.policy is not None:
         return user_policy(args.policy, args.deterministic)
-    return make_policy(args.method, args.seed, args.checkpoint, args.deterministic, **kw)
+    return make_policy(args.method, args.seed, args.checkpoint, args.deterministic)
 
 
 def _pickplace_run(args: argparse.Namespace) -> tuple:
     """Pick&Place's part of evaluate: (policy, the rollout engine's env, report fields)."""
     from when2ask_manip.mediator.checkpoint import mediator_sizes
-    from when2ask_manip.mediator.env import MediatorConfig
-    from when2ask_manip.mediator.vec_env import VecMediatorEnv
+    from when2ask_manip.mediator.methods import LEARNED
+    from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
+    from when2ask_manip.mediator.tasks.pickplace.shipped import shipped_policy
+    from when2ask_manip.mediator.tasks.pickplace.vec_env import VecMediatorEnv
     from when2ask_manip.planner import Planner
 
     engine = _engine(args)  # a bad --num-envs fails here, before anything loads
@@ -60,7 +62,9 @@ def _pickplace_run(args: argparse.Namespace) -> tuple:
                    translator_phrasing=args.translator_phrasing)
     _check_phrasing(args, planner_config(args))
     nav_gate, pick_gate = skill_rule_gates(args.skill_rules)
-    policy = _method_policy(args, actor=args.actor, skill_rules=args.skill_rules)
+    if args.method in LEARNED and args.checkpoint is None:  # the one shipped for the skills
+        args.checkpoint = shipped_policy(args.method, args.actor, args.skill_rules)
+    policy = _method_policy(args)
     never = args.method == "never"
     planner = None if never else Planner(planner_config(args))
     meta = getattr(policy, "meta", None)
@@ -134,13 +138,14 @@ def ask_on_termination_for(args: argparse.Namespace) -> bool:
 
 
 def _evaluate_oracle(args: argparse.Namespace) -> int:
-    """evaluate --method oracle: the privileged-lookahead headroom row (mediator/oracle.py)."""
+    """evaluate --method oracle: the privileged-lookahead headroom row
+    (mediator/tasks/pickplace/oracle.py)."""
     from when2ask_manip.atomic import JsonLines, episodes_log_path
     from when2ask_manip.engine import episode_schedule
-    from when2ask_manip.mediator.env import MediatorConfig
     from when2ask_manip.mediator.evaluate import summarize_episodes
-    from when2ask_manip.mediator.oracle import CHECK_EVERY, evaluate_oracle
-    from when2ask_manip.mediator.vec_env import VecMediatorEnv
+    from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
+    from when2ask_manip.mediator.tasks.pickplace.oracle import CHECK_EVERY, evaluate_oracle
+    from when2ask_manip.mediator.tasks.pickplace.vec_env import VecMediatorEnv
     from when2ask_manip.planner import Planner
 
     engine = _engine(args)
@@ -189,7 +194,11 @@ def _evaluate_oracle(args: argparse.Namespace) -> int:
 def _minigrid_run(args: argparse.Namespace) -> tuple:
     """A MiniGrid room's part of evaluate (--task minigrid-...): the same methods and JSON
     schema; (policy, the room's mediator MDP, report fields)."""
-    from when2ask_manip.mediator.checkpoint import decision_settings, reads_option_status
+    from when2ask_manip.mediator.checkpoint import (
+        decision_settings,
+        reads_facts,
+        reads_option_status,
+    )
     from when2ask_manip.mediator.protocol import TaskMediatorConfig
     from when2ask_manip.mediator.task_env import TaskVecEnv
     from when2ask_manip.mediator.tasks.minigrid.table import METHOD_ORDER as GRID_METHODS
@@ -220,6 +229,7 @@ def _minigrid_run(args: argparse.Namespace) -> tuple:
     meta = getattr(policy, "meta", None)  # a trained policy reads the status if it was trained so
     env = TaskVecEnv(task, planner, TaskMediatorConfig(
         penalty=args.penalty, option_status=bool(meta) and reads_option_status(meta),
+        fact_input=bool(meta) and reads_facts(meta),
         ask_on_termination=ask_on_termination_for(args),
         **(decision_settings(meta) if meta else {})), engine=engine)
     return policy, env, lambda: {"planner": planner.describe()}

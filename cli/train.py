@@ -14,7 +14,8 @@ from when2ask_manip.config_args import add_config_args, config_from_args
 TRAIN_COMMANDS = {
     "train-skill": ("when2ask_manip.skills.train", "TrainSkillConfig", "train_skill",
                     "train one skill (navigate, pick, place): DAgger warm start, then PPO"),
-    "train-mediator": ("when2ask_manip.mediator.train", "TrainMediatorConfig", "train_mediator",
+    "train-mediator": ("when2ask_manip.mediator.tasks.pickplace.train", "TrainMediatorConfig",
+                       "train_mediator",
                        "train the asking policy (when2ask) or the Never baseline with PPO"),
     "train-task-mediator": ("when2ask_manip.mediator.tasks.minigrid.experiment",
                             "TrainTaskConfig", "train_minigrid",
@@ -35,9 +36,11 @@ def add_train_parser(sub: argparse._SubParsersAction, command: str,
                      with_flags: bool) -> argparse.ArgumentParser:
     module, cls_name, _, help_text = TRAIN_COMMANDS[command]
     p = sub.add_parser(command, help=help_text, description=help_text)
-    if with_flags:  # the fields the run decides itself (its module's DERIVED) are no flags
+    if with_flags:  # the fields the run decides itself (its module's DERIVED) are no flags;
+        # its module's ALIASES: the older spellings of some
         mod = importlib.import_module(module)
-        add_config_args(p, getattr(mod, cls_name), exclude=getattr(mod, "DERIVED", ()))
+        add_config_args(p, getattr(mod, cls_name), exclude=getattr(mod, "DERIVED", ()),
+                        aliases=getattr(mod, "ALIASES", None))
     p.set_defaults(func=_run)
     return p
 

@@ -80,6 +80,11 @@ def reads_option_status(payload: dict) -> bool:
     return "status" in payload["observation_shapes"]
 
 
+def reads_facts(payload: dict) -> bool:
+    """Whether a policy (of any task) was trained with the translator's facts in its input."""
+    return "facts" in payload["observation_shapes"]
+
+
 def mediator_sizes(payload: dict) -> dict[str, int | bool]:
     """The MediatorConfig observation fields a policy was trained with: its frames' side, the
     render the skills read (0: the same), whether it reads the option's status and the
@@ -87,7 +92,7 @@ def mediator_sizes(payload: dict) -> dict[str, int | bool]:
     return {"depth_size": int(payload["observation_shapes"]["depth"][1]),
             "render_size": int(_mediator_config(payload).get("render_size", 0)),
             "option_status": reads_option_status(payload),
-            "fact_input": "facts" in payload["observation_shapes"],
+            "fact_input": reads_facts(payload),
             **decision_settings(payload)}
 
 

@@ -13,8 +13,9 @@ from torch import nn
 class GridAskingFeatures(BaseFeaturesExtractor):
     """obs["frames"] (B, F * C, H, W), F frames oldest first -> the latest frame and the F - 1
     differences between consecutive frames (the paper computes the difference "to ask only
-    when there are noticeable changes"), three 3x3 conv layers; the option one-hot and status
-    through one linear layer; their concatenation through one more to `features_dim`."""
+    when there are noticeable changes"), three 3x3 conv layers; the option one-hot, status and
+    (fact_input) the facts now and at the last ask through one linear layer; their
+    concatenation through one more to `features_dim`."""
 
     def __init__(self, observation_space: gym.spaces.Dict, features_dim: int = 128,
                  channels: int = 4) -> None:
@@ -29,7 +30,8 @@ class GridAskingFeatures(BaseFeaturesExtractor):
             nn.Conv2d(32, 32, 3, padding=1), nn.ReLU(),
             nn.Flatten(),
         )
-        self.vector_keys = [k for k in ("option", "status") if k in observation_space.spaces]
+        self.vector_keys = [k for k in ("option", "status", "facts")
+                            if k in observation_space.spaces]
         n_vector = sum(observation_space[k].shape[0] for k in self.vector_keys)
         self.vector = nn.Sequential(nn.Linear(n_vector, 64), nn.ReLU())
         self.head = nn.Sequential(nn.Linear(32 * height * width + 64, features_dim), nn.ReLU())

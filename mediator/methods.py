@@ -11,7 +11,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from when2ask_manip.mediator.baselines import RULES
-from when2ask_manip.paths import assets_dir
 
 if TYPE_CHECKING:  # the learned policies import torch and SB3: only when one is made
     from when2ask_manip.mediator.baselines import AskingPolicy
@@ -20,33 +19,13 @@ if TYPE_CHECKING:  # the learned policies import torch and SB3: only when one is
 BASELINES = tuple(RULES)  # rules, no training, no checkpoint (mediator/baselines.py: RULES)
 METHODS = (*BASELINES, "never", "when2ask")
 # The headroom rows: best-of (an episode solved by any baseline, from their reports) and
-# oracle (privileged lookahead, mediator/oracle.py); evaluate runs the oracle.
+# oracle (privileged lookahead, mediator/tasks/pickplace/oracle.py); evaluate runs the oracle.
 HEADROOM = ("best-of", "oracle")
 # Methods that ask whenever the running option's termination test passes unless told
 # otherwise (MediatorConfig.ask_on_termination; the authors' code); a user's --policy too.
 # Hard-coded, Always and OnChange ask there by their own rule; Never does not ask.
 ASK_ON_TERMINATION = ("random", "when2ask")
-# The learned skills' regime of the mediator experiment (demo, evaluate, train-mediator): the
-# one with the largest oracle headroom over Hard-coded (best-of beside it), measured before any
-# When2Ask result (docs/headroom.md: habitat's oracle +12.0 points, network's +3.0, gated's
-# +2.0). The skills' own commands default to skills.names.SKILL_RULE.
-EXPERIMENT_SKILL_RULE = "habitat"
 LEARNED = ("when2ask", "never")  # the methods with a trained checkpoint
-# The shipped checkpoint of each learned method, per actor it was trained with (its JSON says
-# how it was trained).
-SHIPPED_FILES = {
-    ("when2ask", "scripted"): "when2ask_asking_policy.pt",
-    ("when2ask", "learned"): "when2ask_asking_policy_learned.pt",
-    ("never", "scripted"): "never_policy.pt",
-    ("never", "learned"): "never_policy_learned.pt",
-}
-# A learned-actor policy trained in one skill regime, where it has its own file (the regime's
-# When2Ask, trained with asks at termination); the other regimes use
-# SHIPPED_FILES[method, "learned"] (for When2Ask: the policy both were trained from).
-REGIME_FILES = {("when2ask", "network"): "when2ask_asking_policy_learned_network.pt",
-                ("when2ask", "gated"): "when2ask_asking_policy_learned_gated.pt",
-                ("when2ask", "habitat"): "when2ask_asking_policy_learned_habitat.pt",
-                ("never", "habitat"): "never_policy_learned_habitat.pt"}
 RUN_FILES = {"when2ask": "asking_policy.pt", "never": "never_policy.pt"}  # in a run's out dir
 
 
@@ -55,35 +34,22 @@ def check_method(method: str) -> None:
         raise ValueError(f"method={method!r} is not allowed; use one of {METHODS}")
 
 
-def shipped_policy(method: str, actor: str = "scripted", skill_rules: str | None = None) -> Path:
-    """Where a learned method's checkpoint for `actor`'s skills ships:
-    assets/checkpoints/<REGIME_FILES[method, skill_rules]> for a learned actor whose regime has
-    its own, else <SHIPPED_FILES[method, actor]>."""
-    from when2ask_manip.skills.names import ACTORS, skill_rule_gates
-
-    if method not in LEARNED:
-        raise ValueError(f"method={method!r} has no checkpoint; the learned ones are {LEARNED}")
-    if actor not in ACTORS:
-        raise ValueError(f"actor={actor!r} is not allowed; use one of {ACTORS}")
-    if skill_rules is not None:
-        skill_rule_gates(skill_rules)  # names the allowed regimes if this one is not
-    name = REGIME_FILES.get((method, skill_rules)) if actor == "learned" else None
-    return assets_dir() / "checkpoints" / (name or SHIPPED_FILES[method, actor])
-
-
 def make_policy(method: str, seed: int = 0, checkpoint: str | Path | None = None,
-                deterministic: bool = True, actor: str = "scripted",
-                skill_rules: str | None = None) -> AskingPolicy:
-    """The asking policy of a built-in method; the learned ones load `checkpoint` (default:
-    the file shipped for `actor`'s skills in `skill_rules`) and take their most likely
-    action, as the authors evaluate their mediator (deterministic=False: a seeded sample)."""
+                deterministic: bool = True) -> AskingPolicy:
+    """The asking policy of a built-in method; the learned ones load `checkpoint` (a task's
+    shipped file: Pick&Place's tasks/pickplace/shipped.py, MiniGrid's shipped_grid_policy) and
+    take their most likely action, as the authors evaluate their mediator
+    (deterministic=False: a seeded sample)."""
     from when2ask_manip.mediator.checkpoint import NeverMediator, WhenToAskMediator
 
     check_method(method)
     if method in RULES:
         return RULES[method](seed)
-    path = Path(checkpoint) if checkpoint is not None \
-        else shipped_policy(method, actor, skill_rules)
+    if checkpoint is None:
+        raise ValueError(f"method={method!r} needs a checkpoint (a trained policy's .pt); a "
+                         "task's shipped one: tasks/pickplace/shipped.py: shipped_policy, "
+                         "tasks/minigrid/task.py: shipped_grid_policy")
+    path = Path(checkpoint)
     if not path.is_file():
         raise ValueError(f"checkpoint {str(path)!r} does not exist; train one with "
                          f"when2ask-manip train-mediator --method {method}")

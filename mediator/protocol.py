@@ -49,6 +49,8 @@ class TaskMediatorConfig:
     # step of the running option, where the facts differ from those at the last ask (a change
     # not yet acted on); elsewhere the option is kept: it decides *when* to act on a change,
     # at most once every N steps (the oracle's candidates are 10 apart); 0: off
+    fact_input: bool = False  # add obs["facts"]: the translator's facts now and at the last
+    # ask, each a multi-hot over the task's fact vocabulary, so the policy sees what changed
     mark_forced: bool = False  # add obs["forced"]: 1 where the next step's ask does not
     # depend on the policy (forced_decision); the training policy pins its logits there, so
     # PPO learns from the free decisions alone (mediator/policy.py: DecisionMaskedPolicy)
@@ -154,3 +156,10 @@ class FactsWatch:
         watch = cls()
         watch.last, watch.changed, watch.asked = state
         return watch
+
+
+def fact_multi_hot(vocabulary: Sequence[str], facts: Iterable[str]) -> np.ndarray:
+    """(len(vocabulary),) float32: 1 for each vocabulary fact among `facts` (fact_input's
+    halves; a fact outside the vocabulary is not represented)."""
+    present = set(facts)
+    return np.array([f in present for f in vocabulary], np.float32)

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from when2ask_manip.atomic import save_figure_atomic
-from when2ask_manip.mediator.train import smoothed_curves
+from when2ask_manip.mediator.trainer import smoothed_curves
 
 
 def plot_seed_curves(runs: dict[str, Path], path: Path, window: int = 50,

@@ -20,6 +20,8 @@ from when2ask_manip.mediator.protocol import (
     FactsWatch,
     TaskMediatorConfig,
     ask_penalty,
+    fact_multi_hot,
+    forced_decision,
     forced_vector,
     option_one_hot,
     starts_option,
@@ -27,6 +29,11 @@ from when2ask_manip.mediator.protocol import (
 )
 from when2ask_manip.mediator.rollout_engine import RolloutEngine
 from when2ask_manip.worker_pool import SlotFactory
+
+# An episode's asks by whether the policy could have kept instead (forced: no option runs, or
+# asks at termination after the option's test passed) and whether the answer repeated the
+# running option (repeat) or named another (new): the record's "asks".
+ASK_KINDS = ("forced_new", "forced_repeat", "free_new", "free_repeat")
 
 # A planner maps (facts, current option, the options it may answer) to a result with .option
 # (and .to_dict() for the record): planner.choice_planner.ChoicePlanner, or a rule.
@@ -57,6 +64,9 @@ class MediatorTask(abc.ABC):
     frame_shape: tuple[int, ...]  # (C, H, W) of one frame the asking policy sees
     test_seeds: tuple[int, ...]  # reset seeds of the held-out test episodes
     train_seeds: range  # reset seeds training episodes are drawn from
+    # every fact its translator may write, in a fixed order: what fact_input's multi-hot is
+    # over (empty: the task has none, and fact_input is refused)
+    fact_vocabulary: tuple[str, ...] = ()
 
     @abc.abstractmethod
     def make_env(self) -> gym.Env:
@@ -90,6 +100,11 @@ def task_observation_space(task: MediatorTask, config: TaskMediatorConfig) -> sp
             "option": spaces.Box(0.0, 1.0, (len(task.options) + 1,), np.float32)}
     if c.option_status:
         keys["status"] = spaces.Box(0.0, 1.0, (2,), np.float32)
+    if c.fact_input:  # (the facts now, the facts at the last ask), multi-hot
+        if not task.fact_vocabulary:
+            raise ValueError(f"fact_input=True is not allowed for task {task.name!r}: it has "
+                             "no fact vocabulary (MediatorTask.fact_vocabulary)")
+        keys["facts"] = spaces.Box(0.0, 1.0, (2 * len(task.fact_vocabulary),), np.float32)
     if c.mark_forced:  # 1 where the next decision is forced (forced_decision)
         keys["forced"] = spaces.Box(0.0, 1.0, (1,), np.float32)
     return spaces.Dict(keys)
@@ -121,6 +136,8 @@ class TaskCore:
         self._done_test = False
         self._watch = FactsWatch()  # whether the last step's facts were new
         self.trace: list[dict] = []
+        self._asked_facts = np.zeros(len(self.task.fact_vocabulary), np.float32)  # none yet
+        self.ask_kinds = dict.fromkeys(ASK_KINDS, 0)  # this episode's asks by ASK_KINDS
         first = self.task.frame(self.env, obs)
         self._frames = deque([first] * self.config.frames, maxlen=self.config.frames)
         self._see_facts()
@@ -133,9 +150,14 @@ class TaskCore:
     def decide(self, asked: bool, planned: str | None, plan: dict | None = None) -> None:
         """The first half of a step: an ask's count, eq. 1 and the answer's option."""
         self._asked, self._plan, self._reward = asked, None, 0.0
-        if asked:
+        if asked:  # (the decision info is still the step's: nothing has changed yet)
+            forced = forced_decision(self.config, self.decision_info())
+            again = planned == self.option
+            self.ask_kinds[f"{'forced' if forced else 'free'}_{'repeat' if again else 'new'}"] += 1
             self.interactions += 1
             self._watch.ask()
+            if self.config.fact_input:  # the facts this ask read (self._facts: this state's)
+                self._asked_facts = fact_multi_hot(self.task.fact_vocabulary, self._facts)
             self._plan = plan if plan is not None else {"option": planned}
             self._reward -= ask_penalty(self.config, planned, self.option)  # eq. 1
             # (an ended option named again goes on here: restarting MiniGrid's options at
@@ -167,7 +189,8 @@ class TaskCore:
         end = "success" if success else ("terminated" if terminated else
                                          f"timeout {info.get('option_timeout', 'episode')}")
         return {"seed": self.seed, "success": success, "interactions": self.interactions,
-                "steps": self.steps, "end": end, "options": [dict(t) for t in self.trace]}
+                "steps": self.steps, "end": end, "options": [dict(t) for t in self.trace],
+                "asks": dict(self.ask_kinds)}
 
     def close(self) -> None:
         self.env.close()
@@ -187,6 +210,9 @@ class TaskCore:
         if self.config.option_status:  # (2,)
             limit = self.skill.time_limit if self.skill else 1
             obs["status"] = status_vector(self._done_test, self.option_steps, limit)
+        if self.config.fact_input:  # (2 * len(task.fact_vocabulary),): now, at the last ask
+            obs["facts"] = np.concatenate(
+                [fact_multi_hot(self.task.fact_vocabulary, self._facts), self._asked_facts])
         if self.config.mark_forced:  # (1,)
             obs["forced"] = forced_vector(self.config, self.decision_info())
         return obs

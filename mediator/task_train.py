@@ -1,5 +1,5 @@
-"""PPO training of the asking policy on a task given as an argument (MiniGrid): the rollout
-engine, checkpoints, resume, learning curves."""
+"""PPO training of the asking policy on a task given as an argument (MiniGrid): its config, the
+rollout engine over the task and the policy's export; the loop is trainer.py's."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.ppo import PPOConfig, entropy_schedule, make_ppo
 from when2ask_manip.mediator.protocol import TaskMediatorConfig
 from when2ask_manip.mediator.task_env import MediatorTask, TaskVecEnv
-from when2ask_manip.mediator.train import ppo_loop
+from when2ask_manip.mediator.trainer import ppo_loop
 from when2ask_manip.mediator.validation import (
     HeldOutValidation,
     held_in,

@@ -1,5 +1,6 @@
-"""Held-out validation during training: the argmax asking policy on training specs (a task's:
-training seeds) that training never draws (model selection stays off the test specs)."""
+"""Held-out validation during training: the argmax asking policy on a task's training episodes
+that training never draws (model selection stays off the test episodes; Pick&Place's held-out
+specs: tasks/pickplace/validation.py)."""
 
 from __future__ import annotations
 
@@ -9,19 +10,8 @@ from collections.abc import Callable
 from when2ask_manip.mediator.checkpoint import SB3AskingPolicy
 from when2ask_manip.mediator.evaluate import MEASURES, Reset, summarize_episodes
 from when2ask_manip.mediator.task_env import MediatorTask
-from when2ask_manip.specs import SPLIT_SIZES
 
-VAL_SPECS = 100  # the last training specs (900-999) are held out when validation is on
-TRAIN_SPEC_POOL = SPLIT_SIZES["train"] - VAL_SPECS  # what training draws from then
-VAL_SEED = 50_000  # validation episode k: reset seed VAL_SEED + k (no test or training seed)
 VAL_TASK_SEEDS = 100  # a task's last training seeds, held out when validation is on
-
-
-def validation_schedule(episodes: int) -> list[Reset]:
-    """Episode k: reset seed VAL_SEED + k on held-out training spec TRAIN_SPEC_POOL + k mod
-    VAL_SPECS, the same episodes at every validation and in every run."""
-    return [(VAL_SEED + k, {"spec_index": TRAIN_SPEC_POOL + k % VAL_SPECS})
-            for k in range(episodes)]
 
 
 def task_validation_schedule(task: MediatorTask, episodes: int) -> list[Reset]:

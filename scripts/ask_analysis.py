@@ -8,8 +8,8 @@ import argparse
 from pathlib import Path
 
 from when2ask_manip.atomic import write_text_atomic
-from when2ask_manip.mediator.asks import plot_ask_rates
 from when2ask_manip.mediator.results_table import ends_table, load_report
+from when2ask_manip.mediator.tasks.pickplace.asks import plot_ask_rates
 
 
 def main() -> None:

@@ -15,8 +15,8 @@ import numpy as np
 
 from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.cli.args import nonneg_int, positive_int
-from when2ask_manip.mediator.env import MediatorConfig
-from when2ask_manip.mediator.evaluate import rule_planner
+from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
+from when2ask_manip.mediator.tasks.pickplace.rules import rule_planner
 
 
 class _EnvOnly:
@@ -44,7 +44,7 @@ def _make_mediator_env(depth_size: int, rank: int):
     def thunk():
         import torch
 
-        from when2ask_manip.mediator.env import MediatorEnv
+        from when2ask_manip.mediator.tasks.pickplace.env import MediatorEnv
         from when2ask_manip.skills.actor import make_actor
 
         torch.set_num_threads(1)
@@ -97,7 +97,7 @@ def bench_rollout(sizes: tuple[int, ...] = (2, 8, 16, 32), workers: int = 2,
     (stage_shares())."""
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
+    from when2ask_manip.mediator.tasks.pickplace.vec_env import EngineConfig, VecMediatorEnv
     from when2ask_manip.worker_pool import SlotFactory, WorkerPool
 
     rng = np.random.default_rng(seed)
@@ -154,7 +154,7 @@ def bench_backends(workers: int = 2, seconds: float = 30.0, depth_size: int = 64
     """The engine's two backends in one run, alternating, at the same worker count: env-only
     steps/s (PickPlaceEnv with random actions in the workers: what the backend itself adds)
     and learned-actor engine steps/s at `num_envs`; "ray_vs_local" is each ratio."""
-    from when2ask_manip.mediator.vec_env import EngineConfig, VecMediatorEnv
+    from when2ask_manip.mediator.tasks.pickplace.vec_env import EngineConfig, VecMediatorEnv
     from when2ask_manip.worker_pool import SlotFactory, make_pool
 
     rng = np.random.default_rng(seed)

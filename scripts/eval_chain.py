@@ -14,9 +14,9 @@ from when2ask_manip.cli.args import (
     positive_int,
     skill_gates,
 )
-from when2ask_manip.mediator.env import MediatorConfig
-from when2ask_manip.mediator.evaluate import evaluate_chain, fixed_order_plan
-from when2ask_manip.mediator.vec_env import VecMediatorEnv
+from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
+from when2ask_manip.mediator.tasks.pickplace.rules import evaluate_chain, fixed_order_plan
+from when2ask_manip.mediator.tasks.pickplace.vec_env import VecMediatorEnv
 from when2ask_manip.skills.actor import ACTORS
 from when2ask_manip.skills.names import regime_label, skill_rule_definitions
 from when2ask_manip.specs import SPLIT_SIZES, write_json_atomic

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from when2ask_manip.config_args import add_config_args, config_from_args
 from when2ask_manip.env import PickPlaceEnv
-from when2ask_manip.mediator.translator import translate
+from when2ask_manip.mediator.tasks.pickplace.translator import translate
 from when2ask_manip.paths import assets_dir
 from when2ask_manip.planner.finetune import FinetuneConfig, train_lora
 from when2ask_manip.planner.planner import ADAPTER_DIR

@@ -17,10 +17,10 @@ from when2ask_manip.cli.args import (
     engine_config,
     skill_gates,
 )
-from when2ask_manip.mediator.env import MediatorConfig
-from when2ask_manip.mediator.evaluate import evaluate_chain, fixed_order_plan
-from when2ask_manip.mediator.handoff import handoff_matrix, matrix_markdown
-from when2ask_manip.mediator.vec_env import VecMediatorEnv
+from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
+from when2ask_manip.mediator.tasks.pickplace.handoff import handoff_matrix, matrix_markdown
+from when2ask_manip.mediator.tasks.pickplace.rules import evaluate_chain, fixed_order_plan
+from when2ask_manip.mediator.tasks.pickplace.vec_env import VecMediatorEnv
 from when2ask_manip.skills.actor import ACTORS, shipped_skill_checkpoint
 from when2ask_manip.skills.evaluate import evaluate_skill
 from when2ask_manip.skills.names import SKILL_RULE, regime_label, skill_rule_definitions

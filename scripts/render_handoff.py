@@ -19,11 +19,14 @@ from when2ask_manip.cli.args import (
 )
 from when2ask_manip.mediator.baselines import HardCodedMediator
 from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
-from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
 from when2ask_manip.mediator.evaluate import evaluate
-from when2ask_manip.mediator.handoff_video import pick_handoff_failure, write_handoff_video
-from when2ask_manip.mediator.methods import shipped_policy
-from when2ask_manip.mediator.vec_env import VecMediatorEnv
+from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig, MediatorEnv
+from when2ask_manip.mediator.tasks.pickplace.handoff_video import (
+    pick_handoff_failure,
+    write_handoff_video,
+)
+from when2ask_manip.mediator.tasks.pickplace.shipped import shipped_policy
+from when2ask_manip.mediator.tasks.pickplace.vec_env import VecMediatorEnv
 from when2ask_manip.planner import Planner, PlannerConfig
 from when2ask_manip.skills.actor import ACTORS, make_actor
 from when2ask_manip.skills.names import skill_rule_definitions

@@ -11,8 +11,9 @@ from pathlib import Path
 
 from when2ask_manip.atomic import write_atomic, write_json_atomic
 from when2ask_manip.config_args import config_flags, nest_config
-from when2ask_manip.mediator.methods import RUN_FILES, shipped_policy
-from when2ask_manip.mediator.train import DERIVED, TrainMediatorConfig
+from when2ask_manip.mediator.methods import RUN_FILES
+from when2ask_manip.mediator.tasks.pickplace.shipped import shipped_policy
+from when2ask_manip.mediator.tasks.pickplace.train import DERIVED, TrainMediatorConfig
 
 
 def train_command(config: dict) -> str:

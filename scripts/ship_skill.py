@@ -19,8 +19,11 @@ from when2ask_manip.skills.names import SKILL_RULE, skill_rule_gates
 def _train_command(config: dict) -> str:
     from when2ask_manip.skills.train import DERIVED, TrainSkillConfig
 
-    # subprocess and resume say how the run was executed, not what it trained
-    flags = config_flags(TrainSkillConfig, config, skip=("subprocess", "resume", *DERIVED))
+    # the engine's workers and threads and resume say how the run was executed, not what it
+    # trained (its number of envs does: the data depends on it)
+    how = tuple(f"engine.{f}" for f in ("workers", "torch_threads", "worker_threads", "groups",
+                                         "worker_backend", "ray_address"))
+    flags = config_flags(TrainSkillConfig, config, skip=("resume", *how, *DERIVED))
     return "python scripts/train_skill.py " + " ".join(flags)
 
 

@@ -26,8 +26,8 @@ import numpy as np
 from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.engine import EngineConfig, episode_schedule
 from when2ask_manip.mediator.baselines import OnChangeMediator
-from when2ask_manip.mediator.env import MediatorConfig
-from when2ask_manip.mediator.vec_env import VecMediatorEnv
+from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
+from when2ask_manip.mediator.tasks.pickplace.vec_env import VecMediatorEnv
 from when2ask_manip.planner import Planner, PlannerConfig
 from when2ask_manip.skills.names import skill_rule_definitions, skill_rule_gates
 from when2ask_manip.task import SENSOR_DIM, SENSOR_NAMES

@@ -12,6 +12,7 @@ from when2ask_manip.options import TASK_ORDER, Option
 from when2ask_manip.skills.base import Skill
 from when2ask_manip.skills.catalog import scripted_skill
 from when2ask_manip.skills.executor import OnStep, OptionExecutor
+from when2ask_manip.stats import wilson_interval
 
 
 @dataclass
@@ -87,14 +88,3 @@ def summarize(results: Sequence[EpisodeResult]) -> dict:
         ends[r.end] = ends.get(r.end, 0) + 1
     out["ends"] = ends
     return out
-
-
-def wilson_interval(hits: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of a success rate."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = hits / n
-    denom = 1 + z**2 / n
-    center = (p + z**2 / (2 * n)) / denom
-    half = z * np.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / denom
-    return (float(max(0.0, center - half)), float(min(1.0, center + half)))

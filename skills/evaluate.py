@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from when2ask_manip.engine import Reset, episode_schedule
+from when2ask_manip.engine import Reset, episode_schedule, run_schedule
 from when2ask_manip.options import Option
-from when2ask_manip.skills.chain import wilson_interval
 from when2ask_manip.skills.checkpoint import check_render_size, load_skill_policy, skill_depth_size
 from when2ask_manip.skills.learned import ComposedStepper, SkillStepper, make_stepper
 from when2ask_manip.skills.names import NAV_STOP_GATE, PICK_GRIP_GATE
 from when2ask_manip.skills.skill_env import SkillEnv, SkillEnvConfig, skill_action_index
+from when2ask_manip.stats import wilson_interval
 from when2ask_manip.worker_pool import SlotFactory, WorkerError, WorkerPool
 
 
@@ -87,8 +87,8 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
     pool = WorkerPool(SlotFactory(SkillSlot, (config,)), n, workers)
     t0 = time.perf_counter()
     try:
-        records = _run(pool, n, stepper, actor, len(SkillEnv.action_index_of(config)),
-                       episode_schedule(episodes, seed, split), progress)
+        lanes = _SkillLanes(pool, stepper, actor, len(SkillEnv.action_index_of(config)))
+        records = run_schedule(lanes, n, episode_schedule(episodes, seed, split), progress)
     except WorkerError as err:
         raise WorkerError(err.slot, f"{skill} evaluation, env {err.slot}: {err}") from err
     finally:
@@ -111,58 +111,48 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
             "ms_per_step": 1000 * wall / max(1, steps_total), "episodes": records}
 
 
-def _run(pool: WorkerPool, n: int, stepper: SkillStepper | ComposedStepper | None, actor,
-         a_dim: int, schedule: list[Reset], progress) -> list[dict]:
-    """The schedule's episodes over n slots (a random actor's draws seeded by each episode's
-    reset seed); records in episode order."""
-    queue = list(range(len(schedule)))
-    current: dict[int, dict] = {}  # slot -> the running episode's bookkeeping
-    obs: dict[int, dict] = {}
+class _SkillLanes:
+    """The pool's skill envs as engine.run_schedule's lanes: the batched learned skill, the
+    scripted expert (acting in the worker) or the random actor (its draws seeded by each
+    episode's reset seed) acts; a record per finished episode."""
 
-    def start(slots: list[int]) -> None:
-        todo = {}
-        for s in slots:
-            if queue:
-                k = queue.pop(0)
-                current[s] = {"k": k, "ret": 0.0, "steps": 0,
-                              "rng": np.random.default_rng(schedule[k][0])}
-                todo[s] = schedule[k]
-            else:
-                current.pop(s, None)
-        for s, (o, info) in pool.call("reset", todo).items():
-            obs[s] = o
-            current[s]["option"] = Option(info["option"])
-        if stepper is not None and todo:
-            stepper.reset(list(todo))
+    def __init__(self, pool: WorkerPool, stepper: SkillStepper | ComposedStepper | None,
+                 actor, a_dim: int) -> None:
+        self.pool, self.stepper, self.actor, self.a_dim = pool, stepper, actor, a_dim
+        self.obs: dict[int, dict] = {}
+        self.episode: dict[int, dict] = {}  # lane -> the running episode's bookkeeping
 
-    records: dict[int, dict] = {}
-    start(list(range(n)))
-    while current:
-        slots = sorted(current)
-        if stepper is not None:
-            acts = stepper.act(slots, np.stack([obs[s]["depth"] for s in slots]),
-                               np.stack([obs[s]["sensors"] for s in slots]),
-                               [current[s]["option"] for s in slots])
-            actions = {s: (acts[i],) for i, s in enumerate(slots)}
-        elif actor == "random":
-            actions = {s: (current[s]["rng"].uniform(-1.0, 1.0, a_dim),) for s in slots}
+    def start(self, episodes: dict[int, tuple[int, Reset]]) -> None:
+        for lane, (_, (seed, _options)) in episodes.items():
+            self.episode[lane] = {"seed": seed, "ret": 0.0, "steps": 0,
+                                  "rng": np.random.default_rng(seed)}
+        out = self.pool.call("reset", {lane: reset for lane, (_, reset) in episodes.items()})
+        for lane, (o, info) in out.items():
+            self.obs[lane] = o
+            self.episode[lane]["option"] = Option(info["option"])
+        if self.stepper is not None:
+            self.stepper.reset(list(episodes))
+
+    def step(self, lanes: list[int]) -> dict[int, dict]:
+        if self.stepper is not None:
+            acts = self.stepper.act(lanes, np.stack([self.obs[k]["depth"] for k in lanes]),
+                                    np.stack([self.obs[k]["sensors"] for k in lanes]),
+                                    [self.episode[k]["option"] for k in lanes])
+            actions = {k: (acts[i],) for i, k in enumerate(lanes)}
+        elif self.actor == "random":
+            actions = {k: (self.episode[k]["rng"].uniform(-1.0, 1.0, self.a_dim),)
+                       for k in lanes}
         else:
-            actions = {s: (None,) for s in slots}
-        done = []
-        for s, (o, reward, term, trunc, info) in pool.call("step", actions).items():
-            ep = current[s]
-            obs[s] = o
+            actions = {k: (None,) for k in lanes}
+        ended = {}
+        for k, (o, reward, term, trunc, info) in self.pool.call("step", actions).items():
+            ep = self.episode[k]
+            self.obs[k] = o
             ep["ret"] += reward
             ep["steps"] += 1
             if term or trunc:
-                records[ep["k"]] = {"seed": schedule[ep["k"]][0], "spec_index": info["spec_index"],
-                                    "option": info["option"], "success": bool(info["success"]),
-                                    "timeout": bool(trunc), "steps": ep["steps"],
-                                    "return": round(ep["ret"], 3)}
-                done.append(s)
-                if progress is not None:
-                    progress(records[ep["k"]])
-        if done:
-            start(done)
-    return [records[k] for k in range(len(schedule))]
-
+                ended[k] = {"seed": ep["seed"], "spec_index": info["spec_index"],
+                            "option": info["option"], "success": bool(info["success"]),
+                            "timeout": bool(trunc), "steps": ep["steps"],
+                            "return": round(ep["ret"], 3)}
+        return ended

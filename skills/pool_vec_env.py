@@ -55,13 +55,14 @@ class PoolSkillVecEnv:
 
     def __init__(self, config: SkillEnvConfig, num_envs: int, input_size: int,
                  workers: int = 2, seed: int | None = None, backend: str = "local",
-                 ray_address: str = "") -> None:
+                 ray_address: str = "", worker_threads: int = 1) -> None:
         if config.depth_size % input_size:
             raise ValueError(f"depth_size={config.depth_size} must be a multiple of "
                              f"input_size={input_size}")
         self.num_envs = num_envs
         self.pool = make_pool(SlotFactory(AutoResetSkillEnv, (config, input_size)), num_envs,
-                              workers, backend=backend, ray_address=ray_address)
+                              workers, threads_per_worker=worker_threads, backend=backend,
+                              ray_address=ray_address)
         if seed is not None:
             self.reset(seed=env_seeds(seed, num_envs))
 

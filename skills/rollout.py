@@ -20,7 +20,9 @@ def env_seeds(seed: int, num_envs: int) -> list[int]:
 
 def make_vec_env(config: SkillEnvConfig, num_envs: int, seed: int,
                  subprocess: bool = True) -> gym.vector.VectorEnv:
-    """num_envs SkillEnvs (subprocesses by default); episodes reset in the step that ends them."""
+    """gymnasium's vector env of num_envs SkillEnvs (subprocesses by default; episodes reset in the
+    step that ends them): the reference the engine's pool (pool_vec_env.py, what training runs
+    on) is tested and benchmarked against."""
     fns = [lambda: SkillEnv(config) for _ in range(num_envs)]
     mode = gym.vector.AutoresetMode.SAME_STEP
     vec = (gym.vector.AsyncVectorEnv(fns, autoreset_mode=mode, context="forkserver")

@@ -14,6 +14,7 @@ import torch
 
 from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.config_args import check_fields, setting
+from when2ask_manip.engine import EngineConfig
 from when2ask_manip.paths import git_sha
 from when2ask_manip.skills.checkpoint import (
     build_policy,
@@ -33,13 +34,15 @@ from when2ask_manip.skills.ppo import (
     refresh_states,
 )
 from when2ask_manip.skills.privileged_critic import PrivilegedCritic
-from when2ask_manip.skills.rollout import Collector, Rollout, make_vec_env
+from when2ask_manip.skills.rollout import Collector, Rollout
 from when2ask_manip.skills.skill_env import NAV_STOP_DIM, SkillEnvConfig
 from when2ask_manip.skills.train_eval import test_due, test_now
-from when2ask_manip.worker_pool import BACKENDS
 
 # TrainSkillConfig's fields that no flag sets: a skill trains on the training specs.
 DERIVED = ("env.split",)
+# The spellings train-skill had before its engine was one config; they still parse.
+ALIASES = {"--engine-workers": "engine.workers", "--engine-backend": "engine.worker_backend",
+           "--threads": "engine.torch_threads", "--no-subprocess": ("engine.workers", 0)}
 
 
 @dataclass(frozen=True)
@@ -51,13 +54,10 @@ class TrainSkillConfig:
     env: SkillEnvConfig = SkillEnvConfig()
     out_dir: str = "runs/skill"  # last.pt, metrics.json, TensorBoard logs
     seed: int = setting(0, low=0)  # environment and torch seed
-    num_envs: int = setting(4, low=1)  # vectorised environments
-    subprocess: bool = True  # run the environments in subprocesses
-    engine_workers: int = setting(0, low=0)  # > 0: collect on the rollout engine's pool, this many
-    # processes
-    engine_backend: str = setting("local", choices=BACKENDS)  # where that pool's workers
-    # run: "local" (processes here) or "ray" (Ray actors on a cluster, docs/scale.md)
-    ray_address: str = ""  # engine_backend "ray": "" a Ray instance here, "auto", or host:port
+    # the engine's worker pool that collects: 4 envs stepped together (the data depends on
+    # their number alone, not on the workers holding them; 0 workers: in this process;
+    # worker_backend "ray": Ray actors on a cluster, docs/scale.md), torch threads here
+    engine: EngineConfig = EngineConfig(num_envs=4)
     input_size: int = setting(32, low=1)  # policy depth input side (32: ~3.5x the training rate of
     # 64 on CPU)
     base_planes: int = setting(32, low=1)  # ResNet18 width (Habitat: 32)
@@ -92,11 +92,13 @@ class TrainSkillConfig:
     time_budget_s: float = setting(0.0, low=0)  # stop after this much training wall time (0: no
     # limit)
     checkpoint_every_s: float = setting(180.0, low=0)  # seconds between atomic checkpoints
-    threads: int = setting(0, low=0)  # torch threads (0: torch's default)
     resume: bool = False  # continue from out_dir/last.pt
 
     def __post_init__(self) -> None:
         check_fields(self)  # types and bounds (the env's own checks ran as it was made)
+        if self.engine.groups != 1:  # the skill collector steps every env each step
+            raise ValueError(f"engine.groups={self.engine.groups!r} is not allowed for a skill's "
+                             "training: its collector steps all its envs together (use 1)")
         if self.env.split != "train":  # models are chosen on the training specs only
             raise ValueError(f"env.split={self.env.split!r} is not allowed: a skill trains on "
                              "the training specs (eval-skill --split test evaluates it)")
@@ -250,14 +252,12 @@ class _Run:
 _POLISH_CHUNK = 100  # polish updates per log entry and learning-rate step
 
 
-def _vec_env(cfg: TrainSkillConfig, seed: int):
-    """The training envs: on the engine's worker pool (depth pooled in the workers) when
-    engine_workers > 0, else gymnasium's vector env. Both give the same episodes."""
-    if cfg.engine_workers > 0:
-        return PoolSkillVecEnv(cfg.env, cfg.num_envs, cfg.input_size,
-                               workers=cfg.engine_workers, seed=seed,
-                               backend=cfg.engine_backend, ray_address=cfg.ray_address)
-    return make_vec_env(cfg.env, cfg.num_envs, seed=seed, subprocess=cfg.subprocess)
+def _vec_env(cfg: TrainSkillConfig, seed: int) -> PoolSkillVecEnv:
+    """The training envs on the engine's worker pool (depth pooled in the workers)."""
+    e = cfg.engine
+    return PoolSkillVecEnv(cfg.env, e.num_envs, cfg.input_size, workers=e.workers, seed=seed,
+                           backend=e.worker_backend, ray_address=e.ray_address,
+                           worker_threads=e.worker_threads)
 
 
 def train_skill(cfg: TrainSkillConfig) -> dict:
@@ -266,8 +266,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
 
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
+    torch.set_num_threads(cfg.engine.torch_threads)
     run = _Run(cfg)
     run.out.mkdir(parents=True, exist_ok=True)
     if cfg.resume and (run.out / "last.pt").exists():
@@ -286,7 +285,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
                unit="step", dynamic_ncols=True)
     t_last_ckpt = time.time()
     t0, wall0 = time.time(), run.wall
-    chunk = cfg.rollout_steps * cfg.num_envs
+    chunk = cfg.rollout_steps * cfg.engine.num_envs
     stop_dim = NAV_STOP_DIM if cfg.skill == "navigate" else None
 
     def out_of_time() -> bool:
@@ -327,7 +326,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
             save_round_data(round_data_path(run.out, k), new)
             data = load_dagger_data(run.out, k + 1)
             succ = [s for r in rollouts for s in r.episode_success]
-            refresh_states(run.policy, data, cfg.num_envs)
+            refresh_states(run.policy, data, cfg.engine.num_envs)
             stats = bc_updates(run.policy, run.opt, data, data["returns"], cfg.bc_updates,
                                cfg.bc_batch_columns, round_rng, rare_dim=stop_dim,
                                rare_weight=cfg.stop_weight)
@@ -352,7 +351,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
             refreshed = -1
             while run.polish_done < cfg.polish_updates and not out_of_time():
                 if run.polish_done // 500 != refreshed:  # states drift as the policy changes
-                    refresh_states(run.policy, data, cfg.num_envs)
+                    refresh_states(run.policy, data, cfg.engine.num_envs)
                     refreshed = run.polish_done // 500
                 lr = cfg.bc_lr * 0.5 * (1 + math.cos(math.pi * run.polish_done
                                                      / cfg.polish_updates))
@@ -375,7 +374,7 @@ def train_skill(cfg: TrainSkillConfig) -> dict:
             t_last_ckpt = time.time()
         # ---- PPO.
         ppo_cfg = PPOConfig(lr=cfg.ppo_lr, epochs=cfg.ppo_epochs, bc_coef=cfg.bc_coef,
-                            minibatches=min(2, cfg.num_envs))
+                            minibatches=min(2, cfg.engine.num_envs))
         if run.phase == "ppo" and run.ppo_steps == 0 and cfg.ppo_log_std is not None:
             # Behaviour cloning fits the mean only, so sigma is still its initial value; at
             # sigma 0.2 the shipped Pick's sampled rollouts succeed in 0-10 % of episodes

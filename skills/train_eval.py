@@ -32,7 +32,7 @@ def test_now(cfg, run, log: Callable[[dict], None], phase: str = "") -> None:
                                    weights="fp16", extra={"phase": phase}))
     res = evaluate_skill(cfg.skill, snap, cfg.eval_episodes, seed=0, split="test",
                          depth_size=cfg.depth_size, num_envs=min(8, cfg.eval_episodes),
-                         workers=max(1, cfg.engine_workers or 2))
+                         workers=cfg.engine.workers)
     run.tested_at = run.steps
     log({"phase": "test", "after": phase, "test_success": res["success_rate"],
          "test_ci95": res["ci95"], "test_episodes": res["n"]})

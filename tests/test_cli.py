@@ -49,7 +49,10 @@ def test_demo_defaults_to_the_learned_skills_and_their_asking_policy(tmp_path, c
     assert "| hardcoded |" in printed and "| when2ask |" in printed
     report = json.loads((out / "when2ask.json").read_text())
     assert report["actor"] == "learned" and len(report["episodes"]) == 1
-    from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE, shipped_policy
+    from when2ask_manip.mediator.tasks.pickplace.shipped import (
+        EXPERIMENT_SKILL_RULE,
+        shipped_policy,
+    )
 
     shipped = shipped_policy("when2ask", "learned", EXPERIMENT_SKILL_RULE)
     assert report["checkpoint"].endswith(shipped.name)
@@ -70,7 +73,7 @@ def test_every_learned_actor_command_takes_the_skill_regime(argv, capsys):
 @pytest.mark.parametrize("argv, expected", [
     (["demo"], "experiment"), (["evaluate"], "experiment"), (["eval-skill"], "skills")])
 def test_mediator_commands_default_to_the_experiment_regime(argv, expected, capsys):
-    from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE
+    from when2ask_manip.mediator.tasks.pickplace.shipped import EXPERIMENT_SKILL_RULE
     from when2ask_manip.skills.names import SKILL_RULE
 
     with pytest.raises(SystemExit):
@@ -80,8 +83,8 @@ def test_mediator_commands_default_to_the_experiment_regime(argv, expected, caps
 
 
 def test_train_mediator_defaults_to_the_experiment_regime():
-    from when2ask_manip.mediator.methods import EXPERIMENT_SKILL_RULE
-    from when2ask_manip.mediator.train import TrainMediatorConfig
+    from when2ask_manip.mediator.tasks.pickplace.shipped import EXPERIMENT_SKILL_RULE
+    from when2ask_manip.mediator.tasks.pickplace.train import TrainMediatorConfig
 
     assert TrainMediatorConfig().skill_rules == EXPERIMENT_SKILL_RULE
 
@@ -154,7 +157,7 @@ def test_free_form_and_noisy_translator_flags_refuse_what_they_cannot_run(argv, 
 
 
 def test_translator_phrasing_help_names_every_set(capsys):
-    from when2ask_manip.mediator.translator import TRANSLATOR_PHRASINGS
+    from when2ask_manip.mediator.tasks.pickplace.translator import TRANSLATOR_PHRASINGS
 
     with pytest.raises(SystemExit):
         main(["evaluate", "--help"])

@@ -82,8 +82,8 @@ def test_the_asking_protocol_is_declared_once_for_every_task():
     """Pick&Place's mediator config inherits eq. 1's penalty, the frames, the option status,
     asks at termination and the decision rule's settings from the task-independent one
     instead of declaring them again."""
-    from when2ask_manip.mediator.env import MediatorConfig
     from when2ask_manip.mediator.protocol import TaskMediatorConfig
+    from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
 
     shared = set(TaskMediatorConfig.__annotations__)
     assert shared == {"penalty", "ask_cost", "frames", "option_status", "ask_on_termination",
@@ -167,7 +167,7 @@ def test_nested_config_flags_round_trip_and_old_flat_dicts_still_read():
 
 def test_train_mediator_reads_an_engine_from_its_dotted_and_its_old_flags():
     from when2ask_manip.engine import EngineConfig
-    from when2ask_manip.mediator.train import TrainMediatorConfig
+    from when2ask_manip.mediator.tasks.pickplace.train import TrainMediatorConfig
 
     parser = build_parser()
     for argv in (["--engine.num-envs", "4", "--engine.workers", "0"],
@@ -251,8 +251,8 @@ def test_a_shipped_checkpoints_training_command_still_parses(name):
     import shlex
     from dataclasses import asdict
 
-    from when2ask_manip.mediator.train import DERIVED as MEDIATOR_DERIVED
-    from when2ask_manip.mediator.train import TrainMediatorConfig
+    from when2ask_manip.mediator.tasks.pickplace.train import DERIVED as MEDIATOR_DERIVED
+    from when2ask_manip.mediator.tasks.pickplace.train import TrainMediatorConfig
     from when2ask_manip.paths import assets_dir
     from when2ask_manip.skills.train import DERIVED as SKILL_DERIVED
     from when2ask_manip.skills.train import TrainSkillConfig

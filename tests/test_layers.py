@@ -50,7 +50,8 @@ def test_no_module_imports_a_layer_above_its_own(folder, layer):
 
 def test_the_layer_test_sees_an_upward_import(tmp_path):
     bad = tmp_path / "bad.py"
-    bad.write_text("def f():\n    from when2ask_manip.mediator.env import MediatorEnv\n")
+    bad.write_text("def f():\n    from when2ask_manip.mediator.tasks.pickplace.env import "
+                   "MediatorEnv\n")
     assert [layer_of(n) for n in imported_modules(bad)] == [2, 2]
     assert layer_of("when2ask_manip.options") == 0 and layer_of("numpy") is None
     assert layer_of("when2ask_manip.cli.args") == 3
@@ -63,21 +64,17 @@ def test_the_core_folder_holds_only_the_core():
     assert not inside, f"when2ask_manip/ holds the layer folders {inside}"
 
 
-# The mediator's task-generic modules: they take the task as an argument and import nothing
-# of Pick&Place (env, skills, translator, options) or MiniGrid.
-TASK_GENERIC = ["protocol.py", "mdp.py", "task_env.py", "task_train.py", "frame_policy.py",
-                "baselines.py", "paired_test.py", "rollout_engine.py", "lane_slot.py",
-                "engine_lanes.py"]
+# The mediator's own modules (mediator/*.py) are task-generic: they take the task as an argument
+# and import nothing of Pick&Place (the env, the skills, its translator and options, its folder
+# mediator/tasks/pickplace/) or MiniGrid; each task's code is its folder under mediator/tasks/.
+TASK_GENERIC = sorted(p.name for p in (ROOT / "mediator").glob("*.py"))
 TASK_SPECIFIC = ("when2ask_manip.env", "when2ask_manip.task", "when2ask_manip.options",
-                 "when2ask_manip.specs", "when2ask_manip.minigrid", "when2ask_manip.skills.",
-                 "when2ask_manip.mediator.env", "when2ask_manip.mediator.tasks",
-                 "when2ask_manip.mediator.translator", "when2ask_manip.mediator.vec_env",
-                 "minigrid", "robosuite", "mujoco")
-ALLOWED = ("when2ask_manip.skills.chain",)  # wilson_interval: statistics, not a task
+                 "when2ask_manip.specs", "when2ask_manip.minigrid", "when2ask_manip.skills",
+                 "when2ask_manip.mediator.tasks", "minigrid", "robosuite", "mujoco")
 
 
 @pytest.mark.parametrize("name", TASK_GENERIC)
 def test_task_generic_mediator_modules_import_no_task(name):
     found = [m for m in imported_modules(ROOT / "mediator" / name)
-             if m.startswith(TASK_SPECIFIC) and not m.startswith(ALLOWED)]
+             if m.startswith(TASK_SPECIFIC)]
     assert not found, f"mediator/{name} imports {found}"

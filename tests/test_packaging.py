@@ -24,7 +24,7 @@ def test_wheel_installs_and_finds_its_assets(tmp_path):
         names = set(z.namelist())
     top = {name.split("/")[0] for name in names if not name.split("/")[0].endswith(".dist-info")}
     assert top == {"when2ask_manip"}, top
-    assert {"when2ask_manip/skills/experts.py", "when2ask_manip/mediator/env.py",
+    assert {"when2ask_manip/skills/experts.py", "when2ask_manip/mediator/tasks/pickplace/env.py",
             "when2ask_manip/planner/planner.py", "when2ask_manip/cli/main.py"} <= names
     env_dir = tmp_path / "venv"
     # System site-packages supply the heavy dependencies; the package itself comes from the wheel.

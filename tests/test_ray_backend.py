@@ -69,9 +69,10 @@ def test_bad_backend_is_named():
 def _records(worker_backend: str, address: str) -> list[dict]:
     from when2ask_manip.engine import EngineConfig
     from when2ask_manip.mediator.baselines import RandomMediator
-    from when2ask_manip.mediator.env import MediatorConfig
-    from when2ask_manip.mediator.evaluate import evaluate, rule_planner
-    from when2ask_manip.mediator.vec_env import VecMediatorEnv
+    from when2ask_manip.mediator.evaluate import evaluate
+    from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
+    from when2ask_manip.mediator.tasks.pickplace.rules import rule_planner
+    from when2ask_manip.mediator.tasks.pickplace.vec_env import VecMediatorEnv
 
     venv = VecMediatorEnv(rule_planner, MediatorConfig(split="test", depth_size=32,
                                                        max_episode_steps=120),
@@ -90,7 +91,7 @@ def test_the_engine_on_ray_gives_the_local_records(cluster):
 
 
 def test_skill_collection_on_ray_gives_the_local_rollouts(cluster):
-    """train-skill's collection (--engine-workers W --engine-backend ray): the same rollouts
+    """train-skill's collection (--engine.workers W --engine.worker-backend ray): the same rollouts
     as on local worker processes, Navigate's early stops ending episodes in the actors."""
     import numpy as np
     import torch

@@ -4,7 +4,9 @@ episodes."""
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.specs import SPLIT_SIZES
@@ -22,6 +24,49 @@ def episode_schedule(episodes: int, seed: int, split: str) -> list[Reset]:
         raise ValueError(f"split={split!r} is not allowed; use one of {sorted(SPLIT_SIZES)}")
     n_specs = SPLIT_SIZES[split]
     return [(seed + k, {"spec_index": (seed + k) % n_specs}) for k in range(episodes)]
+
+
+class ScheduledLanes(Protocol):
+    """What run_schedule drives: lanes (envs, one episode at a time each) that start the
+    episodes they are given and step together."""
+
+    def start(self, episodes: dict[int, tuple[int, Reset]]) -> None:
+        """Starts episode k of the schedule with its reset in each named lane: {lane: (k,
+        reset)}."""
+
+    def step(self, lanes: list[int]) -> dict[int, dict]:
+        """One step of each named lane; {lane: the episode's record} where one ended."""
+
+
+def run_schedule(lanes: ScheduledLanes, num_lanes: int, schedule: Sequence[Reset],
+                 progress: Callable[[dict], None] | None = None) -> list[dict]:
+    """The episode loop of every evaluation outside the mediator's rollout engine (a skill's,
+    a single mediator env's): each of the schedule's episodes once, over `num_lanes` lanes
+    (a lane whose episode ends takes the next one, lowest lane first); `progress(record)` as
+    each ends; the records in episode order, whatever the number of lanes."""
+    pending = iter(range(len(schedule)))
+    running: dict[int, int] = {}  # lane -> the index of the episode it runs
+    records: dict[int, dict] = {}
+
+    def assign(free: Sequence[int]) -> None:
+        todo = {}
+        for lane in free:
+            k = next(pending, None)
+            if k is not None:
+                running[lane] = k
+                todo[lane] = (k, schedule[k])
+        if todo:
+            lanes.start(todo)
+
+    assign(range(min(num_lanes, len(schedule))))
+    while running:
+        ended = lanes.step(sorted(running))
+        for lane in sorted(ended):
+            records[running.pop(lane)] = ended[lane]
+            if progress is not None:
+                progress(ended[lane])
+        assign(sorted(ended))
+    return [records[k] for k in range(len(schedule))]
 
 
 def available_cores() -> int:

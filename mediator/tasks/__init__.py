@@ -1,1 +1,1 @@
-"""The tasks the mediator runs besides Pick&Place, one folder a task."""
+"""The tasks the mediator runs, one folder a task (Pick&Place, MiniGrid)."""

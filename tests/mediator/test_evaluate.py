@@ -37,8 +37,8 @@ def test_mediator_env_passes_gymnasium_check_env_with_the_real_planner(monkeypat
     cache hit) is kept apart, on last_plan_cost."""
     from gymnasium.utils.env_checker import check_env
 
-    from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
     from when2ask_manip.mediator.protocol import ASK
+    from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig, MediatorEnv
     from when2ask_manip.planner import Planner, PlannerConfig
 
     monkeypatch.setenv("HF_HUB_OFFLINE", "1")

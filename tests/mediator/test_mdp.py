@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from when2ask_manip.mediator.env import MediatorEnv
 from when2ask_manip.mediator.mdp import AskingMDP, check_action
 from when2ask_manip.mediator.task_env import TaskMediatorEnv
+from when2ask_manip.mediator.tasks.pickplace.env import MediatorEnv
 
 
 @pytest.mark.parametrize("cls", [MediatorEnv, TaskMediatorEnv])

@@ -14,14 +14,9 @@ import pytest
 from when2ask_manip.cli import build_parser, main
 from when2ask_manip.mediator.baselines import HardCodedMediator
 from when2ask_manip.mediator.checkpoint import SB3Mediator
-from when2ask_manip.mediator.env import MediatorConfig, observation_space
-from when2ask_manip.mediator.methods import (
-    LEARNED,
-    METHODS,
-    make_policy,
-    shipped_policy,
-    user_policy,
-)
+from when2ask_manip.mediator.methods import LEARNED, METHODS, make_policy, user_policy
+from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig, observation_space
+from when2ask_manip.mediator.tasks.pickplace.shipped import shipped_policy
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -33,8 +28,10 @@ def docs_example() -> str:
 
 def test_every_method_builds_and_the_learned_ones_ship():
     for method in METHODS:
-        policy = make_policy(method, seed=3)
+        policy = make_policy(method, 3, shipped_policy(method) if method in LEARNED else None)
         assert policy.name == method
+    with pytest.raises(ValueError, match="needs a checkpoint"):
+        make_policy("when2ask")  # the generic registry knows no task's shipped files
     for method in LEARNED:
         for actor in ("scripted", "learned"):
             path = shipped_policy(method, actor)
@@ -141,10 +138,10 @@ def test_every_rule_baseline_reaches_every_consumer_from_its_one_registry_line()
     """A new baseline is its class and one line in baselines.RULES: the method registry, the
     CLI, the demo, the best-of row and the MiniGrid table all read their methods from it."""
     from when2ask_manip.mediator.baselines import RULES, AskingPolicy
-    from when2ask_manip.mediator.demo import DemoConfig
     from when2ask_manip.mediator.methods import BASELINES, METHODS, make_policy
     from when2ask_manip.mediator.results_table import BEST_OF_METHODS
     from when2ask_manip.mediator.tasks.minigrid.table import METHOD_ORDER
+    from when2ask_manip.mediator.tasks.pickplace.demo import DemoConfig
 
     assert BASELINES == tuple(RULES) == BEST_OF_METHODS == METHOD_ORDER[:len(RULES)]
     assert METHODS == (*RULES, "never", "when2ask") and DemoConfig().methods == METHODS

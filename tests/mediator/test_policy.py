@@ -6,8 +6,8 @@ import numpy as np
 import torch
 from stable_baselines3.common.policies import MultiInputActorCriticPolicy
 
-from when2ask_manip.mediator.env import MediatorConfig, observation_space
 from when2ask_manip.mediator.policy import POLICY_KWARGS, DecisionMaskedPolicy
+from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig, observation_space
 
 
 def _policies():

@@ -85,8 +85,8 @@ def _check_rule(step, reset, every: int, seeds) -> tuple[int, int]:
 
 
 def test_decide_every_on_pick_and_place_episodes():
-    from when2ask_manip.mediator.env import MediatorConfig, MediatorEnv
-    from when2ask_manip.mediator.evaluate import fixed_order_plan
+    from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig, MediatorEnv
+    from when2ask_manip.mediator.tasks.pickplace.rules import fixed_order_plan
 
     env = MediatorEnv(fixed_order_plan, MediatorConfig(
         depth_size=32, split="test", decide_every=10, ask_on_termination=True,

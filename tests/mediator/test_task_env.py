@@ -151,3 +151,61 @@ def test_keep_unless_changed_and_the_forced_mark_follow_the_one_ask_rule():
                 assert changed and info["asked"] == (action == ASK)
                 free += 1
     assert free > 0 and forced > free  # most steps are forced
+
+
+def test_fact_input_reads_the_facts_now_and_at_the_last_ask():
+    """fact_input: obs["facts"] is the translator's facts now and at the last ask, each a
+    multi-hot over the task's vocabulary (which every fact the translator writes is in); a
+    task without a vocabulary refuses it; the grid network reads the facts."""
+    import torch
+
+    from when2ask_manip.mediator.frame_policy import GridAskingFeatures
+    from when2ask_manip.mediator.protocol import fact_multi_hot
+    from when2ask_manip.mediator.tasks.minigrid.translator import FACT_VOCABULARY
+
+    env, _ = _env("key-in-box", fact_input=True)
+    check_env(env, skip_render_check=True)
+    n = len(FACT_VOCABULARY)
+    obs, info = env.reset(seed=10_003)
+    assert obs["facts"].shape == (2 * n,) and not obs["facts"][n:].any()  # no ask yet
+    seen_change, before = False, fact_multi_hot(FACT_VOCABULARY, info["facts"])
+    for _ in range(60):
+        obs, _, term, trunc, info = env.step(NOT_ASK)  # asks only where forced
+        assert set(info["facts"]) <= set(FACT_VOCABULARY)
+        now = fact_multi_hot(FACT_VOCABULARY, info["facts"])
+        np.testing.assert_array_equal(obs["facts"][:n], now)
+        if info["asked"]:
+            asked_facts = before  # an ask reads the facts of the state it was taken in
+        before = now
+        seen_change |= not np.array_equal(obs["facts"][n:], now)
+        np.testing.assert_array_equal(obs["facts"][n:], asked_facts)
+        if term or trunc:
+            break
+    assert seen_change, "the facts never moved away from those of the last ask"
+    space = env.observation_space
+    features = GridAskingFeatures(space)
+    batch = {k: torch.as_tensor(v)[None] for k, v in obs.items()}
+    assert features(batch).shape == (1, 128) and "facts" in features.vector_keys
+
+    @dataclass
+    class NoVocabulary(MiniGridTask):
+        fact_vocabulary: tuple[str, ...] = ()
+
+    with pytest.raises(ValueError, match="fact_input=True is not allowed for task"):
+        TaskMediatorEnv(NoVocabulary("key-in-box"), RulePlanner(),
+                        TaskMediatorConfig(fact_input=True))
+
+
+def test_the_record_splits_the_asks_by_kind():
+    """Each ask counts once, as forced or free (could the policy have kept?) and as a repeat
+    of the running option or a new one: Always's free asks are the ones a keep could have
+    saved; Hard-coded has none."""
+    from when2ask_manip.mediator.evaluate import run_episode
+
+    for policy, free in ((AlwaysMediator(), True), (HardCodedMediator(), False)):
+        env, _ = _env("key-in-box", ask_on_termination=True)
+        record = run_episode(env, policy, seed=10_001)
+        kinds = record["asks"]
+        assert sum(kinds.values()) == record["interactions"] > 0
+        assert kinds["forced_new"] >= 1  # the first ask: no option runs yet
+        assert (kinds["free_repeat"] + kinds["free_new"] > 0) == free

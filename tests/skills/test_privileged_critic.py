@@ -123,9 +123,9 @@ def test_explained_variance():
 
 
 def test_training_with_the_critic_resumes_it(tmp_path):
-    kw = dict(skill="place", out_dir=str(tmp_path / "run"), num_envs=2, subprocess=False,
+    kw = dict(skill="place", out_dir=str(tmp_path / "run"), num_envs=2, workers=0,
               depth_size=64, base_planes=8, hidden_size=32, warm_start_steps=0,
-              rollout_steps=32, ppo_steps=256, threads=2, privileged_critic=True,
+              rollout_steps=32, ppo_steps=256, torch_threads=2, privileged_critic=True,
               critic_warmup_steps=128)  # a rollout: 32 steps x 2 envs
     train_skill(config_from_dict(TrainSkillConfig, kw))  # flat: the env's fields move in
     run = tmp_path / "run"

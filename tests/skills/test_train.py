@@ -20,9 +20,9 @@ from when2ask_manip.skills.train import TrainSkillConfig, load_dagger_data, trai
 
 
 def _config(tmp_path, **kw) -> TrainSkillConfig:
-    base = dict(skill="place", out_dir=str(tmp_path / "run"), num_envs=2, subprocess=False,
+    base = dict(skill="place", out_dir=str(tmp_path / "run"), num_envs=2, workers=0,
                 depth_size=64, base_planes=8, hidden_size=32, warm_start_steps=128,
-                dagger_rounds=2, bc_updates=2, rollout_steps=32, ppo_steps=128, threads=2)
+                dagger_rounds=2, bc_updates=2, rollout_steps=32, ppo_steps=128, torch_threads=2)
     # Flat keyword arguments, as a run config written before the env was nested: the skill
     # env's fields move into TrainSkillConfig.env.
     return config_from_dict(TrainSkillConfig, {**base, **kw})
@@ -222,7 +222,7 @@ def test_engine_and_test_curve(tmp_path):
     """DAgger and PPO collected on the engine's pool, the policy evaluated on held-out test
     episodes before training, every eval_every env steps and at the end; a resumed run
     continues the same curve."""
-    kw = dict(engine_workers=1, eval_every=128, eval_episodes=2)
+    kw = dict(workers=1, eval_every=128, eval_episodes=2)
     out = train_skill(_config(tmp_path, **kw))
     assert out["phase"] == "done" and out["steps"] == 256
     run = tmp_path / "run"
@@ -297,3 +297,26 @@ def test_init_from_widens_an_arm_only_place_to_habitats_mobile_one(tmp_path):
     at = [skill_action_index("place", 11).index(i) for i in skill_action_index("place", 8)]
     torch.testing.assert_close(b[..., at], a)
     assert (wide.log_std[at] == src.log_std).all()
+
+
+def test_train_skill_runs_on_the_engine_config_and_parses_its_old_spellings():
+    """The collection's settings are one EngineConfig (the engine's pool, no second vector
+    env); the flags train-skill had before still parse onto it."""
+    from when2ask_manip.cli import build_parser
+    from when2ask_manip.engine import EngineConfig
+
+    def parsed(*flags: str) -> EngineConfig:
+        from when2ask_manip.config_args import config_from_args
+
+        args = build_parser("train-skill").parse_args(["train-skill", *flags])
+        return config_from_args(TrainSkillConfig, args).engine
+
+    assert TrainSkillConfig().engine.num_envs == 4
+    old = parsed("--num-envs", "8", "--engine-workers", "3", "--threads", "1",
+                 "--engine-backend", "local")
+    assert (old.num_envs, old.workers, old.torch_threads) == (8, 3, 1)
+    assert parsed("--no-subprocess").workers == 0
+    assert parsed("--engine.workers", "1", "--engine.num-envs", "2") == EngineConfig(
+        num_envs=2, workers=1)
+    with pytest.raises(ValueError, match="engine.groups=2 is not allowed"):
+        TrainSkillConfig(engine=EngineConfig(groups=2))

@@ -8,8 +8,9 @@ from collections import defaultdict
 import numpy as np
 
 from when2ask_manip.mediator.methods import BASELINES
+from when2ask_manip.mediator.paired_test import mcnemar_exact
 from when2ask_manip.minigrid.names import TASK_PREFIX, parse_task_name
-from when2ask_manip.skills.chain import wilson_interval
+from when2ask_manip.stats import wilson_interval
 
 # Table 1 of the paper (Vicuna planners; 5 training seeds x 100 test episodes):
 # room -> method -> (interactions, timesteps, success)
@@ -26,22 +27,27 @@ PAPER_TABLE1 = {
                         "random": (20.70, 44.90, 0.93), "when2ask": (6.94, 48.63, 0.92)},
 }
 METHOD_ORDER = (*BASELINES, "when2ask")  # MiniGrid's methods: no Never (no option policy)
+PAIRED_REFERENCES = ("hardcoded", "onchange")  # the p column's references (the rules to beat)
 
 
 def grid_table(reports: list[dict]) -> str:
     """Markdown: per room and method, the success over all episodes of all seeds with its
     95 % Wilson interval, the spread of the per-seed success (min-max), interactions and
-    steps per episode, and the paper's figures."""
+    steps per episode, the paper's figures, and McNemar's exact p on success against each of
+    PAIRED_REFERENCES on the same episodes, the largest over the method's runs (each run
+    against the reference's run of the same seed, or its one run)."""
     groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
     for r in reports:
         room = r["task"].removeprefix(TASK_PREFIX)  # with its options' version, if not 1
         method = r["method"].split(" ")[0]
         groups[room, method].append(r)
     lines = ["| room | method | seeds x episodes | success [95 % CI] | per-seed range | "
-             "interactions | steps | paper: success / interactions / steps |",
-             "|---|---|---|---|---|---|---|---|"]
+             "interactions | steps | paper: success / interactions / steps | "
+             f"p vs {' / '.join(PAIRED_REFERENCES)} |",
+             "|---|---|---|---|---|---|---|---|---|"]
     rooms = sorted({k[0] for k in groups}, key=lambda label: (
         list(PAPER_TABLE1).index(parse_task_name(TASK_PREFIX + label)[0]), label))
+    refs = PAIRED_REFERENCES
     for room in rooms:
         for method in METHOD_ORDER:
             runs = groups.get((room, method))
@@ -59,7 +65,8 @@ def grid_table(reports: list[dict]) -> str:
                 f"{hits / len(eps):.1%} [{lo:.0%}, {hi:.0%}] | "
                 f"{min(per_seed):.0%}-{max(per_seed):.0%} | "
                 f"{np.mean([e['interactions'] for e in eps]):.2f} | "
-                f"{np.mean([e['steps'] for e in eps]):.1f} | {paper_text} |")
+                f"{np.mean([e['steps'] for e in eps]):.1f} | {paper_text} | "
+                f"{' / '.join(_largest_p(runs, groups.get((room, ref), [])) for ref in refs)} |")
         best = best_of(groups, room)
         if best is not None:
             per_seed, n = best
@@ -68,7 +75,7 @@ def grid_table(reports: list[dict]) -> str:
             rates = [np.mean(v) for v in per_seed.values()]
             lines.append(f"| {room} | best-of | {len(per_seed)} x {n} | "
                          f"{hits / (n * len(per_seed)):.1%} [{lo:.0%}, {hi:.0%}] | "
-                         f"{min(rates):.0%}-{max(rates):.0%} | - | - | - |")
+                         f"{min(rates):.0%}-{max(rates):.0%} | - | - | - | - |")
     return "\n".join(lines)
 
 
@@ -97,3 +104,26 @@ def best_of(groups: dict[tuple[str, str], list[dict]], room: str
         per_seed[s] = [any(r["episodes"][i]["success"] for r in chosen)
                        for i in range(episodes)]
     return per_seed, episodes
+
+
+def _largest_p(runs: list[dict], references: list[dict]) -> str:
+    """The largest McNemar exact p (success) of `runs` against `references` over the runs,
+    each paired by episode seed with the reference run of its seed (or the one reference
+    run); '-' for the reference itself, without one, or on other episodes."""
+    if not references or runs[0]["method"].split(" ")[0] == \
+            references[0]["method"].split(" ")[0]:
+        return "-"
+    by_seed = {r["seed"]: r for r in references}
+    ps = []
+    for run in runs:
+        ref = by_seed.get(run["seed"]) or (references[0] if len(references) == 1 else None)
+        if ref is None:
+            return "-"
+        solved = {e["seed"]: bool(e["success"]) for e in ref["episodes"]}
+        if any(e["seed"] not in solved for e in run["episodes"]):
+            return "-"
+        only_run = sum(bool(e["success"]) and not solved[e["seed"]] for e in run["episodes"])
+        only_ref = sum(solved[e["seed"]] and not e["success"] for e in run["episodes"])
+        ps.append(mcnemar_exact(only_run, only_ref))
+    p = max(ps)
+    return f"{p:.2g}" if p >= 1e-4 else "<1e-4"

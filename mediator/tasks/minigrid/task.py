@@ -10,7 +10,11 @@ import numpy as np
 
 from when2ask_manip.mediator.task_env import MediatorTask, TaskSkill
 from when2ask_manip.mediator.tasks.minigrid.options import GridSkill, option_names
-from when2ask_manip.mediator.tasks.minigrid.translator import candidates, translate
+from when2ask_manip.mediator.tasks.minigrid.translator import (
+    FACT_VOCABULARY,
+    candidates,
+    translate,
+)
 from when2ask_manip.minigrid.names import (
     OPTIONS_VERSIONS,
     TASK_PREFIX,
@@ -54,6 +58,7 @@ class MiniGridTask(MediatorTask):
     frame_shape: tuple[int, ...] = (4, MAX_ROOM, MAX_ROOM)
     test_seeds: tuple[int, ...] = tuple(TEST_SEEDS)
     train_seeds: range = TRAIN_SEEDS
+    fact_vocabulary: tuple[str, ...] = FACT_VOCABULARY
 
     def __post_init__(self) -> None:
         if self.room not in TASKS:

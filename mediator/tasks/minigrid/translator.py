@@ -12,6 +12,9 @@ from when2ask_manip.minigrid.rooms import LockedRoomEnv
 NOTHING = "observed nothing"
 OBJECTS = ("key", "box", "door")  # fact order: keys, boxes, doors, then what is carried
 _OBJECT_IDS = [OBJECT_TO_IDX[k] for k in OBJECTS]
+# every fact translate() may write, in its order (fact_input's multi-hot is over these)
+FACT_VOCABULARY = (*(f"observed {c} {k}" for k in OBJECTS for c in COLOR_NAMES),
+                   *(f"carrying {c} {k}" for k in OBJECTS for c in COLOR_NAMES), NOTHING)
 
 
 def translate(env: LockedRoomEnv) -> list[str]:

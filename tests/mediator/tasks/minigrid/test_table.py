@@ -31,3 +31,20 @@ def test_best_of_needs_the_same_episodes():
     with pytest.raises(ValueError, match="ran different episodes"):
         grid_table(reports)
     assert "best-of" not in grid_table([_report("hardcoded", 0, [True])])  # one baseline
+
+
+def test_the_p_column_is_the_largest_mcnemar_p_over_a_methods_runs():
+    from when2ask_manip.mediator.paired_test import mcnemar_exact
+
+    n = 12
+    hard = _report("hardcoded", 0, [False] * n)
+    onchange = _report("onchange", 0, [True] * n)
+    runs = [_report("when2ask", 0, [True] * n),  # 12 discordant pairs against Hard-coded
+            _report("when2ask", 0, [True] * 9 + [False] * 3)]  # 9 against it, 3 vs OnChange
+    rows = {line.split(" | ")[1]: line for line in grid_table([hard, onchange, *runs])
+            .splitlines() if line.startswith("| key-in-box")}
+    p_hard, p_onchange = rows["when2ask"].rstrip(" |").rsplit(" | ", 1)[1].split(" / ")
+    assert p_hard == f"{mcnemar_exact(9, 0):.2g}"  # the larger of 2^-11 and 2^-8
+    assert p_onchange == "1"  # the first run ties OnChange (p 1), the second 0 / 3 (0.25)
+    assert rows["hardcoded"].rstrip(" |").rsplit(" | ", 1)[1].startswith("- / ")
+    assert rows["onchange"].rstrip(" |").rsplit(" | ", 1)[1].endswith(" / -")

@@ -1,0 +1,126 @@
+"""The Pick&Place mediator MDP: its config, spaces and the one-process gym env over MediatorCore."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from when2ask_manip.config_args import check_fields, setting
+from when2ask_manip.mediator.mdp import AskingMDP
+from when2ask_manip.mediator.mdp import check_action as check_task_action
+from when2ask_manip.mediator.protocol import TaskMediatorConfig
+from when2ask_manip.mediator.tasks.pickplace.core import OPTIONS, MediatorCore
+from when2ask_manip.mediator.tasks.pickplace.translator import TRANSLATOR_PHRASINGS
+from when2ask_manip.options import Option
+from when2ask_manip.planner.vocabulary import FACTS
+from when2ask_manip.skills.base import Skill
+from when2ask_manip.skills.catalog import scripted_skill
+from when2ask_manip.skills.names import SKILL_DEFINITIONS
+from when2ask_manip.specs import SPLIT_SIZES
+from when2ask_manip.task import SENSOR_DIM
+
+MODES = ("ask", "options")
+# A planner is anything that maps (facts, current option) to a result with an .option (and,
+# for the cost record, .to_dict()): when2ask_manip.planner.Planner, or a stand-in in tests.
+PlanFn = Callable[[list[str], Option | None], Any]
+@dataclass(frozen=True)
+class MediatorConfig(TaskMediatorConfig):
+    """The Pick&Place mediator MDP's knobs: the asking protocol's (penalty, frames,
+    option_status, ask_on_termination, keep_unless_changed, mark_forced;
+    task_env.TaskMediatorConfig) and these."""
+
+    depth_size: int = setting(64, low=1)  # side of the head depth frames the asking policy sees
+    render_size: int = 0  # side of the rendered depth the skills read (0: depth_size); the
+    # asking policy's frames are block-averaged from it
+    split: str = setting("train", choices=tuple(SPLIT_SIZES))  # episode specs
+    spec_pool: int = setting(0, low=0)  # unseeded resets draw from the split's first N
+    # specs (0: all; PickPlaceConfig.spec_pool)
+    max_episode_steps: int = setting(1500, low=1)  # PickPlaceEnv horizon
+    mode: str = setting("ask", choices=MODES)  # "ask": {keep, ask the planner}; "options":
+    # pick the option, no LLM (Never)
+    # whose definitions the skills follow (the scripted experts and Navigate's recorded
+    # success): "benchmark" or "habitat" (skills/skill_env.py; set by --skill-rules)
+    skill_definitions: str = setting("benchmark", choices=SKILL_DEFINITIONS)
+    translator_noise: float = setting(0.0, low=0, high=1)  # p: at each step each fact is,
+    # with probability p, dropped or replaced by its negation (translator.py: noisy_facts;
+    # seeded by the episode), for the planner, OnChange and the info alike
+    # how the translator words the facts: "vocabulary" (its own phrasings) or a free-form set
+    # of free_phrasings.TEMPLATES (translator.py: paraphrased_facts; after the noise)
+    translator_phrasing: str = setting("vocabulary", choices=TRANSLATOR_PHRASINGS)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if self.spec_pool > SPLIT_SIZES[self.split]:
+            raise ValueError(f"spec_pool={self.spec_pool!r} is not allowed for split "
+                             f"{self.split!r}; use 0 (all) or at most "
+                             f"{SPLIT_SIZES[self.split]}")
+        r = self.render_size
+        if r < 0 or r % self.depth_size:
+            raise ValueError(f"render_size={r!r} is not allowed; use 0 (render at depth_size) "
+                             f"or a multiple of depth_size={self.depth_size}")
+
+    @property
+    def render(self) -> int:
+        """The rendered depth side."""
+        return self.render_size or self.depth_size
+
+
+def check_action(mode: str, action) -> None:
+    """Raises naming the bad action and the allowed ones (Pick&Place's options)."""
+    check_task_action(mode, action, OPTIONS)
+
+
+def observation_space(config: MediatorConfig) -> spaces.Dict:
+    c = config
+    keys = {
+        "depth": spaces.Box(0.0, 1.0, (c.frames, c.depth_size, c.depth_size), np.float32),
+        "sensors": spaces.Box(-10.0, 10.0, (c.frames * SENSOR_DIM,), np.float32),
+        "option": spaces.Box(0.0, 1.0, (len(OPTIONS) + 1,), np.float32),
+    }
+    if c.option_status:  # (termination test passed, option steps / time limit)
+        keys["status"] = spaces.Box(0.0, 1.0, (2,), np.float32)
+    if c.fact_input:  # (the facts now, the facts at the last ask), multi-hot over FACTS
+        keys["facts"] = spaces.Box(0.0, 1.0, (2 * len(FACTS),), np.float32)
+    if c.mark_forced:  # 1 where the next decision is forced (forced_decision)
+        keys["forced"] = spaces.Box(0.0, 1.0, (1,), np.float32)
+    return spaces.Dict(keys)
+
+
+def action_space(config: MediatorConfig) -> spaces.Discrete:
+    return spaces.Discrete(2 if config.mode == "ask" else len(OPTIONS))
+
+
+class MediatorEnv(AskingMDP):
+    """The Pick&Place mediator MDP (mdp.AskingMDP over MediatorCore). Observation: stacked
+    depth (frames, S, S) and sensors (frames * 24), and the current option one-hot (5: none
+    + 4 options); with option_status, also the option's termination test and elapsed share
+    of its time limit (2). Action: 0 = keep the option, 1 = ask the planner.
+
+    On ask, the translator describes the state, the planner answers; a new option starts after
+    Reset Arm. Reward = stage rewards (1, 1, 5) - penalty * [ask and the option did not change]
+    (paper eq. 1). Episodes end as PickPlaceEnv's do, or when an option exceeds its time limit.
+
+    In mode "options" (the Never baseline) the action is the option itself (Discrete(4), in
+    Option order), no planner is consulted, and the reward is the stage rewards alone.
+
+    One env in this process, skills included; `mediator.vec_env.VecMediatorEnv` runs many
+    (the same MediatorCore in worker processes, the learned actor batched here).
+    """
+
+    def __init__(self, planner: PlanFn | None, config: MediatorConfig | None = None,
+                 skills: dict[Option, Skill] | None = None) -> None:
+        c = config or MediatorConfig()
+        self.planner = planner
+        self.skills = skills or {o: scripted_skill(o, c.skill_definitions) for o in OPTIONS}
+        core = MediatorCore(c, self.skills, on_step=self._on_step)
+        super().__init__(core, planner, c, OPTIONS, observation_space(c))
+        # Called after every PickPlaceEnv step (Reset Arm steps included), e.g. to record video.
+        self.on_env_step: Callable[[], None] | None = None
+
+    def _on_step(self, env, label, reward, info) -> None:
+        if self.on_env_step is not None:
+            self.on_env_step()

@@ -1,0 +1,1 @@
+"""Tests of Pick&Place as a mediator task (mediator/tasks/pickplace/)."""
