@@ -163,3 +163,16 @@ def fact_multi_hot(vocabulary: Sequence[str], facts: Iterable[str]) -> np.ndarra
     halves; a fact outside the vocabulary is not represented)."""
     present = set(facts)
     return np.array([f in present for f in vocabulary], np.float32)
+
+
+# An episode's asks by whether the policy could have kept instead (forced: no option runs, or
+# asks at termination after the option's test passed) and whether the answer repeated the
+# running option (repeat) or named another (new): each core's record "asks".
+ASK_KINDS = ("forced_new", "forced_repeat", "free_new", "free_repeat")
+
+
+def ask_kind(config: TaskMediatorConfig, info: dict, answer: Hashable,
+             running: Hashable | None) -> str:
+    """The ASK_KINDS entry of an ask taken on a step whose decision info is `info`."""
+    forced = "forced" if forced_decision(config, info) else "free"
+    return f"{forced}_{'repeat' if answer == running else 'new'}"

@@ -17,11 +17,12 @@ from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.lane_slot import LaneSlot, LaneTask, Reset
 from when2ask_manip.mediator.mdp import AskingMDP
 from when2ask_manip.mediator.protocol import (
+    ASK_KINDS,
     FactsWatch,
     TaskMediatorConfig,
+    ask_kind,
     ask_penalty,
     fact_multi_hot,
-    forced_decision,
     forced_vector,
     option_one_hot,
     starts_option,
@@ -29,11 +30,6 @@ from when2ask_manip.mediator.protocol import (
 )
 from when2ask_manip.mediator.rollout_engine import RolloutEngine
 from when2ask_manip.worker_pool import SlotFactory
-
-# An episode's asks by whether the policy could have kept instead (forced: no option runs, or
-# asks at termination after the option's test passed) and whether the answer repeated the
-# running option (repeat) or named another (new): the record's "asks".
-ASK_KINDS = ("forced_new", "forced_repeat", "free_new", "free_repeat")
 
 # A planner maps (facts, current option, the options it may answer) to a result with .option
 # (and .to_dict() for the record): planner.choice_planner.ChoicePlanner, or a rule.
@@ -151,9 +147,8 @@ class TaskCore:
         """The first half of a step: an ask's count, eq. 1 and the answer's option."""
         self._asked, self._plan, self._reward = asked, None, 0.0
         if asked:  # (the decision info is still the step's: nothing has changed yet)
-            forced = forced_decision(self.config, self.decision_info())
-            again = planned == self.option
-            self.ask_kinds[f"{'forced' if forced else 'free'}_{'repeat' if again else 'new'}"] += 1
+            self.ask_kinds[ask_kind(self.config, self.decision_info(), planned,
+                                    self.option)] += 1
             self.interactions += 1
             self._watch.ask()
             if self.config.fact_input:  # the facts this ask read (self._facts: this state's)

@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from when2ask_manip.atomic import write_json_atomic
-from when2ask_manip.engine import EngineConfig, episode_schedule
+from when2ask_manip.cli.args import add_engine_args, engine_config
+from when2ask_manip.engine import episode_schedule
 from when2ask_manip.mediator.baselines import OnChangeMediator
 from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
 from when2ask_manip.mediator.tasks.pickplace.vec_env import VecMediatorEnv
@@ -177,7 +178,7 @@ def oracle_probe(report: dict) -> dict:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--num-envs", type=int, default=16)
+    add_engine_args(p, num_envs=16)  # the engine's flags, checked as they parse
     p.add_argument("--limit", type=int, default=0, help="the first N such episodes (0: all)")
     p.add_argument("--oracle", type=Path, default=None, help="an evaluate --method oracle "
                    "report (.json or .json.gz): probe its candidates instead")
@@ -201,7 +202,7 @@ def main() -> None:
     nav_gate, pick_gate = skill_rule_gates("habitat")
     env = VecMediatorEnv(planner.plan, MediatorConfig(
         split="test", skill_definitions=skill_rule_definitions("habitat")), actor="learned",
-        engine=EngineConfig(num_envs=a.num_envs), plan_many=planner.plan_many,
+        engine=engine_config(a), plan_many=planner.plan_many,
         nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
     policy = FirstSwitch()
     try:

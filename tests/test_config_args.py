@@ -80,14 +80,15 @@ def test_an_inherited_field_keeps_its_docs_and_its_flag():
 
 def test_the_asking_protocol_is_declared_once_for_every_task():
     """Pick&Place's mediator config inherits eq. 1's penalty, the frames, the option status,
-    asks at termination and the decision rule's settings from the task-independent one
+    asks at termination, the facts as input and the decision rule's settings from the
+    task-independent one
     instead of declaring them again."""
     from when2ask_manip.mediator.protocol import TaskMediatorConfig
     from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
 
     shared = set(TaskMediatorConfig.__annotations__)
     assert shared == {"penalty", "ask_cost", "frames", "option_status", "ask_on_termination",
-                      "keep_unless_changed", "decide_every", "mark_forced"}
+                      "keep_unless_changed", "decide_every", "fact_input", "mark_forced"}
     assert issubclass(MediatorConfig, TaskMediatorConfig)
     assert not shared & set(MediatorConfig.__annotations__)
 

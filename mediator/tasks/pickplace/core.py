@@ -10,7 +10,9 @@ import numpy as np
 
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.mediator.protocol import (
+    ASK_KINDS,
     FactsWatch,
+    ask_kind,
     ask_penalty,
     fact_multi_hot,
     forced_vector,
@@ -75,6 +77,7 @@ class MediatorCore:
         self.trace: list[dict] = []
         self._done = False
         self.ask_hist = AskHistogram()  # where this episode asked (asks.py)
+        self.ask_kinds = dict.fromkeys(ASK_KINDS, 0)  # this episode's asks by kind
         self._episodes += 1
         # The noise draws from the episode alone: its seed, or (training's unseeded resets)
         # its spec and how many episodes this core has run.
@@ -95,8 +98,10 @@ class MediatorCore:
         return {"executor": self.executor.get_state(), "seed": self.seed,
                 "interactions": self.interactions, "steps": self.steps,
                 "done_now": self._done_now, "done": self._done,
-                "trace": copy.deepcopy(self.trace), "ask_hist": copy.deepcopy(self.ask_hist.counts),
-                "noise": (copy.deepcopy(self._noise_rng.bit_generator.state), self._noisy),
+                "trace": copy.deepcopy(self.trace), "ask_kinds": dict(self.ask_kinds),
+                "ask_hist": copy.deepcopy(self.ask_hist.counts),
+                "noise": (copy.deepcopy(self._noise_rng.bit_generator.state),
+                          self._noisy),
                 "episode_key": self._episode_key, "asked_facts": self._asked_facts.copy(),
                 "facts_watch": self._watch.get_state()}
 
@@ -106,6 +111,7 @@ class MediatorCore:
         self.seed, self.interactions = state["seed"], state["interactions"]
         self.steps, self._done_now, self._done = state["steps"], state["done_now"], state["done"]
         self.trace = copy.deepcopy(state["trace"])
+        self.ask_kinds = dict(state["ask_kinds"])
         self.ask_hist = AskHistogram()
         self.ask_hist.counts = copy.deepcopy(state["ask_hist"])
         rng_state, self._noisy = state["noise"]
@@ -158,7 +164,9 @@ class MediatorCore:
         if self.option is not None:  # the decision was taken while this option ran
             self.ask_hist.add(self.option, self.executor.option_steps,
                               goal_distance(self.option, self.env.privileged_state()), asked)
-        if asked:
+        if asked:  # (the decision info is still the step's)
+            self.ask_kinds[ask_kind(self.config, self.decision_info(), planned,
+                                    self.option)] += 1
             self.interactions += 1
             self._watch.ask()
             if self.config.fact_input:
@@ -203,7 +211,7 @@ class MediatorCore:
                 "stage3": bool(info.get("stage3")), "interactions": self.interactions,
                 "steps": self.steps, "env_steps": self.executor.env_steps,
                 "end": end, "options": [dict(t) for t in self.trace],
-                "ask_hist": self.ask_hist.counts}
+                "asks": dict(self.ask_kinds), "ask_hist": self.ask_hist.counts}
 
     def observation(self) -> dict[str, np.ndarray]:
         frames = self.executor.frames

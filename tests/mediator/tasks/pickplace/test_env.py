@@ -119,6 +119,10 @@ def test_always_and_random_patterns(make_env):
     env = make_env(ScriptedPlanner())
     always = run_episode(env, AlwaysMediator(), seed=4, spec_index=4)
     assert always["interactions"] == always["steps"] and always["stage3"]
+    # its asks by kind: all counted, the first one forced (no option yet), most repeats
+    kinds = always["asks"]
+    assert sum(kinds.values()) == always["interactions"] and kinds["forced_new"] >= 1
+    assert kinds["free_repeat"] > kinds["free_new"]
     rand = run_episode(env, RandomMediator(0.5, seed=0), seed=5, spec_index=5)
     assert 0.4 < rand["interactions"] / rand["steps"] < 0.6
 
