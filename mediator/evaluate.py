@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
-from when2ask_manip.engine import Reset, episode_schedule, run_schedule
+from when2ask_manip.engine import Reset, check_episodes, episode_schedule, run_schedule
 from when2ask_manip.mediator.baselines import AskingPolicy
 from when2ask_manip.mediator.rollout_engine import RolloutEngine
 from when2ask_manip.stats import wilson_interval
@@ -25,13 +25,8 @@ def test_schedule(env: Any, episodes: int, seed: int) -> list[Reset]:
     task = getattr(env, "task", None)
     if task is None:
         return episode_schedule(episodes, seed, env.config.split)
-    _check_episodes(episodes)
+    check_episodes(episodes)
     return [(task.test_seeds[k % len(task.test_seeds)], None) for k in range(episodes)]
-
-
-def _check_episodes(episodes: int) -> None:
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes <= 0:
-        raise ValueError(f"episodes={episodes!r} is not allowed; it must be a positive int")
 
 
 class _EnvLanes:
@@ -73,7 +68,7 @@ def run_episode(env: gym.Env, policy: AskingPolicy, seed: int,
 def summarize_episodes(records: list[dict], measures: tuple[str, ...] = MEASURES) -> dict:
     """Each measure's rate with its 95 % Wilson interval ("<measure>_success"; a task's
     "success" as it is), and the mean interactions, steps and LLM wall time; where the records
-    split their asks by kind (a task's: task_env.ASK_KINDS), each kind's mean ("asks")."""
+    split their asks by kind (protocol.ASK_KINDS), each kind's mean ("asks")."""
     n = len(records)
     out = {}
     for k in measures:

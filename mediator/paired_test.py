@@ -21,15 +21,16 @@ def mcnemar_exact(only_a: int, only_b: int) -> float:
 
 def paired_test(a: list[dict], b: list[dict], key: str = "stage3") -> dict:
     """McNemar's exact test of `key` between two evaluations of the same episodes (records
-    in episode order, matched by seed and spec): the discordant counts and the p-value."""
+    in episode order, matched by seed and, where they have one, Pick&Place's spec): the
+    discordant counts and the p-value."""
     if len(a) != len(b):
         raise ValueError(f"the evaluations have {len(a)} and {len(b)} episodes; a paired test "
                          "needs the same episodes")
     only_a = only_b = 0
     for ra, rb in zip(a, b, strict=True):
-        if (ra["seed"], ra["spec_index"]) != (rb["seed"], rb["spec_index"]):
-            raise ValueError(f"episode (seed {ra['seed']}, spec {ra['spec_index']}) is paired "
-                             f"with (seed {rb['seed']}, spec {rb['spec_index']})")
+        if (ra["seed"], ra.get("spec_index")) != (rb["seed"], rb.get("spec_index")):
+            raise ValueError(f"episode (seed {ra['seed']}, spec {ra.get('spec_index')}) is "
+                             f"paired with (seed {rb['seed']}, spec {rb.get('spec_index')})")
         only_a += bool(ra[key]) and not rb[key]
         only_b += bool(rb[key]) and not ra[key]
     return {"key": key, "episodes": len(a), "only_a": only_a, "only_b": only_b,

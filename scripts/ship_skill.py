@@ -6,10 +6,12 @@ beside it (training command, steps, wall time, the shipped file's test success).
 from __future__ import annotations
 
 import argparse
+from dataclasses import fields
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.config_args import config_flags
+from when2ask_manip.engine import EngineConfig
 from when2ask_manip.skills.actor import shipped_skill_checkpoint
 from when2ask_manip.skills.checkpoint import load_skill_policy, save_skill, skill_payload
 from when2ask_manip.skills.evaluate import evaluate_skill
@@ -21,8 +23,7 @@ def _train_command(config: dict) -> str:
 
     # the engine's workers and threads and resume say how the run was executed, not what it
     # trained (its number of envs does: the data depends on it)
-    how = tuple(f"engine.{f}" for f in ("workers", "torch_threads", "worker_threads", "groups",
-                                         "worker_backend", "ray_address"))
+    how = tuple(f"engine.{f.name}" for f in fields(EngineConfig) if f.name != "num_envs")
     flags = config_flags(TrainSkillConfig, config, skip=("resume", *how, *DERIVED))
     return "python scripts/train_skill.py " + " ".join(flags)
 

@@ -15,11 +15,16 @@ from when2ask_manip.worker_pool import BACKENDS
 Reset = tuple[int, dict | None]  # (reset seed, reset options) of one episode
 
 
+def check_episodes(episodes: int) -> None:
+    """An evaluation's number of episodes: a positive int, or a ValueError naming it."""
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes <= 0:
+        raise ValueError(f"episodes={episodes!r} is not allowed; it must be a positive int")
+
+
 def episode_schedule(episodes: int, seed: int, split: str) -> list[Reset]:
     """Every seeded evaluation's episodes (the asking policies', the chain's, a skill's):
     episode k is reset seed seed + k on spec (seed + k) mod the split's size."""
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes <= 0:
-        raise ValueError(f"episodes={episodes!r} is not allowed; it must be a positive int")
+    check_episodes(episodes)
     if split not in SPLIT_SIZES:
         raise ValueError(f"split={split!r} is not allowed; use one of {sorted(SPLIT_SIZES)}")
     n_specs = SPLIT_SIZES[split]

@@ -8,7 +8,7 @@ from collections import defaultdict
 import numpy as np
 
 from when2ask_manip.mediator.methods import BASELINES
-from when2ask_manip.mediator.paired_test import mcnemar_exact
+from when2ask_manip.mediator.paired_test import paired_test
 from when2ask_manip.minigrid.names import TASK_PREFIX, parse_task_name
 from when2ask_manip.stats import wilson_interval
 
@@ -93,8 +93,7 @@ def best_of(groups: dict[tuple[str, str], list[dict]], room: str
     episodes = None
     per_seed: dict[int, list[bool]] = {}
     for s in seeds:
-        chosen = [by_seed.get(s) or (next(iter(by_seed.values())) if len(by_seed) == 1
-                                     else None) for by_seed in runs.values()]
+        chosen = [_run_of_seed(by_seed, s) for by_seed in runs.values()]
         chosen = [r for r in chosen if r is not None]
         keys = [[e["seed"] for e in r["episodes"]] for r in chosen]
         if any(k != keys[0] for k in keys):
@@ -116,14 +115,21 @@ def _largest_p(runs: list[dict], references: list[dict]) -> str:
     by_seed = {r["seed"]: r for r in references}
     ps = []
     for run in runs:
-        ref = by_seed.get(run["seed"]) or (references[0] if len(references) == 1 else None)
+        ref = _run_of_seed(by_seed, run["seed"])
         if ref is None:
             return "-"
-        solved = {e["seed"]: bool(e["success"]) for e in ref["episodes"]}
-        if any(e["seed"] not in solved for e in run["episodes"]):
+        episodes = {e["seed"]: e for e in ref["episodes"]}
+        if any(e["seed"] not in episodes for e in run["episodes"]):
             return "-"
-        only_run = sum(bool(e["success"]) and not solved[e["seed"]] for e in run["episodes"])
-        only_ref = sum(solved[e["seed"]] and not e["success"] for e in run["episodes"])
-        ps.append(mcnemar_exact(only_run, only_ref))
+        paired = [episodes[e["seed"]] for e in run["episodes"]]
+        ps.append(paired_test(run["episodes"], paired, key="success")["p_value"])
     p = max(ps)
     return f"{p:.2g}" if p >= 1e-4 else "<1e-4"
+
+
+def _run_of_seed(by_seed: dict[int, dict], seed: int) -> dict | None:
+    """A method's run of training seed `seed`; a method run only once (a rule, which draws
+    nothing) stands for every seed; None if neither."""
+    if seed in by_seed:
+        return by_seed[seed]
+    return next(iter(by_seed.values())) if len(by_seed) == 1 else None
