@@ -7,13 +7,12 @@ import json
 from pathlib import Path
 
 from when2ask_manip.config_args import add_config_args, config_from_args
-from when2ask_manip.env import PickPlaceEnv
+from when2ask_manip.mediator.tasks.pickplace.rules import chain_episode, fixed_order_env
 from when2ask_manip.mediator.tasks.pickplace.translator import translate
 from when2ask_manip.paths import assets_dir
 from when2ask_manip.planner.finetune import FinetuneConfig, train_lora
 from when2ask_manip.planner.planner import ADAPTER_DIR
 from when2ask_manip.planner.vocabulary import correct_option
-from when2ask_manip.skills.chain import run_chain
 
 # The training specs the shipped adapter was fine-tuned on (the split's first 32; it now holds
 # 1,000 layouts for the skills, whose translator outputs these already cover).
@@ -21,8 +20,9 @@ PLANNER_TRAIN_SPECS = 32
 
 
 def training_observations(every: int = 5) -> list:
-    """Distinct translator outputs along scripted episodes on every training spec."""
-    env = PickPlaceEnv(split="train", use_depth=False)
+    """Distinct translator outputs every `every` env steps along the scripted fixed-order
+    chain on each training spec (rules.chain_episode: the mediator env under Hard-coded)."""
+    env = fixed_order_env(split="train")
     seen: dict[tuple[str, ...], None] = {}
 
     def record(env, label, reward, info):
@@ -31,7 +31,7 @@ def training_observations(every: int = 5) -> list:
             seen.setdefault(tuple(translate(state)))
 
     for k in range(PLANNER_TRAIN_SPECS):
-        run_chain(env, seed=k, spec_index=k, on_step=record)
+        chain_episode(env, seed=k, spec_index=k, on_step=record)
     env.close()
     return [(list(f), correct_option(f)) for f in seen]
 

@@ -173,3 +173,15 @@ class OptionExecutor:
             seg.ended = "terminated" if terminated else "truncated"
         if self.on_step is not None:
             self.on_step(self.env, label, reward, info)
+
+
+def episode_end(info: dict, terminated: bool) -> str:
+    """Why an episode stopped, from its last step: success, sim_error, option_timeout:<option>,
+    apple_dropped (the other termination) or horizon."""
+    if info.get("stage3"):
+        return "success"
+    if "sim_error" in info:
+        return "sim_error"
+    if "option_timeout" in info:
+        return f"option_timeout:{info['option_timeout']}"
+    return "apple_dropped" if terminated else "horizon"

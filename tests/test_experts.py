@@ -1,20 +1,29 @@
-"""Scripted experts: stage rewards, terminations and the fixed-order chain."""
+"""Scripted experts: stage rewards, terminations and the fixed-order chain (on the mediator env,
+rules.chain_episode)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from when2ask_manip.options import Option
+from when2ask_manip.mediator.tasks.pickplace.rules import chain_episode, fixed_order_env
+from when2ask_manip.options import TASK_ORDER, Option
 from when2ask_manip.skills.catalog import is_option_done
-from when2ask_manip.skills.chain import run_chain, summarize
 from when2ask_manip.skills.expert_actions import GRIP_OPEN
 from when2ask_manip.skills.navigate import NavigateExpert
 from when2ask_manip.skills.pick import PickExpert
 from when2ask_manip.task import STAGE_REWARDS
 
 
-def test_chain_pays_stage_rewards_once_in_order(physics_env):
+@pytest.fixture(scope="module")
+def chain_env():
+    """The scripted fixed-order chain on test specs (Hard-coded asking fixed_order_plan)."""
+    env = fixed_order_env(split="test")
+    yield env
+    env.close()
+
+
+def test_chain_pays_stage_rewards_once_in_order(chain_env):
     paid = []
 
     def record(env, label, reward, info):
@@ -22,8 +31,9 @@ def test_chain_pays_stage_rewards_once_in_order(physics_env):
             paid.append((reward, label, info["stage"], info["stage1"], info["stage2"],
                          info["stage3"]))
 
-    result = run_chain(physics_env, seed=0, spec_index=0, on_step=record)
-    assert result.end == "success" and result.stage3
+    result = chain_episode(chain_env, seed=0, spec_index=0, on_step=record)
+    assert result["end"] == "success" and result["stage3"]
+    assert [o["option"] for o in result["options"]] == [o.value for o in TASK_ORDER]
     assert [p[0] for p in paid] == list(STAGE_REWARDS)
     # Stage1 while picking, Stage2 on the way to the sink, Stage3 while placing.
     assert [p[1:] for p in paid] == [
@@ -65,15 +75,21 @@ def test_termination_tests(physics_env):
     assert not is_option_done(Option.NAVIGATE_SINK, state, stop=False)
 
 
-def test_chain_on_a_few_test_specs(physics_env):
-    results = [run_chain(physics_env, seed=k, spec_index=k) for k in (5, 40, 77)]
-    summary = summarize(results)
-    assert summary["stage3"] == 1.0, [r.end for r in results]
-    assert all(r.option_steps["Navigate(table)"] <= 400 for r in results)
+def test_chain_on_a_few_test_specs(chain_env):
+    for k in (5, 40, 77):
+        steps: dict[str, int] = {}
+
+        def count(env, label, reward, info, steps=steps):
+            steps[label] = steps.get(label, 0) + 1
+
+        result = chain_episode(chain_env, seed=k, spec_index=k, on_step=count)
+        assert result["stage3"], (k, result["end"])
+        assert steps["Navigate(table)"] <= 400
+        assert sum(steps.values()) == result["env_steps"]
 
 
 @pytest.mark.slow
-def test_scripted_chain_reaches_stage3_on_95_percent_of_test_specs(physics_env):
-    results = [run_chain(physics_env, seed=k, spec_index=k) for k in range(100)]
-    summary = summarize(results)
-    assert summary["stage3"] >= 0.95, summary
+def test_scripted_chain_reaches_stage3_on_95_percent_of_test_specs(chain_env):
+    results = [chain_episode(chain_env, seed=k, spec_index=k) for k in range(100)]
+    rate = sum(r["stage3"] for r in results) / len(results)
+    assert rate >= 0.95, [r["end"] for r in results if not r["stage3"]]

@@ -4,37 +4,46 @@ rule, a LoRA tuned on them, and the held-out check."""
 from __future__ import annotations
 
 import random
+from dataclasses import dataclass
 from pathlib import Path
 
-from when2ask_manip.mediator.tasks.minigrid.options import GridSkill
-from when2ask_manip.mediator.tasks.minigrid.task import prompt_name
-from when2ask_manip.mediator.tasks.minigrid.translator import candidates, expert_plan, translate
-from when2ask_manip.minigrid.rooms import TASKS, TRAIN_SEEDS, LockedRoomEnv
+from when2ask_manip.mediator.baselines import AlwaysMediator
+from when2ask_manip.mediator.evaluate import run_episode
+from when2ask_manip.mediator.task_env import TaskMediatorEnv
+from when2ask_manip.mediator.tasks.minigrid.task import MiniGridTask, prompt_name
+from when2ask_manip.mediator.tasks.minigrid.translator import candidates, expert_plan
+from when2ask_manip.minigrid.rooms import TASKS, TRAIN_SEEDS
 from when2ask_manip.planner.choice_planner import ChoicePrompt
 from when2ask_manip.planner.finetune import FinetuneConfig, prompt_rows, tune_rows
+
+
+@dataclass
+class _Answer:
+    """A planner answer from the exploring expert rule (collect_observations)."""
+
+    option: str
 
 
 def collect_observations(task: str, seeds: range | list[int], explore_p: float = 0.2,
                          seed: int = 0) -> list[list[str]]:
     """Distinct fact lists met in episodes on `seeds` whose skill is the expert rule's, or with
-    probability `explore_p` per step a random available one (wrong keys, early doors, ...)."""
+    probability `explore_p` per step a random available one (wrong keys, early doors, ...):
+    Always on the task's mediator env with that rule as its planner, each step's facts read
+    where the planner is asked."""
     rng = random.Random(seed)
     seen: dict[tuple[str, ...], None] = {}
+
+    def explore(facts: list[str], option: str | None, allowed: list[str]) -> _Answer:
+        seen.setdefault(tuple(facts), None)
+        name = expert_plan(facts)
+        if rng.random() < explore_p:
+            name = rng.choice(allowed)
+        return _Answer(name)
+
+    env = TaskMediatorEnv(MiniGridTask(task), explore)
     for s in seeds:
-        env = LockedRoomEnv(task)
-        env.reset(seed=s)
-        skill, over = None, False
-        while not over:
-            facts = translate(env)
-            seen.setdefault(tuple(facts), None)
-            name = expert_plan(facts)
-            if rng.random() < explore_p:
-                name = rng.choice(candidates(facts))
-            if skill is None or name != skill.name:
-                skill = GridSkill(name)
-                skill.start(env)
-            _, _, terminated, truncated, _ = env.step(skill.act(env))
-            over = terminated or truncated
+        run_episode(env, AlwaysMediator(), seed=s)
+    env.close()
     return [list(f) for f in seen]
 
 

@@ -31,8 +31,7 @@ from when2ask_manip.options import Option
 from when2ask_manip.planner.vocabulary import FACTS
 from when2ask_manip.skills.base import Skill
 from when2ask_manip.skills.catalog import option_succeeded
-from when2ask_manip.skills.chain import episode_end
-from when2ask_manip.skills.executor import OptionExecutor, Segment
+from when2ask_manip.skills.executor import OptionExecutor, Segment, episode_end
 
 if TYPE_CHECKING:  # (mediator.env imports this module)
     from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig

@@ -19,6 +19,7 @@ from when2ask_manip.options import Option
 from when2ask_manip.planner.vocabulary import FACTS
 from when2ask_manip.skills.base import Skill
 from when2ask_manip.skills.catalog import scripted_skill
+from when2ask_manip.skills.executor import OnStep
 from when2ask_manip.skills.names import SKILL_DEFINITIONS
 from when2ask_manip.specs import SPLIT_SIZES
 from when2ask_manip.task import SENSOR_DIM
@@ -118,9 +119,10 @@ class MediatorEnv(AskingMDP):
         self.skills = skills or {o: scripted_skill(o, c.skill_definitions) for o in OPTIONS}
         core = MediatorCore(c, self.skills, on_step=self._on_step)
         super().__init__(core, planner, c, OPTIONS, observation_space(c))
-        # Called after every PickPlaceEnv step (Reset Arm steps included), e.g. to record video.
-        self.on_env_step: Callable[[], None] | None = None
+        # Called after every PickPlaceEnv step (Reset Arm steps included) with (env, the
+        # option's label, the step's reward, its info), e.g. to record video.
+        self.on_env_step: OnStep | None = None
 
     def _on_step(self, env, label, reward, info) -> None:
         if self.on_env_step is not None:
-            self.on_env_step()
+            self.on_env_step(env, label, reward, info)

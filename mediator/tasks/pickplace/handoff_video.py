@@ -41,7 +41,7 @@ def record_episode(env: MediatorEnv, policy: AskingPolicy, seed: int, spec_index
             labels.append(label)
         return out
 
-    def grab() -> None:
+    def grab(*_) -> None:  # (env, label, reward, info): MediatorEnv.on_env_step
         count["steps"] += 1
         if count["steps"] % stride:
             return

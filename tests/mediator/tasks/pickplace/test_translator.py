@@ -2,20 +2,22 @@
 
 from __future__ import annotations
 
+from when2ask_manip.mediator.tasks.pickplace.rules import chain_episode, fixed_order_env
 from when2ask_manip.mediator.tasks.pickplace.translator import translate
 from when2ask_manip.options import Option
 from when2ask_manip.planner import vocabulary as V
-from when2ask_manip.skills.chain import run_chain
 
 
-def test_facts_follow_the_episode(physics_env):
+def test_facts_follow_the_episode():
     seen: dict[str, list[list[str]]] = {}
 
     def record(env, label, reward, info):
         seen.setdefault(label, []).append(translate(env.privileged_state()))
 
-    result = run_chain(physics_env, seed=2, spec_index=2, on_step=record)
-    assert result.stage3
+    env = fixed_order_env(split="test")
+    result = chain_episode(env, seed=2, spec_index=2, on_step=record)
+    env.close()
+    assert result["stage3"]
     known = set(V.FACTS)
     assert all(set(f) <= known for facts in seen.values() for f in facts)
     nav_table, pick = seen[Option.NAVIGATE_TABLE.value], seen[Option.PICK.value]
