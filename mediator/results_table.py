@@ -137,6 +137,7 @@ def results_table(reports: list[dict]) -> tuple[str, str]:
                "–" if headroom else f"{s['llm_wall_s']['mean']:.2f}"]
         row += [_p_value(r, ref) for _, ref in refs]
         rows.append(row)
+    rows += [_runs_row(runs, refs, len(header)) for runs in _repeated_methods(reports)]
     md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     md += ["| " + " | ".join(row) + " |" for row in rows]
     rules = sorted({str(r.get("skill_rules")) for r in reports if r.get("skill_rules")})
@@ -147,8 +148,41 @@ def results_table(reports: list[dict]) -> tuple[str, str]:
               "method)." if union is not None else "")
            + (f" p: McNemar's exact test on Stage3 against {' and '.join(m for m, _ in refs)} "
               "on the episodes both ran (episodes only this method / only the reference "
-              "reached Stage3)." if refs else "")]
+              "reached Stage3)." if refs else "")
+           + (" A method's N runs (training seeds): the mean over its runs, the range of "
+              "its runs in parentheses, and the largest of its runs' p." if
+              _repeated_methods(reports) else "")]
     return "\n".join(md), _csv(reports, refs)
+
+
+def _repeated_methods(reports: list[dict]) -> list[list[dict]]:
+    """The reports of each method evaluated more than once (several training seeds), in
+    first-appearance order."""
+    by_method: dict[str, list[dict]] = {}
+    for r in reports:
+        by_method.setdefault(r["method"], []).append(r)
+    return [runs for runs in by_method.values() if len(runs) > 1]
+
+
+def _runs_row(runs: list[dict], refs: list[tuple[str, dict]], width: int) -> list[str]:
+    """One row for a method's runs: each rate's mean over them and their range, the mean
+    interactions and steps (their range), and the largest p against each reference."""
+    def spread(values: list[float], fmt: str) -> str:
+        return (f"{fmt.format(sum(values) / len(values))} "
+                f"({fmt.format(min(values))}-{fmt.format(max(values))})")
+
+    sizes = sorted({len(r["episodes"]) for r in runs})
+    cells = [f"{runs[0]['method']}: {len(runs)} runs",
+             f"{sizes[0]} each" if len(sizes) == 1 else "/".join(map(str, sizes))]
+    for k in ("stage1_success", "stage2_success", "stage3_success"):
+        cells.append(spread([100 * r["summary"][k]["mean"] for r in runs], "{:.1f}") + " %")
+    for k, fmt in (("interactions", "{:.2f}"), ("steps", "{:.0f}"), ("llm_wall_s", "{:.2f}")):
+        cells.append(spread([r["summary"][k]["mean"] for r in runs], fmt))
+    for _, ref in refs:
+        tests = [_test(r, ref) for r in runs]
+        cells.append("n/a" if any(t is None for t in tests) else
+                     f"largest {max(t['p_value'] for t in tests):.3g}")
+    return cells + [""] * (width - len(cells))
 
 
 def _csv(reports: list[dict], refs: list[tuple[str, dict]]) -> str:

@@ -133,3 +133,17 @@ def test_a_gzipped_report_loads_as_its_json_and_a_broken_one_is_named(tmp_path):
     assert load_report(packed) == load_report(plain)
     with pytest.raises(ValueError, match=r"b\.json\.gz is not JSON"):
         load_report(broken)
+
+
+def test_a_method_run_several_times_gets_a_row_with_its_mean_range_and_largest_p():
+    from when2ask_manip.mediator.results_table import results_table
+
+    hc = _report("hardcoded", [0, 0, 0, 0])
+    seeds = [{**_report("when2ask", stages), "checkpoint": f"runs/t{k}/asking_policy.pt"}
+             for k, stages in enumerate(([3, 3, 0, 0], [3, 3, 3, 3]))]
+    md, _ = results_table([hc, *seeds])
+    row = next(line for line in md.splitlines() if line.startswith("| when2ask: 2 runs |"))
+    # Stage3 50 % and 100 %: mean 75, range 50-100; p 0.5 (2 vs 0) and 0.125 (4 vs 0)
+    assert "| 75.0 (50.0-100.0) % |" in row and "| largest 0.5 |" in row
+    assert "| when2ask (t0) |" in md and "| when2ask (t1) |" in md
+    assert "the largest of its runs' p" in md
