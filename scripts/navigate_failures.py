@@ -10,51 +10,56 @@ import numpy as np
 from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.options import Option
 from when2ask_manip.skills.checkpoint import load_skill_policy, skill_depth_size
-from when2ask_manip.skills.failure_replay import parse_failure_replay_args, replay_options
+from when2ask_manip.skills.failure_replay import (
+    parse_failure_replay_args,
+    replay_failures,
+    replay_options,
+)
 from when2ask_manip.skills.learned import SkillStepper
 from when2ask_manip.skills.navigate import NAV_TARGET_SENSORS, navigate_succeeded
 from when2ask_manip.skills.skill_env import NAV_STOP_DIM, SkillEnv, SkillEnvConfig
 
 
-def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int,
-                  options: dict | None = None) -> dict:
-    """One episode with deterministic actions; per step, whether the sensed test would pass
-    if the policy stopped there ("at goal") and its stop output."""
-    obs, info = env.reset(seed=seed, options=options)  # (failure_replay.replay_options)
-    option = Option(info["option"])
-    stepper.reset([0])
-    holding = env.env.privileged_state().holding
-    goal = env.goal_pose()  # the expert's approach pose: where its stop labels are
-    at_goal, stop_out, dist, bearing, pose_err = [], [], [], [], []
-    i_dist, i_bearing = NAV_TARGET_SENSORS[option]
-    while True:
-        act = stepper.act([0], obs["depth"][None], obs["sensors"][None], [option])[0]
-        at_goal.append(navigate_succeeded(option, obs["sensors"]))
-        base = env.env.privileged_state().base_pose
-        pose_err.append(float(np.linalg.norm(base[:2] - goal[:2])))
-        stop_out.append(float(act[NAV_STOP_DIM]))
-        dist.append(float(obs["sensors"][i_dist]))
-        bearing.append(float(obs["sensors"][i_bearing]))
-        obs, _, term, trunc, info = env.step(act)
-        if term or trunc:
-            break
-    at = np.asarray(at_goal)
-    stops = np.asarray(stop_out)
-    return {"seed": seed, "spec_index": info["spec_index"], "option": option.value,
-            "success": bool(info["success"]), "timeout": bool(trunc), "steps": len(at),
-            "holding_at_start": bool(holding),
-            "steps_at_goal": int(at.sum()),
-            "first_at_goal": int(np.argmax(at)) if at.any() else None,
-            "max_stop_at_goal": float(stops[at].max()) if at.any() else None,
-            "min_distance": round(min(dist), 3),
-            "min_base_to_approach_pose": round(min(pose_err), 3),
-            "final_base_to_approach_pose": round(pose_err[-1], 3),
-            "final_distance": round(dist[-1], 3), "final_bearing": round(bearing[-1], 3)}
+class NavigateTrace:
+    """One replayed Navigate episode (failure_replay.StepTrace); per step, whether the sensed
+    test would pass if the policy stopped there ("at goal") and its stop output."""
+
+    def __init__(self, env: SkillEnv, seed: int, obs: dict, info: dict) -> None:
+        self.env, self.seed = env, seed
+        self.option = Option(info["option"])
+        self.holding = env.env.privileged_state().holding
+        self.goal = env.goal_pose()  # the expert's approach pose: where its stop labels are
+        self.at_goal, self.stop_out, self.dist, self.bearing, self.pose_err = [], [], [], [], []
+        self.i_dist, self.i_bearing = NAV_TARGET_SENSORS[self.option]
+
+    def before(self, obs: dict, action: np.ndarray) -> None:
+        self.at_goal.append(navigate_succeeded(self.option, obs["sensors"]))
+        base = self.env.env.privileged_state().base_pose
+        self.pose_err.append(float(np.linalg.norm(base[:2] - self.goal[:2])))
+        self.stop_out.append(float(action[NAV_STOP_DIM]))
+        self.dist.append(float(obs["sensors"][self.i_dist]))
+        self.bearing.append(float(obs["sensors"][self.i_bearing]))
+
+    def after(self) -> None:
+        pass
+
+    def record(self, info: dict, truncated: bool) -> dict:
+        at, stops = np.asarray(self.at_goal), np.asarray(self.stop_out)
+        return {"seed": self.seed, "spec_index": info["spec_index"],
+                "option": self.option.value, "success": bool(info["success"]),
+                "timeout": truncated, "steps": len(at), "holding_at_start": bool(self.holding),
+                "steps_at_goal": int(at.sum()),
+                "first_at_goal": int(np.argmax(at)) if at.any() else None,
+                "max_stop_at_goal": float(stops[at].max()) if at.any() else None,
+                "min_distance": round(min(self.dist), 3),
+                "min_base_to_approach_pose": round(min(self.pose_err), 3),
+                "final_base_to_approach_pose": round(self.pose_err[-1], 3),
+                "final_distance": round(self.dist[-1], 3),
+                "final_bearing": round(self.bearing[-1], 3)}
 
 
 def main() -> None:
     args, report = parse_failure_replay_args("navigate", __doc__)
-    failed = [e for e in report["episodes"] if not e["success"]]
     policy, payload = load_skill_policy(args.checkpoint)
     env = SkillEnv(SkillEnvConfig(skill="navigate", split="test",
                                   depth_size=skill_depth_size(payload),
@@ -71,10 +76,7 @@ def main() -> None:
         hits = slices.setdefault(key, [0, 0])
         hits[0] += bool(e["success"])
         hits[1] += 1
-    records = []
-    for e in failed:
-        records.append(trace_episode(env, stepper, e["seed"], replay_options(report, e)))
-        print(json.dumps(records[-1]), flush=True)
+    records = replay_failures(env, stepper, report, NavigateTrace)
     env.close()
     counts: dict[str, dict[str, int]] = {}
     for r in records:

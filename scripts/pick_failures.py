@@ -12,52 +12,58 @@ from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.options import Option
 from when2ask_manip.sim import GRASP_RADIUS
 from when2ask_manip.skills.checkpoint import load_skill_policy, skill_depth_size
-from when2ask_manip.skills.failure_replay import parse_failure_replay_args, replay_options
+from when2ask_manip.skills.failure_replay import parse_failure_replay_args, replay_failures
 from when2ask_manip.skills.learned import SkillStepper
 from when2ask_manip.skills.pick import APPLE_REL_EE_SENSORS
 from when2ask_manip.skills.skill_env import PICK_GRIP_DIM, SkillEnv, SkillEnvConfig
 from when2ask_manip.skills.termination import HOLDING_SENSOR
 
 
-def trace_episode(env: SkillEnv, stepper: SkillStepper, seed: int,
-                  options: dict | None = None) -> dict:
-    """One episode with deterministic actions, replayed as the report ran it (`options`:
-    failure_replay.replay_options)."""
-    obs, info = env.reset(seed=seed, options=options)
-    stepper.reset([0])
-    start = env.env.privileged_state()
-    stand = start.spec.table_approach()[:2]  # where the mobile (habitat) Pick's drive ends
-    base_closest = float("inf")
-    first_held, in_reach, grip_in_reach, closest = None, 0, [], float("inf")
-    steps = 0
-    while True:
-        act = stepper.act([0], obs["depth"][None], obs["sensors"][None], [Option.PICK])[0]
+class PickTrace:
+    """One replayed Pick episode (failure_replay.StepTrace): was the apple ever held, how
+    close the grip site came with which grip output, where the apple and the base ended."""
+
+    option = Option.PICK
+
+    def __init__(self, env: SkillEnv, seed: int, obs: dict, info: dict) -> None:
+        self.env, self.seed = env, seed
+        self.start = env.env.privileged_state()
+        self.stand = self.start.spec.table_approach()[:2]  # where the mobile Pick's drive ends
+        self.base_closest = self.closest = float("inf")
+        self.first_held, self.in_reach, self.grip_in_reach, self.steps = None, 0, [], 0
+
+    def before(self, obs: dict, action: np.ndarray) -> None:
         gap = float(np.linalg.norm(obs["sensors"][APPLE_REL_EE_SENSORS]))
-        closest = min(closest, gap)
+        self.closest = min(self.closest, gap)
         if gap < GRASP_RADIUS and obs["sensors"][HOLDING_SENSOR] < 0.5:
-            in_reach += 1
-            grip_in_reach.append(float(act[PICK_GRIP_DIM]))
-        obs, _, term, trunc, info = env.step(act)
-        steps += 1
-        state = env.env.privileged_state()
-        base_closest = min(base_closest, float(np.linalg.norm(state.base_pose[:2] - stand)))
-        if state.holding and first_held is None:
-            first_held = steps
-        if term or trunc:
-            break
-    return {"seed": seed, "spec_index": info["spec_index"], "success": bool(info["success"]),
-            "timeout": bool(trunc), "steps": steps, "first_held": first_held,
-            "holding_at_end": bool(state.holding), "on_floor": bool(state.on_floor),
-            "closest_apple_to_grip_site": round(closest, 3),
-            "steps_in_grasp_reach_not_held": in_reach,
-            "max_grip_output_in_reach": round(max(grip_in_reach), 3) if grip_in_reach else None,
-            "apple_moved_xy": round(float(np.linalg.norm(state.apple_pos[:2]
-                                                         - start.apple_pos[:2])), 3),
-            "base_start_to_standing_point": round(float(np.linalg.norm(
-                start.base_pose[:2] - stand)), 3),
-            "base_closest_to_standing_point": round(base_closest, 3),
-            "base_end_to_standing_point": round(float(np.linalg.norm(
-                state.base_pose[:2] - stand)), 3)}
+            self.in_reach += 1
+            self.grip_in_reach.append(float(action[PICK_GRIP_DIM]))
+
+    def after(self) -> None:
+        self.steps += 1
+        state = self.env.env.privileged_state()
+        self.base_closest = min(self.base_closest,
+                                float(np.linalg.norm(state.base_pose[:2] - self.stand)))
+        if state.holding and self.first_held is None:
+            self.first_held = self.steps
+
+    def record(self, info: dict, truncated: bool) -> dict:
+        state, start, stand = self.env.env.privileged_state(), self.start, self.stand
+        grips = self.grip_in_reach
+        return {"seed": self.seed, "spec_index": info["spec_index"],
+                "success": bool(info["success"]), "timeout": truncated, "steps": self.steps,
+                "first_held": self.first_held, "holding_at_end": bool(state.holding),
+                "on_floor": bool(state.on_floor),
+                "closest_apple_to_grip_site": round(self.closest, 3),
+                "steps_in_grasp_reach_not_held": self.in_reach,
+                "max_grip_output_in_reach": round(max(grips), 3) if grips else None,
+                "apple_moved_xy": round(float(np.linalg.norm(state.apple_pos[:2]
+                                                             - start.apple_pos[:2])), 3),
+                "base_start_to_standing_point": round(float(np.linalg.norm(
+                    start.base_pose[:2] - stand)), 3),
+                "base_closest_to_standing_point": round(self.base_closest, 3),
+                "base_end_to_standing_point": round(float(np.linalg.norm(
+                    state.base_pose[:2] - stand)), 3)}
 
 
 def main() -> None:
@@ -69,10 +75,7 @@ def main() -> None:
     # The replay grips as the report's episodes did (reports before the grip gate: none).
     stepper = SkillStepper(policy, "pick", 1,
                            pick_grip_gate=report.get("pick_grip_gate", "none"))
-    records = []
-    for e in [e for e in report["episodes"] if not e["success"]]:
-        records.append(trace_episode(env, stepper, e["seed"], replay_options(report, e)))
-        print(json.dumps(records[-1]), flush=True)
+    records = replay_failures(env, stepper, report, PickTrace)
     env.close()
     counts: dict[str, int] = {}
     for r in records:
