@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from pathlib import Path
+
+from when2ask_manip.config_args import setting
+from when2ask_manip.skills.names import NAV_STOP_GATES, PICK_GRIP_GATES, SKILL_RULE, SKILL_RULES
 
 
 def positive_int(text: str) -> int:
@@ -64,39 +68,35 @@ def engine_config(args: argparse.Namespace):
     return config_from_args(EngineConfig, args)
 
 
-SKILL_RULES_HELP = ("the learned skills' regime: gated (the shipped stop and grip gates beside "
-                    "the networks), network (no gates: the skills end on their own outputs, "
-                    "as the paper's) or habitat (no gates, skills on habitat-lab's own "
-                    "definitions: docs/habitat_regime.md); default: {default}")
+@dataclass(frozen=True)
+class SkillRulesFlags:
+    """Which rules the learned skills run under: the --skill-rules regime and, where a command
+    offers them, the gate overrides (add_skill_rules_arg)."""
+
+    # the learned skills' regime: gated (the shipped stop and grip gates beside the networks),
+    # network (no gates: the skills end on their own outputs, as the paper's) or habitat (no
+    # gates, skills on habitat-lab's own definitions: docs/habitat_regime.md)
+    skill_rules: str = setting(SKILL_RULE, choices=tuple(SKILL_RULES))
+    # learned navigate: also stop where this rule holds, instead of the regime's (in_hand:
+    # Navigate(table) with the apple in hand; halt: that, and where the sensed test holds with
+    # the base commanded still; sensed: wherever the sensed test holds; none: the network's
+    # stop output alone)
+    nav_stop_gate: str | None = setting(None, choices=NAV_STOP_GATES)
+    # learned pick: also close the grip where this rule holds, instead of the regime's (hold:
+    # with the apple held, as Habitat masks the release; auto: that, and where the sensed apple
+    # is within the grasp radius; none: the network's grip output alone)
+    pick_grip_gate: str | None = setting(None, choices=PICK_GRIP_GATES)
 
 
 def add_skill_rules_arg(p: argparse.ArgumentParser, gate_flags: bool = False,
                         default: str | None = None) -> None:
     """--skill-rules (default: `default`, else skills.names.SKILL_RULE); with gate_flags also
     --nav-stop-gate and --pick-grip-gate, which override the regime's gate of that skill
-    (skill_gates)."""
-    from when2ask_manip.skills.names import (
-        NAV_STOP_GATES,
-        PICK_GRIP_GATES,
-        SKILL_RULE,
-        SKILL_RULES,
-    )
+    (skill_gates). Generated from SkillRulesFlags."""
+    from when2ask_manip.config_args import add_config_args
 
-    default = SKILL_RULE if default is None else default
-    p.add_argument("--skill-rules", default=default, choices=tuple(SKILL_RULES),
-                   help=SKILL_RULES_HELP.format(default=default))
-    if gate_flags:
-        p.add_argument("--nav-stop-gate", default=None, choices=NAV_STOP_GATES,
-                       help="learned navigate: also stop where this rule holds, instead of the "
-                            "regime's (in_hand: Navigate(table) with the apple in hand; halt: "
-                            "that, and where the sensed test holds with the base commanded "
-                            "still; sensed: wherever the sensed test holds; none: the "
-                            "network's stop output alone)")
-        p.add_argument("--pick-grip-gate", default=None, choices=PICK_GRIP_GATES,
-                       help="learned pick: also close the grip where this rule holds, instead "
-                            "of the regime's (hold: with the apple held, as Habitat masks the "
-                            "release; auto: that, and where the sensed apple is within the "
-                            "grasp radius; none: the network's grip output alone)")
+    add_config_args(p, SkillRulesFlags, only=None if gate_flags else ("skill_rules",),
+                    defaults={} if default is None else {"skill_rules": default})
 
 
 def skill_gates(args: argparse.Namespace) -> tuple[str, str]:

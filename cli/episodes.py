@@ -5,44 +5,72 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 from when2ask_manip.cli.args import (
     add_engine_args,
     add_skill_rules_arg,
     engine_config,
-    nonneg_int,
     out_file,
-    positive_int,
     skill_gates,
 )
-from when2ask_manip.cli.evaluate import evaluate_command
-from when2ask_manip.cli.planner import add_planner_args
-from when2ask_manip.mediator.methods import METHODS
+from when2ask_manip.cli.evaluate import add_evaluate_args, evaluate_command
+from when2ask_manip.config_args import add_config_args, config_from_args, setting
 from when2ask_manip.mediator.tasks.pickplace.shipped import EXPERIMENT_SKILL_RULE
-from when2ask_manip.minigrid.names import TASK_NAMES
 from when2ask_manip.skills.names import (
-    ACTORS,
     SKILLS,
     regime_label,
     skill_rule_definitions,
 )
 
 
+@dataclass(frozen=True)
+class RenderSceneConfig:
+    """render-scene's settings (its flags are generated from these)."""
+
+    split: str = setting("test", choices=("train", "test"))  # the episode specs' split
+    spec_index: int = setting(0, low=0)  # the scene's spec in that split
+    seed: int = setting(0, low=0)  # the reset seed
+    camera: str = setting("third_person", choices=("third_person", "overhead", "head_depth"))
+    width: int = setting(960, low=1)  # picture width in pixels
+    height: int = setting(720, low=1)  # picture height in pixels
+    out: Path = Path("results/scene.png")  # the picture (.png, .jpg or .jpeg)
+
+
+@dataclass(frozen=True)
+class EvalSkillConfig:
+    """eval-skill's own settings (its flags are generated from these; the skills' regime and
+    the engine's from their configs)."""
+
+    skill: str | None = setting(None, choices=SKILLS)  # the skill to evaluate (required)
+    checkpoint: Path | None = None  # skill checkpoint (none: the shipped one)
+    scripted: bool = False  # evaluate the scripted expert
+    random: bool = False  # evaluate uniform random actions
+    episodes: int = setting(50, low=1)  # test episodes (episode k: reset seed seed + k)
+    seed: int = setting(0, low=0)  # reset seed of the first episode
+    split: str = setting("test", choices=("train", "test"))  # the episode specs' split
+    json: bool = False  # one JSON object as the last line
+    out: Path | None = None  # write the report with episodes (.json)
+    # rendered depth side (none: the checkpoint's training size, 128)
+    depth_size: int | None = setting(None, low=1)
+    # navigate: share of episodes that start where the chain hands over (after the scripted
+    # Pick or Place)
+    nav_handoff_prob: float = setting(0.0, low=0, high=1)
+
+
 def _demo(args: argparse.Namespace) -> int:
     from when2ask_manip.mediator.tasks.pickplace.demo import DemoConfig, run_demo
 
-    methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
-    print(f"skill regime: {regime_label(args.actor, args.skill_rules)} "
+    config = config_from_args(DemoConfig, args, engine=engine_config(args))
+    print(f"skill regime: {regime_label(config.actor, config.skill_rules)} "
           f"(--skill-rules; the mediator experiment's default, chosen by its headroom: "
           f"{EXPERIMENT_SKILL_RULE}, docs/headroom.md)")
-    summary = run_demo(DemoConfig(episodes=args.episodes, seed=args.seed, out_dir=args.out_dir,
-                                  methods=methods, actor=args.actor, video=not args.no_video,
-                                  skill_rules=args.skill_rules, engine=engine_config(args)))
+    summary = run_demo(config)
     print(summary["table"])
     print(f"planner warm-up (its first query, not in LLM s/episode): "
           f"{summary['planner_warmup_s']:.1f} s")
-    print(f"results: {args.out_dir / 'results.json'} (and one JSON per method); plot: "
+    print(f"results: {config.out_dir / 'results.json'} (and one JSON per method); plot: "
           f"{summary['results_plot']}")
     if summary["curves"]:
         print(f"training curves of the shipped asking policy: {summary['curves']}")
@@ -78,6 +106,7 @@ def _eval_skill(args: argparse.Namespace) -> int:
     from when2ask_manip.skills.actor import shipped_skill_checkpoint
     from when2ask_manip.skills.evaluate import evaluate_skill
 
+    config_from_args(EvalSkillConfig, args)  # every setting checked before anything loads
     if args.scripted and args.random:
         raise ValueError("--scripted and --random are exclusive: pick one actor")
     definitions = skill_rule_definitions(args.skill_rules)
@@ -135,103 +164,37 @@ def _table(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def comma_list(text: str) -> tuple[str, ...]:
+    """A comma-separated flag value as a tuple of its non-empty items."""
+    return tuple(m.strip() for m in text.split(",") if m.strip())
+
+
+def register(sub: argparse._SubParsersAction, command: str | None = None) -> None:
+    """`command`: the one being run (None: build every command's flags)."""
     demo = sub.add_parser("demo", help="the paper's comparison on held-out episodes: table, "
                           "curves, hand-off video")
-    demo.add_argument("--episodes", type=positive_int, default=10,
-                      help="test episodes per method (10; the paper's protocol: 250)")
-    demo.add_argument("--seed", type=nonneg_int, default=0,
-                      help="reset seed of the first episode")
-    demo.add_argument("--out-dir", type=Path, default=Path("results/demo"))
-    demo.add_argument("--methods", default=",".join(METHODS),
-                      help="comma-separated subset of the methods (hardcoded, always, random, "
-                           "onchange, never, when2ask)")
-    demo.add_argument("--actor", default="learned", choices=ACTORS,
-                      help="skills: the shipped learned checkpoints (default; they fail inside "
-                      "options and at some hand-offs) or the scripted experts (they hand over "
-                      "perfectly: a check of the machinery)")
-    demo.add_argument("--no-video", action="store_true", help="skip the hand-off video")
-    add_skill_rules_arg(demo, default=EXPERIMENT_SKILL_RULE)
-    add_engine_args(demo)
+    if command in (None, "demo"):  # DemoConfig's module loads the engine: only when needed
+        from when2ask_manip.mediator.tasks.pickplace.demo import DemoConfig
+
+        add_config_args(demo, DemoConfig, exclude=("engine",), check_bounds=True,
+                        types={"out_dir": Path, "methods": comma_list},
+                        defaults={"methods": ",".join(DemoConfig().methods)})
+        add_engine_args(demo)
     demo.set_defaults(func=_demo)
 
     scene = sub.add_parser("render-scene", help="save an RGB picture of an episode's scene")
-    scene.add_argument("--split", default="test", choices=["train", "test"])
-    scene.add_argument("--spec-index", type=nonneg_int, default=0)
-    scene.add_argument("--seed", type=nonneg_int, default=0)
-    scene.add_argument("--camera", default="third_person",
-                       choices=["third_person", "overhead", "head_depth"])
-    scene.add_argument("--width", type=positive_int, default=960)
-    scene.add_argument("--height", type=positive_int, default=720)
-    scene.add_argument("--out", type=out_file(".png", ".jpg", ".jpeg"),
-                       default=Path("results/scene.png"))
+    add_config_args(scene, RenderSceneConfig, check_bounds=True,
+                    types={"out": out_file(".png", ".jpg", ".jpeg")})
     scene.set_defaults(func=_render_scene)
 
     ev = sub.add_parser("evaluate", help="run an asking policy on seeded held-out episodes")
-    who = ev.add_mutually_exclusive_group(required=True)
-    who.add_argument("--method", choices=[*METHODS, "oracle"],
-                     help="a built-in method, or oracle: the privileged-lookahead headroom "
-                          "(switch early where a rollout says it pays; --actor learned)")
-    who.add_argument("--policy", default=None,
-                     help="your own asking policy: package.module:factory (factory() returns "
-                          "an AskingPolicy) or a stable-baselines3 PPO .zip (docs/policies.md)")
-    ev.add_argument("--task", default="pickplace", choices=["pickplace", *TASK_NAMES],
-                    help="pickplace (the MuJoCo benchmark) or one of the paper's five MiniGrid "
-                         "rooms (Table 1)")
-    ev.add_argument("--episodes", type=positive_int, default=20)
-    ev.add_argument("--split", default="test", choices=["train", "test"])
-    ev.add_argument("--seed", type=nonneg_int, default=0)
-    ev.add_argument("--penalty", type=float, default=0.1, help="lambda of eq. 1")
-    ev.add_argument("--json", type=out_file(".json"), default=None,
-                    help="write episodes and summary here")
-    ev.add_argument("--checkpoint", type=Path, default=None,
-                    help="when2ask / never: policy checkpoint (default: the shipped one)")
-    ev.add_argument("--deterministic", action=argparse.BooleanOptionalAction, default=True,
-                    help="when2ask, never, --policy .zip: the most likely action, as the "
-                         "authors evaluate their mediator (default); --no-deterministic "
-                         "(or --sampled): a seeded sample, as in training")
-    ev.add_argument("--sampled", dest="deterministic", action="store_false",
-                    help="the same as --no-deterministic")
-    ev.add_argument("--actor", default="scripted", choices=ACTORS,
-                    help="skills: scripted experts or the shipped learned checkpoints")
-    add_skill_rules_arg(ev, default=EXPERIMENT_SKILL_RULE)
-    ev.add_argument("--ask-on-termination", action=argparse.BooleanOptionalAction,
-                    default=None, help="ask whenever the running option's termination test "
-                    "passes, whatever the policy says (default: on for when2ask, random and "
-                    "--policy, as the authors' code; the other methods ask there by their "
-                    "own rule)")
-    ev.add_argument("--translator-noise", type=float, default=0.0,
-                    help="p in [0, 1]: each fact, at each step, dropped or replaced by its "
-                    "negation with probability p (the paper's imperfect translator; "
-                    "MediatorConfig.translator_noise)")
-    ev.add_argument("--translator-phrasing", default="vocabulary",
-                    help="how the translator words its facts: vocabulary (its own), or the "
-                    "free-form set free, free_fresh or free_caption (paraphrases, negations, "
-                    "off-task facts; read them with --read-facts free; "
-                    "MediatorConfig.translator_phrasing)")
-    add_engine_args(ev)
-    add_planner_args(ev)
+    add_evaluate_args(ev)
     ev.set_defaults(func=evaluate_command)
 
     es = sub.add_parser("eval-skill", help="success rate of one skill on seeded test episodes")
-    es.add_argument("--skill", required=True, choices=SKILLS)
-    es.add_argument("--checkpoint", type=Path, default=None,
-                    help="skill checkpoint (default: the shipped one)")
-    es.add_argument("--scripted", action="store_true", help="evaluate the scripted expert")
-    es.add_argument("--random", action="store_true", help="evaluate uniform random actions")
-    es.add_argument("--episodes", type=positive_int, default=50)
-    es.add_argument("--seed", type=nonneg_int, default=0,
-                    help="reset seed of the first episode")
-    es.add_argument("--split", default="test", choices=["train", "test"])
-    es.add_argument("--json", action="store_true", help="one JSON object as the last line")
-    es.add_argument("--out", type=out_file(".json"), default=None,
-                    help="write the report with episodes")
-    es.add_argument("--depth-size", type=int, default=None,
-                    help="rendered depth side (default: the checkpoint's training size, 128)")
+    add_config_args(es, EvalSkillConfig, check_bounds=True, required=("skill",),
+                    types={"checkpoint": Path, "out": out_file(".json")})
     add_engine_args(es)
-    es.add_argument("--nav-handoff-prob", type=float, default=0.0,
-                    help="navigate: share of episodes that start where the chain hands over "
-                         "(after the scripted Pick or Place)")
     add_skill_rules_arg(es, gate_flags=True)
     es.set_defaults(func=_eval_skill)
 

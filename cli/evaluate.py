@@ -4,11 +4,75 @@ rollout engine), the oracle's lookahead beside it."""
 from __future__ import annotations
 
 import argparse
-from dataclasses import replace
+from dataclasses import dataclass, replace
+from pathlib import Path
 
-from when2ask_manip.cli.args import engine_config
-from when2ask_manip.cli.planner import planner_config
-from when2ask_manip.skills.names import regime_label, skill_rule_definitions, skill_rule_gates
+from when2ask_manip.cli.args import add_engine_args, add_skill_rules_arg, engine_config, out_file
+from when2ask_manip.cli.planner import add_planner_args, planner_config
+from when2ask_manip.config_args import add_config_args, check_fields, config_from_args, setting
+from when2ask_manip.mediator.methods import METHODS
+from when2ask_manip.mediator.tasks.pickplace.shipped import EXPERIMENT_SKILL_RULE
+from when2ask_manip.mediator.tasks.pickplace.translator import TRANSLATOR_PHRASINGS
+from when2ask_manip.minigrid.names import TASK_NAMES
+from when2ask_manip.skills.names import (
+    ACTORS,
+    regime_label,
+    skill_rule_definitions,
+    skill_rule_gates,
+)
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    """The evaluate command's own settings: its flags are generated from these fields (the
+    skills' regime from cli.args.SkillRulesFlags, the engine's from EngineConfig, the
+    planner's from PlannerConfig)."""
+
+    # a built-in method, or oracle: the privileged-lookahead headroom (switch early where a
+    # rollout says it pays; --actor learned)
+    method: str | None = setting(None, choices=(*METHODS, "oracle"))
+    # your own asking policy instead: package.module:factory (factory() returns an
+    # AskingPolicy) or a stable-baselines3 PPO .zip (docs/policies.md)
+    policy: str | None = None
+    # pickplace (the MuJoCo benchmark) or one of the paper's five MiniGrid rooms (Table 1)
+    task: str = setting("pickplace", choices=("pickplace", *TASK_NAMES))
+    episodes: int = setting(20, low=1)  # test episodes (episode k: reset seed seed + k)
+    split: str = setting("test", choices=("train", "test"))  # Pick&Place's episode specs
+    seed: int = setting(0, low=0)  # reset seed of the first episode (its policy seeded so)
+    penalty: float = setting(0.1, low=0)  # lambda of eq. 1
+    json: Path | None = None  # write episodes and summary here (.json)
+    checkpoint: Path | None = None  # when2ask / never: policy checkpoint (none: the shipped one)
+    # when2ask, never, --policy .zip: the most likely action, as the authors evaluate their
+    # mediator (default); --no-deterministic (or --sampled): a seeded sample, as in training
+    deterministic: bool = True
+    # skills: scripted experts or the shipped learned checkpoints
+    actor: str = setting("scripted", choices=ACTORS)
+    # ask whenever the running option's termination test passes, whatever the policy says
+    # (default: on for when2ask, random and --policy, as the authors' code; the other methods
+    # ask there by their own rule)
+    ask_on_termination: bool | None = None
+    # p: each fact, at each step, dropped or replaced by its negation with probability p (the
+    # paper's imperfect translator; MediatorConfig.translator_noise)
+    translator_noise: float = setting(0.0, low=0, high=1)
+    # how the translator words its facts: vocabulary (its own), or a free-form set of
+    # paraphrases, negations and off-task facts (read them with --read-facts free;
+    # MediatorConfig.translator_phrasing)
+    translator_phrasing: str = setting("vocabulary", choices=TRANSLATOR_PHRASINGS)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if (self.method is None) == (self.policy is None):
+            raise ValueError("give one of --method (a built-in method) and --policy (your own)")
+
+
+def add_evaluate_args(p: argparse.ArgumentParser) -> None:
+    """evaluate's flags: EvaluateConfig's (checked as they parse), the skills' regime, the
+    engine's, the planner's."""
+    add_config_args(p, EvaluateConfig, types={"json": out_file(".json"), "checkpoint": Path},
+                    aliases={"--sampled": ("deterministic", False)}, check_bounds=True)
+    add_skill_rules_arg(p, default=EXPERIMENT_SKILL_RULE)
+    add_engine_args(p)
+    add_planner_args(p)
 
 
 def evaluate_command(args: argparse.Namespace) -> int:
@@ -17,8 +81,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
     from when2ask_manip.atomic import JsonLines, episodes_log_path
     from when2ask_manip.mediator.evaluate import evaluate
 
-    if (args.method is None) == (args.policy is None):
-        raise ValueError("give one of --method (a built-in method) and --policy (your own)")
+    config_from_args(EvaluateConfig, args)  # every setting checked before anything loads
     if args.task == "pickplace" and args.method == "oracle":
         return _evaluate_oracle(args)
     run = _pickplace_run if args.task == "pickplace" else _minigrid_run

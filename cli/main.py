@@ -9,12 +9,12 @@ from when2ask_manip.cli import episodes, planner, train
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
-    """Every subcommand; `command` (the one being run) limits the training commands' flags,
-    which need their module imported, to that one (None: all of them)."""
+    """Every subcommand; `command` (the one being run) limits the flags that need their
+    module imported (the training commands', the demo's) to that one (None: all of them)."""
     parser = argparse.ArgumentParser(prog="when2ask-manip", description=(
         "Mobile Pick&Place on MuJoCo where a robot learns when to ask an LLM planner."))
     sub = parser.add_subparsers(dest="command", required=True)
-    episodes.register(sub)
+    episodes.register(sub, command)
     planner.register(sub)
     train.register(sub, command)
     return parser

@@ -141,10 +141,6 @@ def test_the_oracle_refuses_the_scripted_actor_and_minigrid(argv, message, capsy
     (["planner-eval", "--phrasings", "loose"], "allowed are"),
     (["evaluate", "--method", "oracle", "--actor", "learned", "--translator-noise", "0.1"],
      "the oracle's lookahead runs the expert translator"),
-    (["evaluate", "--method", "hardcoded", "--translator-noise", "1.5"],
-     "translator_noise=1.5 is not allowed"),
-    (["evaluate", "--method", "hardcoded", "--translator-phrasing", "poetry"],
-     "translator_phrasing='poetry' is not allowed; use one of ('vocabulary', 'free'"),
     (["evaluate", "--method", "hardcoded", "--translator-phrasing", "free_caption"],
      "add --read-facts free"),
     (["evaluate", "--method", "oracle", "--actor", "learned", "--translator-phrasing", "free",
@@ -162,7 +158,7 @@ def test_translator_phrasing_help_names_every_set(capsys):
     with pytest.raises(SystemExit):
         main(["evaluate", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    help_text = text.split("--translator-phrasing TRANSLATOR_PHRASING how", 1)[1][:400]
+    help_text = text.split("--translator-phrasing {", 1)[1][:400]
     assert all(name in help_text for name in TRANSLATOR_PHRASINGS)
 
 
@@ -195,6 +191,12 @@ def test_argparse_rejects(argv):
     (["plan", "--threads", "-2"], "argument --threads: -2 is not a positive int"),
     (["evaluate", "--method", "hardcoded", "--torch-threads", "0"], "--torch-threads: 0"),
     (["evaluate", "--method", "onchange", "--skill-rules", "paper"], "invalid choice"),
+    (["evaluate", "--method", "hardcoded", "--translator-noise", "1.5"],
+     "argument --translator-noise: 1.5 is not allowed; it must be a number in [0, 1]"),
+    (["evaluate", "--method", "hardcoded", "--translator-phrasing", "poetry"],
+     "argument --translator-phrasing: invalid choice: 'poetry'"),
+    (["evaluate", "--method", "hardcoded", "--episodes", "0"],
+     "argument --episodes: 0 is not a positive int"),
 ])
 def test_bad_values_and_output_paths_are_refused_before_any_work(argv, message, capsys):
     with pytest.raises(SystemExit) as err:
@@ -245,3 +247,28 @@ def test_evaluate_judges_learned_policies_by_their_most_likely_action_by_default
     assert parsed("--sampled").deterministic is False
     assert parsed("--no-deterministic").deterministic is False
     assert parsed("--sampled", "--deterministic").deterministic is True  # the last one wins
+
+
+@pytest.mark.parametrize("argv", [["evaluate"], ["evaluate", "--method", "hardcoded",
+                                                  "--policy", "pkg.mod:make"]])
+def test_evaluate_needs_exactly_one_of_method_and_policy(argv, capsys):
+    assert main(argv) == 2
+    assert "give one of --method (a built-in method) and --policy" in capsys.readouterr().err
+
+
+def test_evaluate_flags_are_its_config_fields():
+    """Every EvaluateConfig field is a flag, parsed back into the same config."""
+    from dataclasses import fields
+
+    from when2ask_manip.cli.evaluate import EvaluateConfig
+    from when2ask_manip.cli.main import build_parser
+    from when2ask_manip.config_args import config_from_args
+
+    args = build_parser().parse_args(["evaluate", "--method", "onchange", "--sampled",
+                                      "--no-ask-on-termination", "--translator-noise", "0.2"])
+    config = config_from_args(EvaluateConfig, args)
+    assert all(hasattr(args, f.name) for f in fields(EvaluateConfig))
+    assert (config.method, config.deterministic, config.ask_on_termination,
+            config.translator_noise) == ("onchange", False, False, 0.2)
+    assert build_parser().parse_args(["evaluate", "--method", "when2ask"]
+                                     ).ask_on_termination is None  # the method decides

@@ -164,13 +164,14 @@ def add_config_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup, c
                     aliases: Mapping[str, str | tuple[str, bool]] | None = None,
                     defaults: Mapping[str, Any] | None = None,
                     types: Mapping[str, Any] | None = None,
-                    check_bounds: bool = False) -> None:
+                    check_bounds: bool = False, required: Iterable[str] = ()) -> None:
     """One flag per field of `cls` (`only` / `exclude` pick them): `--field-name`, booleans as
     `--x/--no-x`. `choices` restricts a field's values; `aliases` adds an older spelling, either
     another flag for a field ("--cache": "cache_path") or a switch that sets a boolean field
     ("--untuned": ("tuned", False)); `defaults` overrides the dataclass's default and `types`
     the argparse type (e.g. a checked positive int); `check_bounds` makes each flag refuse a
-    value outside its setting()'s bounds as it parses (else the config refuses it when made)."""
+    value outside its setting()'s bounds as it parses (else the config refuses it when made);
+    the fields in `required` must be given (a field whose default None stands for "unset")."""
     docs, choices, aliases = _field_docs(cls), choices or {}, aliases or {}
     defaults, types = defaults or {}, types or {}
     extra: dict[str, list[str]] = {}
@@ -199,7 +200,7 @@ def add_config_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup, c
         _add_flag(parser, ["--" + f.name.replace("_", "-"), *extra.get(f.name, ())], f.name,
                   str(f.type), defaults.get(f.name, _default(f)), docs.get(f.name, ""),
                   types.get(f.name), choices.get(f.name, f.metadata.get("choices")),
-                  f.metadata if check_bounds else None)
+                  f.metadata if check_bounds else None, f.name in set(required))
     for flag, target in aliases.items():
         if not isinstance(target, str):
             name, value = target
@@ -229,11 +230,12 @@ def _bounded(convert, meta: Mapping[str, Any]):
 
 
 def _add_flag(parser, flags: list[str], dest: str, kind: str, default: Any, doc: str,
-              kind_type: Any, choices: Sequence[Any] | None, meta=None) -> None:
+              kind_type: Any, choices: Sequence[Any] | None, meta=None,
+              required: bool = False) -> None:
     doc = doc.replace("%", "%%")  # argparse formats help with %
     # A dotted dest would show as ENV.SKILL; the field's own name reads better.
     metavar = dest.rsplit(".", 1)[-1].upper() if "." in dest and choices is None else None
-    if kind == "bool":
+    if kind in ("bool", "bool | None"):  # (None: the command decides; --x / --no-x override)
         parser.add_argument(*flags, dest=dest, action=argparse.BooleanOptionalAction,
                             default=default, help=doc)
     else:
@@ -242,7 +244,8 @@ def _add_flag(parser, flags: list[str], dest: str, kind: str, default: Any, doc:
             kind_type = _bounded(_converter(kind), meta)
         parser.add_argument(*flags, dest=dest, type=kind_type or _converter(kind),
                             default=default, choices=choices, metavar=metavar,
-                            help=f"{doc} (default: {default})")
+                            required=required,
+                            help=doc if required else f"{doc} (default: {default})")
 
 
 def config_from_args(cls: type, args: argparse.Namespace, **overrides: Any) -> Any:

@@ -10,6 +10,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from when2ask_manip.atomic import save_figure_atomic, write_json_atomic
+from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
 from when2ask_manip.mediator.evaluate import evaluate
@@ -24,33 +25,36 @@ from when2ask_manip.mediator.tasks.pickplace.shipped import EXPERIMENT_SKILL_RUL
 from when2ask_manip.mediator.tasks.pickplace.vec_env import VecMediatorEnv
 from when2ask_manip.mediator.trainer import plot_curves
 from when2ask_manip.skills.actor import ACTORS, make_actor
-from when2ask_manip.skills.names import regime_label, skill_rule_definitions, skill_rule_gates
+from when2ask_manip.skills.names import (
+    SKILL_RULES,
+    regime_label,
+    skill_rule_definitions,
+    skill_rule_gates,
+)
 
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """Arguments of the demo job."""
+    """Arguments of the demo job (the demo command's flags are generated from these)."""
 
-    episodes: int = 10  # held-out test episodes per method (the paper: 250)
-    seed: int = 0  # episode k uses reset seed seed + k on test spec k (mod 100)
+    episodes: int = setting(10, low=1)  # held-out test episodes per method (the paper: 250)
+    seed: int = setting(0, low=0)  # episode k uses reset seed seed + k on test spec k (mod 100)
     # <method>.json, table.md/csv, results.png, training_curves.png, handoff.mp4
     out_dir: Path = Path("results/demo")
-    methods: tuple[str, ...] = METHODS  # which methods to compare
-    actor: str = "learned"  # skills: the shipped learned checkpoints or the scripted experts
-    skill_rules: str = EXPERIMENT_SKILL_RULE  # the learned skills' regime (SKILL_RULES)
+    methods: tuple[str, ...] = METHODS  # which methods to compare (comma-separated)
+    # skills: the shipped learned checkpoints (they fail inside options and at some
+    # hand-offs) or the scripted experts (they hand over perfectly: a check of the machinery)
+    actor: str = setting("learned", choices=ACTORS)
+    # the learned skills' regime (SKILL_RULES; the default chosen by its headroom)
+    skill_rules: str = setting(EXPERIMENT_SKILL_RULE, choices=tuple(SKILL_RULES))
     video: bool = True  # render one Hard-coded vs When2Ask hand-off video
     engine: EngineConfig = EngineConfig()  # the rollout engine (no more envs than episodes)
 
     def __post_init__(self) -> None:
-        if isinstance(self.episodes, bool) or not isinstance(self.episodes, int) or \
-                self.episodes <= 0:
-            raise ValueError(f"episodes={self.episodes!r} is not a positive int")
+        check_fields(self)
         bad = sorted(set(self.methods) - set(METHODS))
         if bad or not self.methods:
             raise ValueError(f"methods {bad or '[]'} not allowed; choose from {list(METHODS)}")
-        if self.actor not in ACTORS:
-            raise ValueError(f"actor={self.actor!r} is not allowed; use one of {ACTORS}")
-        skill_rule_gates(self.skill_rules)
 
     def engine_for_episodes(self) -> EngineConfig:
         """The engine with no more envs than episodes."""
