@@ -6,11 +6,11 @@ from __future__ import annotations
 import argparse
 import json
 import tempfile
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from when2ask_manip.cli.args import out_file
-from when2ask_manip.config_args import add_config_args, config_from_args
+from when2ask_manip.config_args import add_config_args, config_from_args, setting
 from when2ask_manip.planner.free_phrasings import TEMPLATES
 from when2ask_manip.planner.planner import PlannerConfig
 from when2ask_manip.planner.vocabulary import EVAL_PHRASINGS
@@ -124,29 +124,47 @@ def _serve_llm(args: argparse.Namespace) -> int:
     return 0
 
 
+@dataclass(frozen=True)
+class PlanFlags:
+    """plan's own settings (the planner's: PlannerConfig)."""
+
+    facts: str | None = None  # JSON list, e.g. '["apple is visible"]' (required)
+    current: str | None = None  # the running option (fallback)
+    json: bool = False  # one JSON object as the last line
+
+
+@dataclass(frozen=True)
+class PlannerEvalFlags:
+    """planner-eval's own settings (the planner's: PlannerConfig)."""
+
+    json: bool = False  # one JSON object as the last line
+    out: Path | None = None  # also write the report here (.json)
+    # comma-separated fact wordings to ask in: train, heldout, fresh (fresh: written after the
+    # shipped adapter, never looked at to tune); free, free_fresh, free_caption: 320 free-form
+    # lists each (negations, paraphrases, off-task facts; need --read-facts free or raw)
+    phrasings: str = ",".join(EVAL_PHRASINGS)
+
+
+@dataclass(frozen=True)
+class ServeFlags:
+    """serve-llm's own settings (the served model's: PlannerConfig's SERVED_FIELDS)."""
+
+    host: str = "127.0.0.1"  # the address to listen on
+    port: int = setting(8000, low=0, high=65535)  # the port (0 picks a free one)
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     plan = sub.add_parser("plan", help="ask the planner for the next option once")
-    plan.add_argument("--facts", required=True, help='JSON list, e.g. \'["apple is visible"]\'')
-    plan.add_argument("--current", default=None, help="the running option (fallback)")
-    plan.add_argument("--json", action="store_true", help="one JSON object as the last line")
+    add_config_args(plan, PlanFlags, required=("facts",))
     add_planner_args(plan)
     plan.set_defaults(func=_plan)
 
     peval = sub.add_parser("planner-eval", help="accuracy and latency over every situation")
-    peval.add_argument("--json", action="store_true", help="one JSON object as the last line")
-    peval.add_argument("--out", type=out_file(".json"), default=None,
-                       help="also write the report here")
-    peval.add_argument("--phrasings", default=",".join(EVAL_PHRASINGS),
-                       help="comma-separated fact wordings to ask in: train, heldout, fresh "
-                            "(fresh: written after the shipped adapter, never looked at to "
-                            "tune); free, free_fresh, free_caption: 320 free-form lists each "
-                            "(negations, paraphrases, off-task facts; need --read-facts free "
-                            "or raw)")
+    add_config_args(peval, PlannerEvalFlags, types={"out": out_file(".json")})
     add_planner_args(peval)
     peval.set_defaults(func=_planner_eval)
 
     serve = sub.add_parser("serve-llm", help="OpenAI-compatible server around the local model")
-    serve.add_argument("--host", default="127.0.0.1")
-    serve.add_argument("--port", type=int, default=8000, help="0 picks a free port")
+    add_config_args(serve, ServeFlags, check_bounds=True)
     add_planner_args(serve, only=SERVED_FIELDS)
     serve.set_defaults(func=_serve_llm)
