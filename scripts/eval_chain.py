@@ -4,16 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
-from when2ask_manip.cli.args import (
-    add_engine_args,
-    add_skill_rules_arg,
-    engine_config,
-    nonneg_int,
-    positive_int,
-    skill_gates,
-)
+from when2ask_manip.cli.args import add_engine_args, add_skill_rules_arg, engine_config, skill_gates
+from when2ask_manip.config_args import add_config_args, setting
 from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
 from when2ask_manip.mediator.tasks.pickplace.rules import evaluate_chain, fixed_order_plan
 from when2ask_manip.mediator.tasks.pickplace.vec_env import VecMediatorEnv
@@ -22,23 +17,30 @@ from when2ask_manip.skills.names import regime_label, skill_rule_definitions
 from when2ask_manip.specs import SPLIT_SIZES, write_json_atomic
 
 
+@dataclass(frozen=True)
+class EvalChainArgs:
+    """The script's own settings (its flags; the skills' regime and the engine's from theirs)."""
+
+    # scripted experts or the shipped learned skills
+    actor: str = setting("scripted", choices=ACTORS)
+    split: str = setting("test", choices=tuple(sorted(SPLIT_SIZES)))  # the episode specs
+    episodes: int | None = setting(None, low=1)  # episodes (none: every spec of the split)
+    seed: int = setting(0, low=0)  # reset seed of the first episode
+    # rendered depth side (the learned skills block-average it)
+    depth_size: int = setting(64, low=1)
+    # learned: this file for that skill instead of the shipped one (repeatable), e.g.
+    # navigate=runs/cand/skill_navigate.pt
+    checkpoint: tuple[str, ...] = ()
+    out: Path | None = None  # the rates' JSON (none: results/<actor>_chain.json)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--actor", default="scripted", choices=ACTORS,
-                        help="scripted experts or the shipped learned skills")
-    parser.add_argument("--split", default="test", choices=sorted(SPLIT_SIZES))
-    parser.add_argument("--episodes", type=positive_int, default=None, help="default: every spec")
-    parser.add_argument("--seed", type=nonneg_int, default=0,
-                        help="reset seed of the first episode")
-    parser.add_argument("--depth-size", type=positive_int, default=64,
-                        help="rendered depth side (the learned skills block-average it)")
+    add_config_args(parser, EvalChainArgs, check_bounds=True, types={"out": Path},
+                    defaults={"checkpoint": []},
+                    flag_kwargs={"checkpoint": {"action": "append", "metavar": "SKILL=PATH"}})
     add_engine_args(parser)
-    parser.add_argument("--checkpoint", action="append", default=[], metavar="SKILL=PATH",
-                        help="learned: this file for that skill instead of the shipped one "
-                             "(repeatable), e.g. navigate=runs/cand/skill_navigate.pt")
     add_skill_rules_arg(parser, gate_flags=True)
-    parser.add_argument("--out", type=Path, default=None,
-                        help="default: results/<actor>_chain.json")
     args = parser.parse_args()
     nav_gate, pick_gate = skill_gates(args)
     checkpoints = {}

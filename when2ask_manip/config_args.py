@@ -61,7 +61,11 @@ def _own_field_docs(cls: type) -> dict[str, str]:
 
 def _converter(kind: str):
     """The argparse type of a field annotation: int, float, str, their `| None` forms (the
-    text "none" gives None), anything else as a Python literal."""
+    text "none" gives None), a tuple's or list's item type (the flag's items), anything else
+    as a Python literal."""
+    if kind.startswith(("tuple[", "list[")):  # a flag with nargs or action="append": each item
+        return _SCALARS.get(kind.split("[", 1)[1].split(",")[0].rstrip("]").strip(),
+                            ast.literal_eval)
     parts = [p.strip() for p in kind.split("|")]
     optional = "None" in parts
     parts = [p for p in parts if p != "None"]
@@ -164,15 +168,19 @@ def add_config_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup, c
                     aliases: Mapping[str, str | tuple[str, bool]] | None = None,
                     defaults: Mapping[str, Any] | None = None,
                     types: Mapping[str, Any] | None = None,
-                    check_bounds: bool = False, required: Iterable[str] = ()) -> None:
+                    check_bounds: bool = False, required: Iterable[str] = (),
+                    flag_kwargs: Mapping[str, Mapping[str, Any]] | None = None) -> None:
     """One flag per field of `cls` (`only` / `exclude` pick them): `--field-name`, booleans as
     `--x/--no-x`. `choices` restricts a field's values; `aliases` adds an older spelling, either
     another flag for a field ("--cache": "cache_path") or a switch that sets a boolean field
     ("--untuned": ("tuned", False)); `defaults` overrides the dataclass's default and `types`
     the argparse type (e.g. a checked positive int); `check_bounds` makes each flag refuse a
     value outside its setting()'s bounds as it parses (else the config refuses it when made);
-    the fields in `required` must be given (a field whose default None stands for "unset")."""
+    the fields in `required` must be given (a field whose default None stands for "unset");
+    `flag_kwargs` passes more argparse settings for a field's flag (`nargs`, `action="append"`,
+    `metavar`)."""
     docs, choices, aliases = _field_docs(cls), choices or {}, aliases or {}
+    flag_kwargs = flag_kwargs or {}
     defaults, types = defaults or {}, types or {}
     extra: dict[str, list[str]] = {}
     for flag, target in aliases.items():
@@ -200,7 +208,8 @@ def add_config_args(parser: argparse.ArgumentParser | argparse._ArgumentGroup, c
         _add_flag(parser, ["--" + f.name.replace("_", "-"), *extra.get(f.name, ())], f.name,
                   str(f.type), defaults.get(f.name, _default(f)), docs.get(f.name, ""),
                   types.get(f.name), choices.get(f.name, f.metadata.get("choices")),
-                  f.metadata if check_bounds else None, f.name in set(required))
+                  f.metadata if check_bounds else None, f.name in set(required),
+                  flag_kwargs.get(f.name, {}))
     for flag, target in aliases.items():
         if not isinstance(target, str):
             name, value = target
@@ -231,7 +240,7 @@ def _bounded(convert, meta: Mapping[str, Any]):
 
 def _add_flag(parser, flags: list[str], dest: str, kind: str, default: Any, doc: str,
               kind_type: Any, choices: Sequence[Any] | None, meta=None,
-              required: bool = False) -> None:
+              required: bool = False, more: Mapping[str, Any] | None = None) -> None:
     doc = doc.replace("%", "%%")  # argparse formats help with %
     # A dotted dest would show as ENV.SKILL; the field's own name reads better.
     metavar = dest.rsplit(".", 1)[-1].upper() if "." in dest and choices is None else None
@@ -242,10 +251,10 @@ def _add_flag(parser, flags: list[str], dest: str, kind: str, default: Any, doc:
         meta = meta or {}
         if kind_type is None and meta.keys() & {"low", "high", "above"}:
             kind_type = _bounded(_converter(kind), meta)
+        kwargs = {"metavar": metavar, **(more or {})}
         parser.add_argument(*flags, dest=dest, type=kind_type or _converter(kind),
-                            default=default, choices=choices, metavar=metavar,
-                            required=required,
-                            help=doc if required else f"{doc} (default: {default})")
+                            default=default, choices=choices, required=required,
+                            help=doc if required else f"{doc} (default: {default})", **kwargs)
 
 
 def config_from_args(cls: type, args: argparse.Namespace, **overrides: Any) -> Any:
