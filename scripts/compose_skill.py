@@ -6,10 +6,11 @@ it as ship_skill.py does: assets/checkpoints/skill_<name>_habitat.pt and a JSON 
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
-from when2ask_manip.cli.args import nonneg_int, positive_int
+from when2ask_manip.config_args import add_config_args, setting
 from when2ask_manip.paths import git_sha
 from when2ask_manip.skills.actor import shipped_skill_checkpoint
 from when2ask_manip.skills.checkpoint import composed_payload, save_skill
@@ -17,27 +18,32 @@ from when2ask_manip.skills.evaluate import evaluate_skill
 from when2ask_manip.skills.names import skill_rule_gates
 
 
+@dataclass(frozen=True)
+class ComposeSkillArgs:
+    """The script's own settings (its flags)."""
+
+    skill: str = setting("pick", choices=("pick", "place"))  # the arm skill to compose
+    drive: Path | None = None  # the Navigate checkpoint that drives (none: the shipped one)
+    arm: Path | None = None  # the arm-only checkpoint (none: the shipped skill_<skill>.pt)
+    episodes: int = setting(100, low=1)  # eval-skill episodes of the composed skill
+    seed: int = setting(0, low=0)  # reset seed of the first episode
+    out: Path | None = None  # the composed checkpoint (none: skill_<skill>_habitat.pt)
+    report: Path | None = None  # also write the whole eval-skill report (episodes included)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--skill", default="pick", choices=("pick", "place"))
-    parser.add_argument("--drive", type=Path, default=shipped_skill_checkpoint("navigate"),
-                        help="the Navigate checkpoint that drives (default: the shipped one)")
-    parser.add_argument("--arm", type=Path, default=None,
-                        help="the arm-only checkpoint (default: the shipped skill_<skill>.pt)")
-    parser.add_argument("--episodes", type=positive_int, default=100)
-    parser.add_argument("--seed", type=nonneg_int, default=0)
-    parser.add_argument("--out", type=Path, default=None,
-                        help="default: assets/checkpoints/skill_<skill>_habitat.pt")
-    parser.add_argument("--report", type=Path, default=None,
-                        help="also write the whole eval-skill report (episodes included)")
+    add_config_args(parser, ComposeSkillArgs, check_bounds=True,
+                    types={"drive": Path, "arm": Path, "out": Path, "report": Path})
     args = parser.parse_args()
+    drive = args.drive or shipped_skill_checkpoint("navigate")
     arm = args.arm or shipped_skill_checkpoint(args.skill)
     out = args.out or shipped_skill_checkpoint(args.skill, "habitat")
-    for part in (args.drive, arm):
+    for part in (drive, arm):
         if part.parent.resolve() != out.parent.resolve():
             parser.error(f"{part} is not in {out.parent}: a composed checkpoint names its two "
                          "files, which must sit beside it")
-    payload = composed_payload(args.drive, arm, git_sha())
+    payload = composed_payload(drive, arm, git_sha())
     save_skill(out, payload)
     nav_gate, pick_gate = skill_rule_gates("habitat")  # as eval-skill --skill-rules habitat
     report = evaluate_skill(args.skill, str(out), episodes=args.episodes, seed=args.seed,

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 from tqdm import tqdm
@@ -17,6 +18,7 @@ from when2ask_manip.cli.args import (
     engine_config,
     skill_gates,
 )
+from when2ask_manip.config_args import add_config_args, setting
 from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
 from when2ask_manip.mediator.tasks.pickplace.handoff import handoff_matrix, matrix_markdown
 from when2ask_manip.mediator.tasks.pickplace.rules import evaluate_chain, fixed_order_plan
@@ -25,6 +27,21 @@ from when2ask_manip.skills.actor import ACTORS, shipped_skill_checkpoint
 from when2ask_manip.skills.evaluate import evaluate_skill
 from when2ask_manip.skills.names import SKILL_RULE, regime_label, skill_rule_definitions
 from when2ask_manip.skills.skill_env import SKILLS
+
+
+@dataclass(frozen=True)
+class HandoffMatrixArgs:
+    """The script's own settings (its flags; the skills' regime and the engine's from theirs)."""
+
+    actors: tuple[str, ...] = setting(tuple(ACTORS), choices=ACTORS)  # whose matrix to measure
+    chain_episodes: int = setting(100, low=1)  # episodes of the fixed-order chain
+    skill_episodes: int = setting(200, low=1)  # episodes of each skill from its own start
+    seed: int = setting(0, low=0)  # reset seed of the first episode
+    # the chain's rendered depth side (as scripts/eval_chain.py)
+    chain_depth_size: int = setting(64, low=1)
+    out_dir: Path = Path("results/handoff")  # where each part and the matrix are written
+    # skills whose own-start evaluation is not run (their cells: n 0)
+    skip_own_start: tuple[str, ...] = setting((), choices=SKILLS)
 
 
 def _cached(path: Path, make, episodes: int) -> dict:
@@ -70,16 +87,10 @@ def _chain_report(args: argparse.Namespace, actor: str) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--actors", nargs="+", default=list(ACTORS), choices=ACTORS)
-    parser.add_argument("--chain-episodes", type=int, default=100)
-    parser.add_argument("--skill-episodes", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=0, help="reset seed of the first episode")
-    parser.add_argument("--chain-depth-size", type=int, default=64,
-                        help="the chain's rendered depth side (as scripts/eval_chain.py)")
+    add_config_args(parser, HandoffMatrixArgs, check_bounds=True, types={"out_dir": Path},
+                    defaults={"actors": list(ACTORS), "skip_own_start": []},
+                    flag_kwargs={"actors": {"nargs": "+"}, "skip_own_start": {"nargs": "*"}})
     add_engine_args(parser)
-    parser.add_argument("--out-dir", type=Path, default=Path("results/handoff"))
-    parser.add_argument("--skip-own-start", nargs="*", default=[], choices=SKILLS,
-                        help="skills whose own-start evaluation is not run (their cells: n 0)")
     add_skill_rules_arg(parser)
     args = parser.parse_args()
     matrices = {}

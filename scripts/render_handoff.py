@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
@@ -17,6 +17,7 @@ from when2ask_manip.cli.args import (
     engine_config,
     skill_gates,
 )
+from when2ask_manip.config_args import add_config_args, setting
 from when2ask_manip.mediator.baselines import HardCodedMediator
 from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
 from when2ask_manip.mediator.evaluate import evaluate
@@ -32,17 +33,25 @@ from when2ask_manip.skills.actor import ACTORS, make_actor
 from when2ask_manip.skills.names import skill_rule_definitions
 
 
+@dataclass(frozen=True)
+class RenderHandoffArgs:
+    """The script's own settings (its flags; the skills' regime and the search's engine from
+    theirs)."""
+
+    spec: int | None = setting(None, low=0)  # render this test spec index (none: search)
+    seed: int | None = setting(None, low=0)  # reset seed (none: --spec)
+    search: int = setting(40, low=1)  # episodes to search (no --spec)
+    actor: str = setting("learned", choices=ACTORS)  # the skills: scripted or learned
+    checkpoint: Path | None = None  # asking policy (none: the one shipped for --actor)
+    stride: int = setting(2, low=1)  # record every n-th step
+    out: Path = Path("results/handoff.mp4")  # the video
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--spec", type=int, default=None, help="render this test spec index")
-    parser.add_argument("--seed", type=int, default=None, help="reset seed (default: --spec)")
-    parser.add_argument("--search", type=int, default=40, help="episodes to search (no --spec)")
-    parser.add_argument("--actor", default="learned", choices=ACTORS)
-    parser.add_argument("--checkpoint", type=Path, default=None,
-                        help="asking policy (default: the one shipped for --actor)")
-    parser.add_argument("--stride", type=int, default=2, help="record every n-th step")
+    add_config_args(parser, RenderHandoffArgs, check_bounds=True,
+                    types={"checkpoint": Path, "out": Path})
     add_engine_args(parser)  # the search's engine
-    parser.add_argument("--out", type=Path, default=Path("results/handoff.mp4"))
     add_skill_rules_arg(parser)
     args = parser.parse_args()
     nav_gate, pick_gate = skill_gates(args)

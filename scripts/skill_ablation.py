@@ -4,23 +4,31 @@ and PPO from scratch, per skill, from the run folders train_skill.py wrote."""
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.config_args import add_config_args, setting
 from when2ask_manip.skills.evaluate import evaluate_skill
+
+
+@dataclass(frozen=True)
+class SkillAblationArgs:
+    """The script's own settings (its flags)."""
+
+    skills: str = "navigate,pick,place"  # the skills, comma-separated
+    runs: Path = Path("runs/skills")  # holds <skill>/ (warm start + PPO) and <skill>_scratch/
+    episodes: int = setting(50, low=1)  # episodes per row
+    seed: int = setting(0, low=0)  # reset seed of the first episode
+    variants: str = "a,random,b,c,d"  # which rows: a, random, b, c, d
+    threads: int = setting(1, low=1)  # torch threads
+    out: Path = Path("results/skill_ablation.json")  # the table's JSON
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--skills", default="navigate,pick,place")
-    parser.add_argument("--runs", type=Path, default=Path("runs/skills"),
-                        help="holds <skill>/ (warm start + PPO) and <skill>_scratch/ runs")
-    parser.add_argument("--episodes", type=int, default=50)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--variants", default="a,random,b,c,d",
-                        help="which rows: a, random, b, c, d")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads")
-    parser.add_argument("--out", type=Path, default=Path("results/skill_ablation.json"))
+    add_config_args(parser, SkillAblationArgs, check_bounds=True,
+                    types={"runs": Path, "out": Path})
     args = parser.parse_args()
     rows, report = [], {}
     for skill in args.skills.split(","):
