@@ -9,14 +9,33 @@ import json
 import os
 import platform
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from when2ask_manip.atomic import write_json_atomic
-from when2ask_manip.cli.args import nonneg_int, positive_int
+from when2ask_manip.config_args import add_config_args, setting
 from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
 from when2ask_manip.mediator.tasks.pickplace.rules import rule_planner
+
+
+@dataclass(frozen=True)
+class BenchRolloutArgs:
+    """The benchmark's settings (its flags)."""
+
+    sizes: str = "2,8,16,32"  # engine num_envs to measure, comma-separated
+    workers: int = setting(2, low=0)  # worker processes
+    seconds: float = setting(30.0, above=0)  # measured time per figure
+    depth_size: int = setting(64, low=1)  # rendered depth side
+    torch_threads: int = setting(2, low=1)  # main-process threads
+    groups: str = "1,2"  # engine lane groups to measure at each N (1: no overlap)
+    # ray: the Ray backend against the local one (env-only and the engine at the largest
+    # --sizes), instead of the local figures
+    backend: str = setting("local", choices=("local", "ray"))
+    ray_address: str = ""  # --backend ray: the cluster ('' a Ray instance here, 'auto', host:port)
+    out: Path = Path("results/bench_rollout.json")  # the figures' JSON
+    json: bool = False  # one JSON object as the last line
 
 
 class _EnvOnly:
@@ -189,21 +208,7 @@ def bench_backends(workers: int = 2, seconds: float = 30.0, depth_size: int = 64
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--sizes", default="2,8,16,32", help="engine num_envs to measure")
-    parser.add_argument("--workers", type=nonneg_int, default=2, help="worker processes")
-    parser.add_argument("--seconds", type=float, default=30.0, help="measured time per figure")
-    parser.add_argument("--depth-size", type=positive_int, default=64)
-    parser.add_argument("--torch-threads", type=positive_int, default=2,
-                        help="main-process threads")
-    parser.add_argument("--groups", default="1,2",
-                        help="engine lane groups to measure at each N (1: no overlap)")
-    parser.add_argument("--backend", choices=("local", "ray"), default="local",
-                        help="ray: the Ray backend against the local one (env-only and the "
-                             "engine at the largest --sizes), instead of the local figures")
-    parser.add_argument("--ray-address", default="", help="--backend ray: the cluster "
-                        "('' a Ray instance here, 'auto', or host:port)")
-    parser.add_argument("--out", type=Path, default=Path("results/bench_rollout.json"))
-    parser.add_argument("--json", action="store_true", help="one JSON object as the last line")
+    add_config_args(parser, BenchRolloutArgs, check_bounds=True, types={"out": Path})
     args = parser.parse_args()
     sizes = tuple(int(s) for s in args.sizes.split(","))
     if args.backend == "ray":

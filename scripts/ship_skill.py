@@ -6,16 +6,31 @@ beside it (training command, steps, wall time, the shipped file's test success).
 from __future__ import annotations
 
 import argparse
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
-from when2ask_manip.config_args import config_flags
+from when2ask_manip.config_args import add_config_args, config_flags, setting
 from when2ask_manip.engine import EngineConfig
 from when2ask_manip.skills.actor import shipped_skill_checkpoint
 from when2ask_manip.skills.checkpoint import load_skill_policy, save_skill, skill_payload
 from when2ask_manip.skills.evaluate import evaluate_skill
 from when2ask_manip.skills.names import SKILL_RULE, skill_rule_gates
+
+
+@dataclass(frozen=True)
+class ShipSkillArgs:
+    """The script's own settings (its flags besides the run folder)."""
+
+    checkpoint: str = "last.pt"  # file in the run folder
+    episodes: int = setting(200, low=1)  # eval-skill episodes of the shipped file
+    seed: int = setting(0, low=0)  # reset seed of the first episode
+    # write the int8 file (and its JSON) here instead of the shipped
+    # assets/checkpoints/skill_<name>.pt: a candidate to compare first
+    out: Path | None = None
+    # also write the shipped file's whole eval-skill report (episodes included) here, e.g.
+    # for scripts/handoff_matrix.py to reuse
+    report: Path | None = None
 
 
 def _train_command(config: dict) -> str:
@@ -31,15 +46,8 @@ def _train_command(config: dict) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("run", type=Path, help="a train_skill.py --out-dir folder")
-    parser.add_argument("--checkpoint", default="last.pt", help="file in the run folder")
-    parser.add_argument("--episodes", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=None,
-                        help="write the int8 file (and its JSON) here instead of the shipped "
-                             "assets/checkpoints/skill_<name>.pt: a candidate to compare first")
-    parser.add_argument("--report", type=Path, default=None,
-                        help="also write the shipped file's whole eval-skill report (episodes "
-                             "included) here, e.g. for scripts/handoff_matrix.py to reuse")
+    add_config_args(parser, ShipSkillArgs, check_bounds=True,
+                    types={"out": Path, "report": Path})
     args = parser.parse_args()
     source = args.run / args.checkpoint
     policy, payload = load_skill_policy(source)

@@ -277,3 +277,29 @@ def test_a_shipped_checkpoints_training_command_still_parses(name):
     if "depth_size" in stated:  # a flat spelling that now sets a nested config's field
         nested = config.mediator if cls is TrainMediatorConfig else config.env
         assert nested.depth_size == int(argv[argv.index("--depth-size") + 1])
+
+
+@dataclass(frozen=True)
+class Listed:
+    """A config with list settings."""
+
+    rooms: tuple[str, ...] = setting(("a", "b"), choices=("a", "b", "c"))  # some rooms
+    seeds: tuple[int, ...] = setting((0, 1), low=0)  # training seeds
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+def test_a_list_setting_is_one_comma_separated_flag_with_its_items_checked(capsys):
+    p = argparse.ArgumentParser()
+    add_config_args(p, Listed, check_bounds=True)
+    assert config_from_args(Listed, p.parse_args([])) == Listed()
+    parsed = config_from_args(Listed, p.parse_args(["--rooms", "c,a", "--seeds", "3, 5"]))
+    assert parsed == Listed(rooms=("c", "a"), seeds=(3, 5))
+    for argv, message in ((["--rooms", "a,bogus"], "--rooms: bogus not allowed; give some of"),
+                          (["--seeds", "1,-2"], "--seeds: -2 not allowed; give items >= 0")):
+        with pytest.raises(SystemExit):
+            p.parse_args(argv)
+        assert message in capsys.readouterr().err
+    with pytest.raises(ValueError, match=r"rooms=\('d',\) is not allowed \(\['d'\]\)"):
+        Listed(rooms=("d",))

@@ -134,6 +134,15 @@ def check_fields(config: Any) -> None:
         if isinstance(base, type) and is_dataclass(base) and not isinstance(value, base):
             raise ValueError(f"{f.name}={value!r} is not allowed; it must be of type "
                              f"{base.__name__}")
+        if isinstance(value, (tuple, list)):  # a list setting: its items are checked
+            bad = [v for v in value if ("choices" in meta and v not in meta["choices"])
+                   or _out_of_bounds(v, meta)]
+            if bad:
+                allowed = (f"items from {tuple(meta['choices'])}" if "choices" in meta
+                           else f"items {_bound_text(meta)}")
+                raise ValueError(f"{f.name}={value!r} is not allowed ({bad}); it must hold "
+                                 f"{allowed}")
+            continue
         if "choices" in meta and value not in meta["choices"]:
             raise ValueError(f"{f.name}={value!r} is not allowed; use one of "
                              f"{tuple(meta['choices'])}")
@@ -238,6 +247,24 @@ def _bounded(convert, meta: Mapping[str, Any]):
     return parse
 
 
+def _comma_items(convert, choices: Sequence[Any] | None, meta: Mapping[str, Any]):
+    """A comma-separated flag value as a tuple, each item converted and checked against the
+    field's choices and bounds (the message argparse prints after the flag's name)."""
+    def parse(text: str) -> tuple:
+        items = tuple(convert(t.strip()) for t in text.split(",") if t.strip())
+        bad = [i for i in items if (choices is not None and i not in choices)
+               or (meta and _out_of_bounds(i, meta))]
+        if bad:
+            allowed = (f"some of {', '.join(map(str, choices))}" if choices is not None
+                       else f"items {_bound_text(meta)}")
+            raise argparse.ArgumentTypeError(f"{', '.join(map(str, bad))} not allowed; "
+                                             f"give {allowed}, comma-separated")
+        return items
+
+    parse.__name__ = "comma-separated list"
+    return parse
+
+
 def _add_flag(parser, flags: list[str], dest: str, kind: str, default: Any, doc: str,
               kind_type: Any, choices: Sequence[Any] | None, meta=None,
               required: bool = False, more: Mapping[str, Any] | None = None) -> None:
@@ -249,9 +276,16 @@ def _add_flag(parser, flags: list[str], dest: str, kind: str, default: Any, doc:
                             default=default, help=doc)
     else:
         meta = meta or {}
-        if kind_type is None and meta.keys() & {"low", "high", "above"}:
+        more = dict(more or {})
+        if kind_type is None and kind.startswith(("tuple[", "list[")) \
+                and not more.keys() & {"nargs", "action"}:
+            # One flag value, its items comma-separated ("--rooms a,b"), each item checked.
+            kind_type, choices = _comma_items(_converter(kind), choices, meta), None
+            if isinstance(default, (tuple, list)):
+                more.setdefault("metavar", "A,B,...")
+        elif kind_type is None and meta.keys() & {"low", "high", "above"}:
             kind_type = _bounded(_converter(kind), meta)
-        kwargs = {"metavar": metavar, **(more or {})}
+        kwargs = {"metavar": metavar, **more}
         parser.add_argument(*flags, dest=dest, type=kind_type or _converter(kind),
                             default=default, choices=choices, required=required,
                             help=doc if required else f"{doc} (default: {default})", **kwargs)

@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from when2ask_manip.atomic import save_figure_atomic, write_json_atomic, write_text_atomic
+from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.mediator.evaluate import evaluate
 from when2ask_manip.mediator.methods import ASK_ON_TERMINATION, make_policy
 from when2ask_manip.mediator.task_env import TaskVecEnv
@@ -18,19 +19,24 @@ from when2ask_manip.mediator.tasks.minigrid.task import (
     grid_planner,
     shipped_grid_policy,
 )
-from when2ask_manip.minigrid.names import ROOMS
+from when2ask_manip.minigrid.names import OPTIONS_VERSIONS, ROOMS
 
 
 @dataclass(frozen=True)
 class Table1Config:
     """The whole experiment."""
 
-    rooms: tuple[str, ...] = ROOMS  # the rooms to run
-    options_version: int = 1  # the scripted options' version (MiniGridTask; 2 in its own out_dir)
-    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  # training seeds (the paper: 5)
-    episodes: int = 100  # test episodes per seed
+    rooms: tuple[str, ...] = setting(ROOMS, choices=ROOMS)  # the rooms to run
+    # the scripted options' version (MiniGridTask's GridSkill; 1: as Table 1 was measured,
+    # 2 in its own out_dir)
+    options_version: int = setting(1, choices=OPTIONS_VERSIONS)
+    seeds: tuple[int, ...] = setting((0, 1, 2, 3, 4), low=0)  # training seeds (the paper: 5)
+    episodes: int = setting(100, low=1)  # test episodes per seed
     train: TrainTaskConfig = TrainTaskConfig()  # per run; task, seed and out_dir are set here
     out_dir: str = "results/minigrid"  # runs/, the evaluate JSONs, table.md, curves PNGs
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
 def train_minigrid(config: TrainTaskConfig) -> dict:
