@@ -5,18 +5,27 @@ method loses end (a Markdown table)."""
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from pathlib import Path
 
 from when2ask_manip.atomic import write_text_atomic
+from when2ask_manip.config_args import add_config_args
 from when2ask_manip.mediator.results_table import ends_table, load_report
 from when2ask_manip.mediator.tasks.pickplace.asks import plot_ask_rates
+
+
+@dataclass(frozen=True)
+class AskAnalysisArgs:
+    """The script's settings (its flags besides the reports)."""
+
+    png: Path = Path("results/ask_rates.png")  # the ask-rate figure
+    ends: Path | None = None  # also write the ends table here
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("results", nargs="+", type=Path, help="evaluate --json files")
-    parser.add_argument("--png", type=Path, default=Path("results/ask_rates.png"))
-    parser.add_argument("--ends", type=Path, default=None, help="also write the ends table")
+    add_config_args(parser, AskAnalysisArgs, types={"png": Path, "ends": Path})
     args = parser.parse_args()
     reports = {}
     for path in args.results:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from when2ask_manip.config_args import add_config_args, config_from_args, setting
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.specs import write_json_atomic
 
@@ -21,9 +22,9 @@ from when2ask_manip.specs import write_json_atomic
 class BenchConfig:
     """What bench_env measures."""
 
-    steps: int = 400  # timed steps per PickPlaceEnv case (after warm-up)
-    robosuite_steps: int = 60  # timed steps per robosuite case (it is ~10-50x slower)
-    sizes: tuple[int, ...] = (128, 256)  # depth image sizes
+    steps: int = setting(400, low=1)  # timed steps per PickPlaceEnv case (after warm-up)
+    robosuite_steps: int = setting(60, low=1)  # timed steps per robosuite case (~10-50x slower)
+    sizes: tuple[int, ...] = setting((128, 256), low=1)  # depth image sizes
     one_core: bool = True  # pin the process to one CPU core (the goal is stated per core)
     robosuite: bool = True  # also measure robosuite's stock env (set False if not installed)
 
@@ -99,16 +100,20 @@ def format_bench(result: dict) -> str:
     return "\n".join(lines)
 
 
+@dataclass(frozen=True)
+class BenchEnvArgs:
+    """The script's settings (its flags: the benchmark's, flat, and where it writes)."""
+
+    bench: BenchConfig = BenchConfig()  # what is measured
+    out: Path = Path("results/bench_env.json")  # the figures' JSON
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--steps", type=int, default=BenchConfig.steps)
-    parser.add_argument("--robosuite-steps", type=int, default=BenchConfig.robosuite_steps)
-    parser.add_argument("--all-cores", action="store_true", help="do not pin to one core")
-    parser.add_argument("--no-robosuite", action="store_true")
-    parser.add_argument("--out", type=Path, default=Path("results/bench_env.json"))
-    args = parser.parse_args()
-    result = run_bench(BenchConfig(steps=args.steps, robosuite_steps=args.robosuite_steps,
-                                   one_core=not args.all_cores, robosuite=not args.no_robosuite))
+    add_config_args(parser, BenchEnvArgs, check_bounds=True, types={"out": Path},
+                    aliases={"--all-cores": ("bench.one_core", False)})
+    args = config_from_args(BenchEnvArgs, parser.parse_args())
+    result = run_bench(args.bench)
     print(format_bench(result))
     write_json_atomic(args.out, result)
     print(json.dumps(result))

@@ -15,12 +15,14 @@ import copy
 import json
 import platform
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.config_args import add_config_args, setting
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.options import Option
 from when2ask_manip.skills.actor import shipped_skill_checkpoint
@@ -75,14 +77,21 @@ def variant_steppers(policy, skill: str, batch: int) -> dict[str, tuple[SkillSte
     return out
 
 
+@dataclass(frozen=True)
+class BenchForwardArgs:
+    """The benchmark's settings (its flags)."""
+
+    skill: str = setting("navigate", choices=("navigate", "pick", "place"))  # the shipped skill
+    batch: int = setting(16, low=1)  # envs in one forward (the engine's)
+    rounds: int = setting(20, low=1)  # interleaved timing rounds
+    steps: int = setting(20, low=1)  # forwards per variant per round
+    torch_threads: int = setting(2, low=1)  # torch threads
+    json: Path | None = None  # also write the figures' JSON here
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--skill", default="navigate", choices=["navigate", "pick", "place"])
-    p.add_argument("--batch", type=int, default=16, help="envs in one forward (the engine's)")
-    p.add_argument("--rounds", type=int, default=20, help="interleaved timing rounds")
-    p.add_argument("--steps", type=int, default=20, help="forwards per variant per round")
-    p.add_argument("--torch-threads", type=int, default=2)
-    p.add_argument("--json", type=Path)
+    add_config_args(p, BenchForwardArgs, check_bounds=True, types={"json": Path})
     a = p.parse_args()
     torch.set_num_threads(a.torch_threads)
     policy, payload = load_skill_policy(shipped_skill_checkpoint(a.skill))

@@ -5,11 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.config_args import add_config_args, setting
 
 # name -> (LocalModel flags, scoring): the default path, and the three it improves on.
 VARIANTS = {"default": ({}, "branch"),  # packed bf16 linears, lean forward, branch scoring
@@ -60,15 +62,19 @@ def bench_planner(threads: int | None = None, rounds: int = 2) -> dict:
             "sequence_scores_identical": bool(same_scores)}
 
 
+@dataclass(frozen=True)
+class BenchPlannerArgs:
+    """The benchmark's settings (its flags)."""
+
+    threads: int | None = setting(None, low=1)  # torch threads (None: torch's)
+    rounds: int = setting(2, low=1)  # passes over the 76 queries
+    out: Path = Path("results/bench_planner.json")  # the figures' JSON
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--threads", type=int, default=None,
-                        help="torch threads (default: torch's)")
-    parser.add_argument("--rounds", type=int, default=2, help="passes over the 76 queries")
-    parser.add_argument("--out", type=Path, default=Path("results/bench_planner.json"))
+    add_config_args(parser, BenchPlannerArgs, check_bounds=True, types={"out": Path})
     args = parser.parse_args()
-    if args.rounds < 1:
-        parser.error(f"--rounds {args.rounds}: must be at least 1")
     result = bench_planner(threads=args.threads, rounds=args.rounds)
     write_json_atomic(args.out, result)
     print(json.dumps(result, indent=1))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,7 @@ import torch
 import torchvision
 
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.config_args import add_config_args, setting
 from when2ask_manip.skills.checkpoint import build_policy
 from when2ask_manip.skills.pool_vec_env import PoolSkillVecEnv
 from when2ask_manip.skills.ppo import bc_updates
@@ -137,10 +139,17 @@ def bench_collect(skill: str = "pick", depth_size: int = 128, steps: int = 512,
     return out
 
 
+@dataclass(frozen=True)
+class BenchSkillArgs:
+    """The benchmark's settings (its flags)."""
+
+    threads: int = setting(1, low=1)  # torch threads
+    out: Path = Path("results/bench_skill.json")  # the figures' JSON
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--threads", type=int, default=1, help="torch threads")
-    parser.add_argument("--out", type=Path, default=Path("results/bench_skill.json"))
+    add_config_args(parser, BenchSkillArgs, check_bounds=True, types={"out": Path})
     args = parser.parse_args()
     result = bench_skill(threads=args.threads)
     write_json_atomic(args.out, result)

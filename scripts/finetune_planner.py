@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 from when2ask_manip.config_args import add_config_args, config_from_args
@@ -36,18 +37,26 @@ def training_observations(every: int = 5) -> list:
     return [(list(f), correct_option(f)) for f in seen]
 
 
+@dataclass(frozen=True)
+class FinetuneOutArgs:
+    """Where the adapter goes (the flag besides FinetuneConfig's)."""
+
+    out: Path | None = None  # the adapter's folder (None: the shipped assets/planner one)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     add_config_args(parser, FinetuneConfig)
-    parser.add_argument("--out", type=Path, default=assets_dir() / ADAPTER_DIR)
+    add_config_args(parser, FinetuneOutArgs, types={"out": Path})
     args = parser.parse_args()
     config = config_from_args(FinetuneConfig, args)
     observations = training_observations()
     for facts, answer in observations:
         print(f"{answer.value:<20} {facts}")
-    meta = train_lora(observations, args.out, config)
+    out = args.out or assets_dir() / ADAPTER_DIR
+    meta = train_lora(observations, out, config)
     print(json.dumps(meta, indent=1))
-    print(f"wrote {args.out}")
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":

@@ -6,9 +6,11 @@ from __future__ import annotations
 import argparse
 import random
 from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.config_args import add_config_args, setting
 from when2ask_manip.mediator.tasks.minigrid.free_facts import free_grid_facts, read_free_grid_facts
 from when2ask_manip.mediator.tasks.minigrid.task import MiniGridTask, grid_planner
 from when2ask_manip.mediator.tasks.minigrid.translator import candidates, expert_plan
@@ -16,14 +18,21 @@ from when2ask_manip.mediator.tasks.minigrid.tuning import collect_observations
 from when2ask_manip.minigrid.rooms import TASKS, TEST_SEEDS
 
 
+@dataclass(frozen=True)
+class FreeFactsEvalArgs:
+    """The script's settings (its flags)."""
+
+    wordings: int = setting(3, low=1)  # free-form wordings per observation
+    # free: the reader first; raw: the planner reads the words as written (its skill list from
+    # the translator's facts)
+    reading: str = setting("free", choices=("free", "raw"))
+    seed: int = setting(0, low=0)  # the wordings' random seed
+    out: str = "docs/records/free_facts/minigrid_free.json"  # the report's JSON
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--wordings", type=int, default=3, help="free-form wordings per observation")
-    p.add_argument("--reading", choices=("free", "raw"), default="free",
-                   help="free: the reader first; raw: the planner reads the words as written "
-                        "(its skill list from the translator's facts)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="docs/records/free_facts/minigrid_free.json")
+    add_config_args(p, FreeFactsEvalArgs, check_bounds=True)
     a = p.parse_args()
     rng = random.Random(a.seed)
     report: dict = {"reading": a.reading, "wordings": a.wordings, "seed": a.seed, "rooms": {}}

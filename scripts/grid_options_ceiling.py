@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.config_args import add_config_args, setting
 from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.baselines import RULES
 from when2ask_manip.mediator.evaluate import evaluate
@@ -37,10 +38,17 @@ def rule_planner(facts: list[str], current: str | None, options: list[str]) -> R
     return RuleAnswer(expert_plan(facts))
 
 
+@dataclass(frozen=True)
+class GridOptionsCeilingArgs:
+    """The script's settings (its flags)."""
+
+    episodes: int = setting(100, low=1)  # test episodes per room, options version and method
+    json: Path | None = None  # also write the rows' JSON here
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--json", type=Path)
+    add_config_args(p, GridOptionsCeilingArgs, check_bounds=True, types={"json": Path})
     a = p.parse_args()
     rows = []
     for room in ROOMS:

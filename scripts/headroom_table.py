@@ -5,9 +5,11 @@ how each method's lost episodes ended. Writes table.md and headroom.json beside 
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic, write_text_atomic
+from when2ask_manip.config_args import add_config_args
 from when2ask_manip.mediator.paired_test import paired_difference
 from when2ask_manip.mediator.results_table import (
     best_of,
@@ -51,13 +53,19 @@ def oracle_reach(oracle: dict, hardcoded: dict) -> dict:
     return out
 
 
+@dataclass(frozen=True)
+class HeadroomTableArgs:
+    """The script's settings (its flags besides the reports)."""
+
+    # where table.md and headroom.json go (None: the first report's folder)
+    out_dir: Path | None = None
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("results", nargs="+", type=Path, help="evaluate --json files of one "
                         "regime, Hard-coded among them")
-    parser.add_argument("--out-dir", type=Path, default=None,
-                        help="where table.md and headroom.json go (default: the first "
-                             "report's folder)")
+    add_config_args(parser, HeadroomTableArgs, types={"out_dir": Path})
     args = parser.parse_args()
     try:
         reports = [load_report(p) for p in args.results]

@@ -6,18 +6,26 @@ from __future__ import annotations
 import argparse
 import gzip
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 from when2ask_manip.atomic import write_atomic
+from when2ask_manip.config_args import add_config_args
 from when2ask_manip.mediator.results_table import load_report, merge_reports
+
+
+@dataclass(frozen=True)
+class MergeReportsArgs:
+    """The script's settings (its flags besides the reports)."""
+
+    out: Path | None = None  # the merged report (.json, or .json.gz to gzip it)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("reports", nargs="+", type=Path, help="evaluate --json files "
                         "(.json or .json.gz) of the same method and settings")
-    parser.add_argument("--out", type=Path, required=True,
-                        help="the merged report (.json, or .json.gz to gzip it)")
+    add_config_args(parser, MergeReportsArgs, types={"out": Path}, required=("out",))
     args = parser.parse_args()
     try:
         merged = merge_reports([load_report(p) for p in args.reports])

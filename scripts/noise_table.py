@@ -6,9 +6,11 @@ from __future__ import annotations
 import argparse
 import gzip
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 from when2ask_manip.atomic import write_text_atomic
+from when2ask_manip.config_args import add_config_args
 from when2ask_manip.mediator.paired_test import paired_test
 
 
@@ -18,13 +20,21 @@ def _load(path: Path) -> dict:
         return json.load(f)
 
 
+@dataclass(frozen=True)
+class NoiseTableArgs:
+    """The script's settings (its flags)."""
+
+    # method=report of the clean translator, e.g. hardcoded=x.json.gz
+    clean: tuple[Path, ...] = ()
+    noisy: tuple[Path, ...] = ()  # the noisy reports (translator_noise recorded in each)
+    out: Path | None = None  # the markdown table
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--clean", nargs="+", type=Path, required=True,
-                   help="method=report of the clean translator, e.g. hardcoded=x.json.gz")
-    p.add_argument("--noisy", nargs="+", type=Path, required=True,
-                   help="the noisy reports (translator_noise recorded in each)")
-    p.add_argument("--out", type=Path, required=True, help="markdown table")
+    add_config_args(p, NoiseTableArgs, types={"clean": Path, "noisy": Path, "out": Path},
+                    required=("clean", "noisy", "out"),
+                    flag_kwargs={"clean": {"nargs": "+"}, "noisy": {"nargs": "+"}})
     a = p.parse_args()
     clean = {}
     for spec in a.clean:

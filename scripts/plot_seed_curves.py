@@ -3,17 +3,27 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from pathlib import Path
 
+from when2ask_manip.config_args import add_config_args, setting
 from when2ask_manip.mediator.seed_curves import plot_seed_curves
+
+
+@dataclass(frozen=True)
+class PlotSeedCurvesArgs:
+    """The script's settings (its flags besides the runs)."""
+
+    png: Path | None = None  # figure to write
+    window: int = setting(50, low=1)  # running-mean episodes
+    title: str = ""  # figure title
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("runs", nargs="+", help="LABEL=OUT_DIR of each run (its curves.json)")
-    parser.add_argument("--png", type=Path, required=True, help="figure to write")
-    parser.add_argument("--window", type=int, default=50, help="running-mean episodes")
-    parser.add_argument("--title", default="", help="figure title")
+    add_config_args(parser, PlotSeedCurvesArgs, check_bounds=True, types={"png": Path},
+                    required=("png",))
     args = parser.parse_args()
     runs = {}
     for item in args.runs:

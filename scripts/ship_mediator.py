@@ -7,10 +7,11 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
 
 from when2ask_manip.atomic import write_atomic, write_json_atomic
-from when2ask_manip.config_args import config_flags, nest_config
+from when2ask_manip.config_args import add_config_args, config_flags, nest_config
 from when2ask_manip.mediator.methods import RUN_FILES
 from when2ask_manip.mediator.tasks.pickplace.shipped import shipped_policy
 from when2ask_manip.mediator.tasks.pickplace.train import DERIVED, TrainMediatorConfig
@@ -35,13 +36,20 @@ def train_command(config: dict) -> str:
     return "when2ask-manip train-mediator " + " ".join(flags)
 
 
+@dataclass(frozen=True)
+class ShipMediatorArgs:
+    """The script's settings (its flags besides the run folder)."""
+
+    report: Path | None = None  # an evaluate --json file of this run's policy on the test specs
+    test_command: str | None = None  # the command that wrote it
+    note: str = ""  # one line on what the run was
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("run", type=Path, help="a train-mediator --out-dir folder")
-    parser.add_argument("--report", type=Path, required=True,
-                        help="an evaluate --json file of this run's policy on the test specs")
-    parser.add_argument("--test-command", required=True, help="the command that wrote it")
-    parser.add_argument("--note", default="", help="one line on what the run was")
+    add_config_args(parser, ShipMediatorArgs, types={"report": Path},
+                    required=("report", "test_command"))
     args = parser.parse_args()
     config = nest_config(TrainMediatorConfig,
                          json.loads((args.run / "run_config.json").read_text()))

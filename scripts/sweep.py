@@ -16,7 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic, write_text_atomic
-from when2ask_manip.cli.args import positive_int
+from when2ask_manip.config_args import add_config_args, check_fields, config_from_args, setting
+from when2ask_manip.mediator.methods import METHODS
 from when2ask_manip.minigrid.names import ROOMS
 from when2ask_manip.skills.names import SKILL_RULES
 
@@ -38,15 +39,43 @@ class Cell:
     command: tuple[str, ...]
 
 
-def _penalties(args: argparse.Namespace) -> list[float]:
-    return [float(x) for x in args.penalties.split(",")] if args.penalties else []
+@dataclass(frozen=True)
+class SweepConfig:
+    """The grid (the script's flags)."""
+
+    out_dir: Path | None = None  # cells/, runs/ and the tables
+    # evaluate --method names
+    methods: tuple[str, ...] = setting(("hardcoded", "always", "random", "onchange"),
+                                       choices=(*METHODS, "oracle"))
+    regimes: tuple[str, ...] = setting(("habitat",), choices=SKILL_RULES)  # skill regimes
+    rooms: tuple[str, ...] = setting((), choices=ROOMS)  # MiniGrid rooms (instead of Pick&Place)
+    seeds: tuple[int, ...] = setting((0,), low=0)  # evaluation seeds
+    episodes: int = setting(250, low=1)  # episodes per run
+    chunk: int | None = setting(None, low=1)  # Pick&Place: episodes per cell (None: the run)
+    # more evaluate flags for every cell, e.g. '--actor scripted --num-envs 4 --workers 1'
+    evaluate_args: str = ""
+    # lambdas: train When2Ask per regime (room), lambda and training seed, then evaluate each
+    # policy as the methods are (none: nothing trained)
+    penalties: tuple[float, ...] = setting((), low=0)
+    train_seeds: tuple[int, ...] = setting((0,), low=0)  # with --penalties: training seeds
+    # more train-mediator (MiniGrid: train-task-mediator) flags for every training cell, e.g.
+    # '--total-steps 131072 --fact-input'
+    train_args: str = ""
+    # run the cells as Ray tasks on this cluster ('auto': the one this machine belongs to, or
+    # host:port); '': here, one after another
+    ray_address: str = ""
+    cpus_per_cell: float = setting(1.0, above=0)  # Ray CPUs a cell takes (its evaluate's too)
+    json: bool = False  # one JSON summary as the last line
+
+    def __post_init__(self) -> None:
+        check_fields(self)
 
 
-def _train_dir(args: argparse.Namespace, where: str, penalty: float, train_seed: int) -> Path:
+def _train_dir(args: SweepConfig, where: str, penalty: float, train_seed: int) -> Path:
     return Path(args.out_dir) / "train" / f"{where}_pen{penalty:g}_t{train_seed}"
 
 
-def training_cells(args: argparse.Namespace) -> list[Cell]:
+def training_cells(args: SweepConfig) -> list[Cell]:
     """One When2Ask training per regime (MiniGrid: room), lambda and training seed; its
     `out` is the run's training.json, written when the run ends, and every command passes
     --resume, so a cell that was stopped (or whose Ray worker died) goes on from its last
@@ -54,11 +83,10 @@ def training_cells(args: argparse.Namespace) -> list[Cell]:
     cli = [sys.executable, "-m", "when2ask_manip.cli"]
     extra = shlex.split(args.train_args)
     out = []
-    places = ([f"minigrid-{r}" for r in args.rooms.split(",")] if args.rooms
-              else args.regimes.split(","))
+    places = [f"minigrid-{r}" for r in args.rooms] if args.rooms else list(args.regimes)
     for where in places:
-        for penalty in _penalties(args):
-            for ts in (int(x) for x in args.train_seeds.split(",")):
+        for penalty in args.penalties:
+            for ts in args.train_seeds:
                 d = _train_dir(args, where, penalty, ts)
                 if args.rooms:
                     command = (*cli, "train-task-mediator", "--task", where)
@@ -71,7 +99,7 @@ def training_cells(args: argparse.Namespace) -> list[Cell]:
     return out
 
 
-def grid_cells(args: argparse.Namespace) -> list[Cell]:
+def grid_cells(args: SweepConfig) -> list[Cell]:
     """Every cell of the grid the flags describe, in a fixed order (the same on any
     backend). Pick&Place: chunk c of seed s covers episodes s + c * chunk ... (evaluate's
     schedule: episode k is reset seed s + k on spec (s + k) mod n), so the chunks of one run
@@ -80,14 +108,14 @@ def grid_cells(args: argparse.Namespace) -> list[Cell]:
     extra = shlex.split(args.evaluate_args)
     cells_dir = Path(args.out_dir) / "cells"
     out: list[Cell] = []
-    seeds = [int(s) for s in args.seeds.split(",")]
+    seeds = args.seeds
 
     def variants(where: str) -> list[tuple[str, str, tuple[str, ...]]]:
         """(method, run-name part, extra flags): the methods named, then each trained
         When2Ask (its checkpoint; judged by its most likely action, evaluate's default)."""
-        out = [(m, m, ()) for m in args.methods.split(",") if m]
-        for penalty in _penalties(args):
-            for ts in (int(x) for x in args.train_seeds.split(",")):
+        out = [(m, m, ()) for m in args.methods]
+        for penalty in args.penalties:
+            for ts in args.train_seeds:
                 d = _train_dir(args, where, penalty, ts)
                 out.append(("when2ask", f"when2ask-pen{penalty:g}-t{ts}",
                             ("--checkpoint", str(d / "asking_policy.pt"))))
@@ -95,7 +123,7 @@ def grid_cells(args: argparse.Namespace) -> list[Cell]:
 
     out: list[Cell] = []
     if args.rooms:
-        for room in args.rooms.split(","):
+        for room in args.rooms:
             for method, label, flags in variants(f"minigrid-{room}"):
                 for seed in seeds:
                     run = f"minigrid-{room}_{label}_s{seed}"
@@ -107,7 +135,7 @@ def grid_cells(args: argparse.Namespace) -> list[Cell]:
         return out
     chunk = args.chunk or args.episodes
     starts = list(range(0, args.episodes, chunk))
-    for regime in args.regimes.split(","):
+    for regime in args.regimes:
         for method, label, flags in variants(regime):
             for seed in seeds:
                 run = f"{regime}_{label}_s{seed}"
@@ -214,44 +242,11 @@ def write_tables(runs: dict[str, Path], out_dir: Path, minigrid: bool) -> list[P
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--out-dir", type=Path, required=True, help="cells/, runs/ and the tables")
-    p.add_argument("--methods", default="hardcoded,always,random,onchange",
-                   help="comma-separated evaluate --method names")
-    p.add_argument("--regimes", default="habitat", help="comma-separated skill regimes "
-                   f"(Pick&Place; of {', '.join(SKILL_RULES)})")
-    p.add_argument("--rooms", default="", help="comma-separated MiniGrid rooms (instead of "
-                   f"Pick&Place; of {', '.join(ROOMS)})")
-    p.add_argument("--seeds", default="0", help="comma-separated evaluation seeds")
-    p.add_argument("--episodes", type=positive_int, default=250, help="episodes per run")
-    p.add_argument("--chunk", type=positive_int, default=None,
-                   help="Pick&Place: episodes per cell (default: the whole run)")
-    p.add_argument("--evaluate-args", default="", help="more evaluate flags for every cell, "
-                   "e.g. '--actor scripted --num-envs 4 --workers 1'")
-    p.add_argument("--penalties", default="", help="comma-separated lambdas: train When2Ask "
-                   "per regime (room), lambda and training seed, then evaluate each policy "
-                   "as the methods are (default: none trained)")
-    p.add_argument("--train-seeds", default="0", help="with --penalties: comma-separated "
-                   "training seeds")
-    p.add_argument("--train-args", default="", help="more train-mediator (MiniGrid: "
-                   "train-task-mediator) flags for every training cell, e.g. '--total-steps "
-                   "131072 --fact-input'")
-    p.add_argument("--ray-address", default="", help="run the cells as Ray tasks on this "
-                   "cluster ('auto': the one this machine belongs to, or host:port); "
-                   "without it they run here, one after another")
-    p.add_argument("--cpus-per-cell", type=float, default=1.0,
-                   help="Ray CPUs a cell takes (its evaluate's workers run inside it)")
-    p.add_argument("--json", action="store_true", help="one JSON summary as the last line")
-    args = p.parse_args()
-    bad = [r for r in args.regimes.split(",") if r not in SKILL_RULES]
-    bad += [r for r in args.rooms.split(",") if args.rooms and r not in ROOMS]
-    if bad:
-        p.error(f"unknown regime or room {bad}; regimes {list(SKILL_RULES)}, rooms {list(ROOMS)}")
+    add_config_args(p, SweepConfig, check_bounds=True, types={"out_dir": Path},
+                    required=("out_dir",))
+    args = config_from_args(SweepConfig, p.parse_args())
     if not args.methods and not args.penalties:
         p.error("nothing to run: give --methods, --penalties or both")
-    try:
-        _penalties(args), [int(x) for x in args.train_seeds.split(",")]
-    except ValueError as err:
-        p.error(f"--penalties and --train-seeds take comma-separated numbers: {err}")
     trainings, cells = training_cells(args), grid_cells(args)
     if trainings:  # the trained policies first: their evaluation cells read them
         run_cells(trainings, args.ray_address, args.cpus_per_cell, what="trainings")

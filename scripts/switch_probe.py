@@ -19,12 +19,14 @@ from __future__ import annotations
 import argparse
 import gzip
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.cli.args import add_engine_args, engine_config
+from when2ask_manip.config_args import add_config_args, setting
 from when2ask_manip.engine import episode_schedule
 from when2ask_manip.mediator.baselines import OnChangeMediator
 from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
@@ -175,13 +177,21 @@ def oracle_probe(report: dict) -> dict:
             "examples": rows}
 
 
+@dataclass(frozen=True)
+class SwitchProbeArgs:
+    """The probe's settings (its flags besides the engine's)."""
+
+    out: Path | None = None  # the probe's JSON
+    limit: int = setting(0, low=0)  # the first N such episodes (0: all)
+    # an evaluate --method oracle report (.json or .json.gz): probe its candidates instead
+    oracle: Path | None = None
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--out", type=Path, required=True)
+    add_config_args(p, SwitchProbeArgs, check_bounds=True, types={"out": Path, "oracle": Path},
+                    required=("out",))
     add_engine_args(p, num_envs=16)  # the engine's flags, checked as they parse
-    p.add_argument("--limit", type=int, default=0, help="the first N such episodes (0: all)")
-    p.add_argument("--oracle", type=Path, default=None, help="an evaluate --method oracle "
-                   "report (.json or .json.gz): probe its candidates instead")
     a = p.parse_args()
     if a.oracle is not None:
         from when2ask_manip.mediator.results_table import load_report

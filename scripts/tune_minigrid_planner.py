@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from pathlib import Path
 
 from when2ask_manip.atomic import write_json_atomic
+from when2ask_manip.config_args import add_config_args, setting
 from when2ask_manip.mediator.tasks.minigrid.task import prompt_name
 from when2ask_manip.mediator.tasks.minigrid.tuning import (
     accuracy,
@@ -18,14 +20,21 @@ from when2ask_manip.planner.finetune import FinetuneConfig
 from when2ask_manip.planner.local_model import LocalModel
 
 
+@dataclass(frozen=True)
+class TuneGridPlannerArgs:
+    """The script's settings (its flags)."""
+
+    out_dir: str = "assets/planner/minigrid_lora_v1"  # where the adapter is written
+    seeds_per_task: int = setting(300, low=1)  # training-seed observations per room
+    steps: int = setting(120, low=1)  # fine-tuning steps
+    top_layers: int = setting(8, low=1)  # the model's top layers the adapter tunes
+    check_only: bool = False  # only the held-out check
+    report: str = "docs/records/minigrid/planner_check.json"  # the check's JSON
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--out-dir", default="assets/planner/minigrid_lora_v1")
-    p.add_argument("--seeds-per-task", type=int, default=300)
-    p.add_argument("--steps", type=int, default=120)
-    p.add_argument("--top-layers", type=int, default=8)
-    p.add_argument("--check-only", action="store_true", help="only the held-out check")
-    p.add_argument("--report", default="docs/records/minigrid/planner_check.json")
+    add_config_args(p, TuneGridPlannerArgs, check_bounds=True)
     a = p.parse_args()
     if not a.check_only:
         config = FinetuneConfig(template="minigrid_*_tuned_v1", steps=a.steps,

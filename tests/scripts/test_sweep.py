@@ -25,12 +25,14 @@ def _sweep_module():
 
 
 def _args(**kw):
-    import argparse
-
-    base = dict(out_dir="out", methods="hardcoded", regimes="habitat", rooms="", seeds="0",
-                episodes=10, chunk=None, evaluate_args="", penalties="", train_seeds="0",
-                train_args="")
-    return argparse.Namespace(**{**base, **kw})
+    """A SweepConfig, list settings given as their flags' comma-separated text."""
+    sweep = _sweep_module()
+    base = dict(out_dir="out", methods="hardcoded", episodes=10)
+    listed = {"methods": str, "regimes": str, "rooms": str, "seeds": int, "penalties": float,
+              "train_seeds": int}
+    values = {k: tuple(listed[k](x) for x in v.split(",") if x) if k in listed else v
+              for k, v in {**base, **kw}.items()}
+    return sweep.SweepConfig(**values)
 
 
 def test_a_grid_without_penalties_trains_nothing():
