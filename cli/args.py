@@ -45,13 +45,13 @@ def out_file(*suffixes: str):
 
 # the fields a command sets
 ENGINE_FLAGS = ("num_envs", "workers", "torch_threads", "groups", "worker_backend",
-                "ray_address")
+                "ray_address", "skill_forward")
 
 
 def add_engine_args(p: argparse.ArgumentParser, num_envs: int | None = None) -> None:
-    """--num-envs, --workers, --torch-threads, --groups, --worker-backend, --ray-address: generated
-    from EngineConfig (its defaults, docs and bounds, checked as they parse; `num_envs`
-    overrides that default)."""
+    """--num-envs, --workers, --torch-threads, --groups, --worker-backend, --ray-address,
+    --skill-forward: generated from EngineConfig (its defaults, docs and bounds, checked as
+    they parse; `num_envs` overrides that default)."""
     from when2ask_manip.config_args import add_config_args
     from when2ask_manip.engine import EngineConfig
 

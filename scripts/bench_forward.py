@@ -28,6 +28,11 @@ from when2ask_manip.options import Option
 from when2ask_manip.skills.actor import shipped_skill_checkpoint
 from when2ask_manip.skills.checkpoint import load_skill_policy
 from when2ask_manip.skills.learned import SkillStepper
+from when2ask_manip.skills.onnx_forward import (
+    INSTALL_HINT,
+    onnxruntime_available,
+    onnxruntime_policy,
+)
 
 SKILL_OPTION = {"navigate": Option.NAVIGATE_TABLE, "pick": Option.PICK, "place": Option.PLACE}
 TOLERANCE = 1e-3  # max |action difference| a variant may have against today's to be kept
@@ -68,6 +73,11 @@ def variant_steppers(policy, skill: str, batch: int) -> dict[str, tuple[SkillSte
     out["channels_last"] = (SkillStepper(cl, skill, batch), contextlib.nullcontext)
     out["bf16_autocast"] = (SkillStepper(Bf16Policy(policy), skill, batch),
                             contextlib.nullcontext)
+    if onnxruntime_available():  # engine.skill_forward "onnxruntime"
+        out["onnxruntime_resnet"] = (SkillStepper(onnxruntime_policy(policy), skill, batch),
+                                     contextlib.nullcontext)
+    else:
+        print(f"onnxruntime unavailable: {INSTALL_HINT}")
     try:
         compiled = copy.deepcopy(policy)
         compiled.features = torch.compile(compiled.features, dynamic=False)

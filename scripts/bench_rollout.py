@@ -16,6 +16,7 @@ import numpy as np
 
 from when2ask_manip.atomic import write_json_atomic
 from when2ask_manip.config_args import add_config_args, setting
+from when2ask_manip.engine import SKILL_FORWARDS
 from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
 from when2ask_manip.mediator.tasks.pickplace.rules import rule_planner
 
@@ -30,6 +31,8 @@ class BenchRolloutArgs:
     depth_size: int = setting(64, low=1)  # rendered depth side
     torch_threads: int = setting(2, low=1)  # main-process threads
     groups: str = "1,2"  # engine lane groups to measure at each N (1: no overlap)
+    # what runs the learned skills' ResNet, each measured at every N (engine.skill_forward)
+    skill_forwards: tuple[str, ...] = setting(("torch",), choices=SKILL_FORWARDS)
     # ray: the Ray backend against the local one (env-only and the engine at the largest
     # --sizes), instead of the local figures
     backend: str = setting("local", choices=("local", "ray"))
@@ -105,7 +108,8 @@ def stage_shares(venv) -> dict:
 
 def bench_rollout(sizes: tuple[int, ...] = (2, 8, 16, 32), workers: int = 2,
                   seconds: float = 30.0, depth_size: int = 64, torch_threads: int = 2,
-                  seed: int = 0, groups: tuple[int, ...] = (1, 2)) -> dict:
+                  seed: int = 0, groups: tuple[int, ...] = (1, 2),
+                  skill_forwards: tuple[str, ...] = ("torch",)) -> dict:
     """Learned-actor mediator steps/s with random ask / keep actions: today's path
     (MediatorEnv in SB3's SubprocVecEnv, one env per worker, its skill forward at batch 1
     there) and the engine at each N; and PickPlaceEnv alone with random actions in the same
@@ -113,7 +117,9 @@ def bench_rollout(sizes: tuple[int, ...] = (2, 8, 16, 32), workers: int = 2,
     `groups`, each N also runs in that many lane groups (engine.groups: one group's skill
     forward while the workers step another's); "overlap_gain" is the best grouped figure
     over the ungrouped one at the same N; "stage_shares" where each figure's step time went
-    (stage_shares())."""
+    (stage_shares()). Each of `skill_forwards` other than torch ("onnxruntime") measures
+    every figure again with that forward ("N/onnxruntime"); "forward_gain" is its ungrouped
+    figure over torch's at each N."""
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     from when2ask_manip.mediator.tasks.pickplace.vec_env import EngineConfig, VecMediatorEnv
@@ -140,27 +146,33 @@ def bench_rollout(sizes: tuple[int, ...] = (2, 8, 16, 32), workers: int = 2,
                                         seconds, 5)
     base.close()
 
-    out["engine"], out["groups"] = {}, list(groups)
+    out["engine"], out["groups"], out["skill_forwards"] = {}, list(groups), list(skill_forwards)
     for n in sizes:
-        for g in groups:
-            venv = VecMediatorEnv(rule_planner,
-                                  MediatorConfig(split="train", depth_size=depth_size),
-                                  actor="learned", seed=seed,
-                                  engine=EngineConfig(num_envs=n, workers=workers,
-                                                      torch_threads=torch_threads, groups=g))
-            venv.reset()
+        for forward in skill_forwards:
+            for g in groups:
+                venv = VecMediatorEnv(rule_planner,
+                                      MediatorConfig(split="train", depth_size=depth_size),
+                                      actor="learned", seed=seed,
+                                      engine=EngineConfig(num_envs=n, workers=workers,
+                                                          torch_threads=torch_threads, groups=g,
+                                                          skill_forward=forward))
+                venv.reset()
 
-            def step(a, venv=venv, n=n):
-                venv.step(a)
-                return n
+                def step(a, venv=venv, n=n):
+                    venv.step(a)
+                    return n
 
-            key = str(n) if g == 1 else f"{n}/groups{g}"
-            out["engine"][key] = _rate(step, lambda n=n: rng.integers(0, 2, n), seconds, 5)
-            out.setdefault("stage_shares", {})[key] = stage_shares(venv)
-            venv.close()
+                key = str(n) + ("" if g == 1 else f"/groups{g}") + \
+                    ("" if forward == "torch" else f"/{forward}")
+                out["engine"][key] = _rate(step, lambda n=n: rng.integers(0, 2, n), seconds, 5)
+                out.setdefault("stage_shares", {})[key] = stage_shares(venv)
+                venv.close()
     if len(groups) > 1 and 1 in groups:
         out["overlap_gain"] = {str(n): max(out["engine"][f"{n}/groups{g}"] for g in groups
                                            if g != 1) / out["engine"][str(n)] for n in sizes}
+    if "torch" in skill_forwards and 1 in groups:
+        out["forward_gain"] = {f"{n}/{f}": out["engine"][f"{n}/{f}"] / out["engine"][str(n)]
+                               for n in sizes for f in skill_forwards if f != "torch"}
     best = max(out["engine"].values())
     out["best_ratio"] = best / out["baseline_steps_per_s"]
     out["engine_vs_env_only"] = best / out["env_only_steps_per_s"]
@@ -219,7 +231,8 @@ def main() -> None:
         return
     result = bench_rollout(tuple(int(s) for s in args.sizes.split(",")), args.workers,
                            args.seconds, args.depth_size, args.torch_threads,
-                           groups=tuple(int(g) for g in args.groups.split(",")))
+                           groups=tuple(int(g) for g in args.groups.split(",")),
+                           skill_forwards=args.skill_forwards)
     write_json_atomic(args.out, result)
     print(json.dumps(result, indent=None if args.json else 1))
 

@@ -12,6 +12,9 @@ from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.specs import SPLIT_SIZES
 from when2ask_manip.worker_pool import BACKENDS
 
+# EngineConfig.skill_forward: what runs the learned skills' depth ResNet (skills/onnx_forward.py)
+SKILL_FORWARDS = ("torch", "onnxruntime")
+
 Reset = tuple[int, dict | None]  # (reset seed, reset options) of one episode
 
 
@@ -105,8 +108,12 @@ class EngineConfig:
     # where the workers run: "local" (processes on this machine) or "ray" (Ray actors on any
     # node of a cluster; pip install -e ".[ray]"); the forwards and the planner stay here
     worker_backend: str = setting("local", choices=BACKENDS)
-    ray_address: str = ""  # worker_backend "ray": "" a Ray instance here, "auto" this machine's
-    # cluster, or "host:port"
+    # worker_backend "ray": "" a Ray instance here, "auto" this machine's cluster, or
+    # "host:port"
+    ray_address: str = ""
+    # the learned skills' depth ResNet: "torch", or "onnxruntime" (one ONNX Runtime session a
+    # skill, ~1.5x faster a forward on a CPU, actions within 1e-4; pip install -e ".[onnx]")
+    skill_forward: str = setting("torch", choices=SKILL_FORWARDS)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -120,4 +127,6 @@ class EngineConfig:
                 "groups": self.groups,
                 # (the backend only where it is not the default: old records stay comparable)
                 **({"worker_backend": self.worker_backend} if self.worker_backend != "local"
+                   else {}),
+                **({"skill_forward": self.skill_forward} if self.skill_forward != "torch"
                    else {})}

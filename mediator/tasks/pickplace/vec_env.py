@@ -45,6 +45,11 @@ class VecMediatorEnv(RolloutEngine):
             policies, self.skill_payloads = load_learned_policies(checkpoints,
                                                                   c.skill_definitions)
             check_depth_sizes(c.render, self.skill_payloads)
+            if e.skill_forward == "onnxruntime":
+                from when2ask_manip.skills.onnx_forward import onnxruntime_policy
+
+                policies = {k: onnxruntime_policy(p, e.torch_threads)
+                            for k, p in policies.items()}
             batched = BatchedActor(policies, e.num_envs, nav_stop_gate=nav_stop_gate,
                                    pick_grip_gate=pick_grip_gate)
         # the options the batched skills act for (the engine derives self.learned from them)

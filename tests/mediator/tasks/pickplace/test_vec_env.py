@@ -16,6 +16,7 @@ from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig, Mediator
 from when2ask_manip.mediator.tasks.pickplace.rules import rule_planner
 from when2ask_manip.mediator.tasks.pickplace.vec_env import EngineConfig, VecMediatorEnv
 from when2ask_manip.skills.actor import make_actor
+from when2ask_manip.skills.onnx_forward import onnxruntime_available
 from when2ask_manip.worker_pool import WorkerError
 
 SMALL = MediatorConfig(split="test", depth_size=32, max_episode_steps=120)
@@ -64,9 +65,10 @@ def test_scripted_episode_is_step_for_step_mediator_envs(keep_unless_changed):
 
 
 def _records(policy, n: int, workers: int, actor: str = "scripted", episodes: int = 3,
-             groups: int = 1) -> list:
+             groups: int = 1, skill_forward: str = "torch") -> list:
     venv = VecMediatorEnv(rule_planner, SMALL, actor=actor,
-                          engine=EngineConfig(num_envs=n, workers=workers, groups=groups))
+                          engine=EngineConfig(num_envs=n, workers=workers, groups=groups,
+                                              skill_forward=skill_forward))
     try:
         records = evaluate(venv, policy, episodes, seed=4)["episodes"]
     finally:
@@ -112,6 +114,16 @@ def test_lane_groups_step_the_same_episodes():
     strip = lambda rs: [{k: v for k, v in r.items() if k != "ask_hist"} for r in rs]  # noqa: E731
     assert strip(_records(HardCodedMediator(), 4, 2, actor="learned", groups=2)) == \
         strip(_records(HardCodedMediator(), 4, 2, actor="learned"))
+
+
+@pytest.mark.skipif(not onnxruntime_available(), reason="pip install -e '.[onnx]'")
+def test_the_onnxruntime_skill_forward_steps_the_same_episodes():
+    """engine.skill_forward "onnxruntime" against torch: the learned actor's records on these
+    episodes (its actions differ by ~1e-6, the rounding of the batch-size test above)."""
+    strip = lambda rs: [{k: v for k, v in r.items() if k != "ask_hist"} for r in rs]  # noqa: E731
+    assert strip(_records(HardCodedMediator(), 3, 2, actor="learned",
+                          skill_forward="onnxruntime")) == \
+        strip(_records(HardCodedMediator(), 3, 2, actor="learned"))
 
 
 def test_lane_groups_deal_each_workers_lanes_over_the_groups():
