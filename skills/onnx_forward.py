@@ -34,7 +34,7 @@ class OrtDepthResNet(nn.Module):
     dispatches than torch's eager GroupNorm and small convolutions on a CPU): depth
     (B, 1, S, S), S the network's input side -> features (B, out_dim), as the torch module."""
 
-    def __init__(self, resnet: DepthResNet, threads: int | None = None) -> None:
+    def __init__(self, resnet: DepthResNet, threads: int = 1) -> None:
         super().__init__()
         try:
             import onnxruntime as ort
@@ -57,8 +57,10 @@ class OrtDepthResNet(nn.Module):
             raise ImportError(f"skill_forward='onnxruntime' could not export the skill "
                               f"network ({type(err).__name__}: {err}); {INSTALL_HINT}") from err
         options = ort.SessionOptions()
-        # the main process's torch threads (EngineConfig.torch_threads) run this forward too
-        options.intra_op_num_threads = threads or torch.get_num_threads()
+        # One thread: beside torch's own pool (the LSTM and heads) a second multi-threaded pool
+        # contends for the cores; on 2 quiet cores 2 ORT threads made the whole forward 1.4-2x
+        # slower than 1 (docs/rollout_engine.md, 2026-12-24).
+        options.intra_op_num_threads = threads
         options.inter_op_num_threads = 1
         options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
         self.session = ort.InferenceSession(buffer.getvalue(), options,
@@ -71,7 +73,7 @@ class OrtDepthResNet(nn.Module):
         return torch.from_numpy(self.session.run(None, {"depth": x})[0])
 
 
-def onnxruntime_policy(policy: SkillPolicy | ComposedSkillPolicy, threads: int | None = None
+def onnxruntime_policy(policy: SkillPolicy | ComposedSkillPolicy, threads: int = 1
                        ) -> SkillPolicy | ComposedSkillPolicy:
     """A copy of `policy` whose depth ResNet runs on ONNX Runtime (the sensor MLP, LSTM and
     heads stay torch: a small share of the forward); `policy` itself is left as it is."""

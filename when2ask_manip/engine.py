@@ -111,8 +111,9 @@ class EngineConfig:
     # worker_backend "ray": "" a Ray instance here, "auto" this machine's cluster, or
     # "host:port"
     ray_address: str = ""
-    # the learned skills' depth ResNet: "torch", or "onnxruntime" (one ONNX Runtime session a
-    # skill, ~1.5x faster a forward on a CPU, actions within 1e-4; pip install -e ".[onnx]")
+    # the learned skills' depth ResNet: "torch", or "onnxruntime" (one single-threaded ONNX
+    # Runtime session a skill, actions within 1e-4; pip install -e ".[onnx]"): ~1.4x faster a
+    # forward at 16 envs on 2 quiet cores, far faster beside other jobs, even at 32 envs
     skill_forward: str = setting("torch", choices=SKILL_FORWARDS)
 
     def __post_init__(self) -> None:

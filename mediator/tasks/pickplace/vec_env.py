@@ -48,8 +48,7 @@ class VecMediatorEnv(RolloutEngine):
             if e.skill_forward == "onnxruntime":
                 from when2ask_manip.skills.onnx_forward import onnxruntime_policy
 
-                policies = {k: onnxruntime_policy(p, e.torch_threads)
-                            for k, p in policies.items()}
+                policies = {k: onnxruntime_policy(p) for k, p in policies.items()}
             batched = BatchedActor(policies, e.num_envs, nav_stop_gate=nav_stop_gate,
                                    pick_grip_gate=pick_grip_gate)
         # the options the batched skills act for (the engine derives self.learned from them)
