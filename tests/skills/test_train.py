@@ -244,6 +244,7 @@ def test_the_shipped_skill_training_command_parses_back_to_the_run_config():
     import argparse
     import importlib.util
     import shlex
+    import sys
     from dataclasses import asdict
     from pathlib import Path
 
@@ -252,6 +253,7 @@ def test_the_shipped_skill_training_command_parses_back_to_the_run_config():
     path = Path(__file__).resolve().parents[2] / "scripts" / "ship_skill.py"
     spec = importlib.util.spec_from_file_location("ship_skill", path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules["ship_skill"] = module  # its settings dataclass looks its module up
     spec.loader.exec_module(module)
     config = TrainSkillConfig(env=SkillEnvConfig(skill="navigate", stop_label_in_hand=True,
                                                  stop_label_fraction=0.8, nav_handoff_prob=0.5,

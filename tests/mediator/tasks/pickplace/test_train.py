@@ -222,6 +222,7 @@ def test_the_shipped_training_command_parses_back_to_the_run_config():
     import argparse
     import importlib.util
     import shlex
+    import sys
     from dataclasses import asdict
     from pathlib import Path
 
@@ -230,6 +231,7 @@ def test_the_shipped_training_command_parses_back_to_the_run_config():
     path = Path(__file__).resolve().parents[4] / "scripts" / "ship_mediator.py"
     spec = importlib.util.spec_from_file_location("ship_mediator", path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules["ship_mediator"] = module  # its settings dataclass looks its module up
     spec.loader.exec_module(module)
     from when2ask_manip.mediator.tasks.pickplace.train import DERIVED
 
