@@ -124,7 +124,7 @@ def _eval_skill(args: argparse.Namespace) -> int:
                                     progress=lambda record: (
                                         bar.update(), log is not None and log(record)),
                                     nav_stop_gate=nav_gate, pick_grip_gate=pick_gate,
-                                    definitions=definitions)
+                                    definitions=definitions, skill_forward=args.skill_forward)
         finally:
             if log is not None:
                 log.close()

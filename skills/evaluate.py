@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from when2ask_manip.engine import Reset, episode_schedule, run_schedule
+from when2ask_manip.engine import SKILL_FORWARDS, Reset, episode_schedule, run_schedule
 from when2ask_manip.options import Option
 from when2ask_manip.skills.checkpoint import check_render_size, load_skill_policy, skill_depth_size
 from when2ask_manip.skills.learned import ComposedStepper, SkillStepper, make_stepper
@@ -44,7 +44,7 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
                    progress: Callable[[dict], None] | None = None,
                    nav_stop_gate: str = NAV_STOP_GATE,
                    pick_grip_gate: str = PICK_GRIP_GATE,
-                   definitions: str = "benchmark") -> dict:
+                   definitions: str = "benchmark", skill_forward: str = "torch") -> dict:
     """Success rate (95 % Wilson interval) over `episodes` seeded episodes (episode k: reset
     seed seed + k on spec (seed + k) mod the split's size, engine.episode_schedule, the same
     whatever num_envs is).
@@ -60,12 +60,16 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
     the mediator's, "none" scores the network's own stop output alone). pick_grip_gate: a
     learned Pick's grip gate (SkillStepper; "none" scores the network's own grip output).
     definitions: whose skill definitions the episodes follow (SKILL_DEFINITIONS: "habitat"
-    scores Navigate by NavToObjSuccess and starts Pick and Place up to 2 m away)."""
+    scores Navigate by NavToObjSuccess and starts Pick and Place up to 2 m away).
+    skill_forward: what runs a learned policy's ResNet (EngineConfig.skill_forward)."""
     for name, value, low in (("episodes", episodes, 1), ("seed", seed, 0),
                              ("threads", threads, 0), ("num_envs", num_envs, 1),
                              ("workers", workers, 0)):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise ValueError(f"{name}={value!r} is not allowed; it must be an int >= {low}")
+    if skill_forward not in SKILL_FORWARDS:
+        raise ValueError(f"skill_forward={skill_forward!r} is not allowed; use one of "
+                         f"{SKILL_FORWARDS}")
     if threads:
         torch.set_num_threads(threads)
     stepper, render = None, 128 if depth_size is None else depth_size
@@ -79,6 +83,10 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
         if policy.action_dim != wanted:
             raise ValueError(f"{actor} drives {policy.action_dim} action dims; the {skill} "
                              f"skill under definitions={definitions!r} takes {wanted}")
+        if skill_forward == "onnxruntime":
+            from when2ask_manip.skills.onnx_forward import onnxruntime_policy
+
+            policy = onnxruntime_policy(policy)
         stepper = make_stepper(policy, skill, min(num_envs, episodes),
                                nav_stop_gate=nav_stop_gate, pick_grip_gate=pick_grip_gate)
     config = SkillEnvConfig(skill=skill, split=split, depth_size=render,
@@ -105,7 +113,8 @@ def evaluate_skill(skill: str, actor: str | Path, episodes: int, seed: int = 0,
             # field drew each spec from the env's generator (replays: failure_replay)
             "schedule": "episode_schedule",
             "engine": {"num_envs": n, "workers": pool.n_workers,
-                       "torch_threads": torch.get_num_threads()},
+                       "torch_threads": torch.get_num_threads(),
+                       **({"skill_forward": skill_forward} if skill_forward != "torch" else {})},
             "success_rate": hits / episodes, "ci95": list(wilson_interval(hits, episodes)),
             "mean_steps": float(np.mean([r["steps"] for r in records])),
             "ms_per_step": 1000 * wall / max(1, steps_total), "episodes": records}

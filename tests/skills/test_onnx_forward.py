@@ -72,3 +72,19 @@ def test_the_engine_refuses_an_unknown_forward():
     with pytest.raises(ValueError, match=r"skill_forward='jax' is not allowed; use one of "
                                          r"\('torch', 'onnxruntime'\)"):
         EngineConfig(skill_forward="jax")
+
+
+@needs_ort
+def test_eval_skill_scores_the_same_episodes_on_either_forward():
+    from when2ask_manip.skills.evaluate import evaluate_skill
+
+    path = shipped_skill_checkpoint("navigate")
+    ort = evaluate_skill("navigate", path, 2, num_envs=2, workers=0, skill_forward="onnxruntime")
+    ref = evaluate_skill("navigate", path, 2, num_envs=2, workers=0)
+    # the same outcomes; the returns may differ in the third decimal (actions within 1e-6)
+    outcome = lambda r: [(e["seed"], e["success"], e["steps"]) for e in r["episodes"]]  # noqa: E731
+    assert outcome(ort) == outcome(ref) and ort["engine"]["skill_forward"] == "onnxruntime"
+    assert all(abs(a["return"] - b["return"]) < 0.01
+               for a, b in zip(ort["episodes"], ref["episodes"], strict=True))
+    with pytest.raises(ValueError, match=r"skill_forward='jax' is not allowed"):
+        evaluate_skill("navigate", path, 1, skill_forward="jax")
