@@ -25,12 +25,12 @@ from when2ask_manip.mediator.tasks.pickplace.rules import rule_planner
 class BenchRolloutArgs:
     """The benchmark's settings (its flags)."""
 
-    sizes: str = "2,8,16,32"  # engine num_envs to measure, comma-separated
+    sizes: tuple[int, ...] = setting((2, 8, 16, 32), low=1)  # engine num_envs to measure
     workers: int = setting(2, low=0)  # worker processes
     seconds: float = setting(30.0, above=0)  # measured time per figure
     depth_size: int = setting(64, low=1)  # rendered depth side
     torch_threads: int = setting(2, low=1)  # main-process threads
-    groups: str = "1,2"  # engine lane groups to measure at each N (1: no overlap)
+    groups: tuple[int, ...] = setting((1, 2), low=1)  # lane groups at each N (1: no overlap)
     # what runs the learned skills' ResNet, each measured at every N (engine.skill_forward)
     skill_forwards: tuple[str, ...] = setting(("torch",), choices=SKILL_FORWARDS)
     # ray: the Ray backend against the local one (env-only and the engine at the largest
@@ -222,16 +222,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     add_config_args(parser, BenchRolloutArgs, check_bounds=True, types={"out": Path})
     args = parser.parse_args()
-    sizes = tuple(int(s) for s in args.sizes.split(","))
+    sizes = args.sizes
     if args.backend == "ray":
         result = bench_backends(max(1, args.workers), args.seconds, args.depth_size,
                                 max(sizes), args.torch_threads, ray_address=args.ray_address)
         write_json_atomic(args.out, result)
         print(json.dumps(result, indent=None if args.json else 1))
         return
-    result = bench_rollout(tuple(int(s) for s in args.sizes.split(",")), args.workers,
+    result = bench_rollout(sizes, args.workers,
                            args.seconds, args.depth_size, args.torch_threads,
-                           groups=tuple(int(g) for g in args.groups.split(",")),
+                           groups=args.groups,
                            skill_forwards=args.skill_forwards)
     write_json_atomic(args.out, result)
     print(json.dumps(result, indent=None if args.json else 1))
