@@ -1,16 +1,71 @@
-"""PPO training of any task's asking policy (SB3): the loop with its checkpoints, resume,
-diagnostics and held-out validation, and the learning curves it draws."""
+"""PPO training of any task's asking policy (SB3): the run's config, the loop with its
+checkpoints, resume, diagnostics and held-out validation, and the learning curves it draws."""
 
 from __future__ import annotations
 
 import json
 import time
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 from when2ask_manip.atomic import save_figure_atomic, write_atomic, write_json_atomic
+from when2ask_manip.config_args import check_fields, setting
+from when2ask_manip.engine import EngineConfig
+from when2ask_manip.mediator.ppo import PPOConfig, entropy_schedule
+from when2ask_manip.mediator.protocol import TaskMediatorConfig
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run of an asking policy: the settings every task's run has. A task's run
+    config subclasses it, adding its own fields and its own defaults for the engine, the
+    mediator MDP, the output folder and the validation's size."""
+
+    seed: int = 0  # PPO and environment seed
+    total_steps: int = setting(50_000, low=1)  # mediator steps
+    engine: EngineConfig = EngineConfig()  # the rollout engine (envs, workers, threads)
+    # the mediator MDP it trains in (eq. 1's penalty, the frames, the option status, asks at
+    # termination: on, as the authors' code; the policy learns the asks in between)
+    mediator: TaskMediatorConfig = TaskMediatorConfig(ask_on_termination=True)
+    ppo: PPOConfig = PPOConfig()  # PPO's settings (rollout, minibatch, lr, entropy, gamma)
+    out_dir: str = "runs/mediator"  # checkpoints, TensorBoard logs, curves
+    checkpoint_every: int = setting(8192, low=1)  # steps between atomic checkpoints
+    resume: bool = False  # continue from out_dir/last.zip
+    val_every: int = setting(0, low=0)  # steps between held-out evaluations of the argmax
+    # policy (0: none); with them, training leaves out the episodes the validation runs
+    # (the task's last training specs or seeds: mediator/validation.py)
+    val_episodes: int = setting(50, low=1)  # episodes per held-out evaluation
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+
+def start_run(config: TrainConfig) -> Path:
+    """The run's folder, made, with its run_config.json (written before any env starts)."""
+    out = Path(config.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "run_config.json", asdict(config))
+    return out
+
+
+def train_run(config: TrainConfig, venv, new_model, export, measures: tuple[str, ...],
+              desc: str, validate=None) -> dict:
+    """ppo_loop with the run's settings (its protocol flags say which decisions were forced,
+    its entropy schedule the bonus per update); training.json at the end. Returns its
+    metadata: the config, steps, updates, wall time, git sha and validation rows."""
+    m = config.mediator
+    _, meta = ppo_loop(venv, new_model, Path(config.out_dir), config.total_steps,
+                       config.checkpoint_every, config.resume, measures, export, desc,
+                       m.ask_on_termination, validate, config.val_every,
+                       keep_unless_changed=m.keep_unless_changed,
+                       ent_coef_at=entropy_schedule(config.ppo, config.total_steps),
+                       decide_every=m.decide_every)
+    meta = {"config": asdict(config), **meta}
+    write_json_atomic(Path(config.out_dir) / "training.json", meta)
+    return meta
 
 # The diagnostics that go to TensorBoard too (every one goes to diagnostics.json).
 DIAGNOSTICS_LOGGED = ("explained_variance", "forced_share", "ask_rate_free",

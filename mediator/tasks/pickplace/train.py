@@ -7,15 +7,14 @@ import json
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from when2ask_manip.atomic import write_json_atomic
-from when2ask_manip.config_args import check_fields, config_from_dict, setting
+from when2ask_manip.config_args import config_from_dict, setting
 from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.methods import LEARNED, RUN_FILES
-from when2ask_manip.mediator.ppo import PPOConfig, entropy_schedule, make_ppo
+from when2ask_manip.mediator.ppo import make_ppo
 from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
 from when2ask_manip.mediator.tasks.pickplace.shipped import EXPERIMENT_SKILL_RULE
 from when2ask_manip.mediator.tasks.pickplace.validation import TRAIN_SPEC_POOL, validation_schedule
-from when2ask_manip.mediator.trainer import STAGE_MEASURES, ppo_loop
+from when2ask_manip.mediator.trainer import STAGE_MEASURES, TrainConfig, start_run, train_run
 from when2ask_manip.mediator.validation import HeldOutValidation
 from when2ask_manip.paths import git_sha
 from when2ask_manip.skills.names import (
@@ -32,11 +31,9 @@ DERIVED = ("mediator.split", "mediator.mode", "mediator.skill_definitions",
 
 
 @dataclass(frozen=True)
-class TrainMediatorConfig:
-    """One training run of the asking policy."""
+class TrainMediatorConfig(TrainConfig):
+    """One training run of the asking policy (TrainConfig's settings, Pick&Place's own)."""
 
-    seed: int = 0  # PPO and environment seed
-    total_steps: int = 20_000  # mediator steps
     # the rollout engine: 16 mediator envs, 2 workers, 2 torch threads here (learned skills, PPO)
     engine: EngineConfig = EngineConfig(num_envs=16)
     # the mediator MDP it trains in (eq. 1's penalty, the asking policy's frames and the
@@ -44,10 +41,6 @@ class TrainMediatorConfig:
     # code), on the training specs; its mode follows `method`, its skill definitions
     # `skill_rules` (DERIVED)
     mediator: MediatorConfig = MediatorConfig(ask_on_termination=True)
-    ppo: PPOConfig = PPOConfig()  # PPO's settings (rollout, minibatch, lr, entropy, gamma)
-    out_dir: str = "runs/mediator"  # checkpoints, TensorBoard logs, curves
-    checkpoint_every: int = 4096  # steps between atomic checkpoints
-    resume: bool = False  # continue from out_dir/last.zip
     # when2ask: learn when to ask the LLM; never: pick options, no LLM
     method: str = setting("when2ask", choices=LEARNED)
     # skills: the scripted experts or the shipped learned checkpoints
@@ -56,13 +49,9 @@ class TrainMediatorConfig:
     skill_rules: str = setting(EXPERIMENT_SKILL_RULE, choices=tuple(SKILL_RULES))
     init_from: str = ""  # start from this policy's weights (asking_policy.pt or a PPO .zip);
     # inputs it lacks (e.g. the option status) start with zero weight
-    val_every: int = setting(0, low=0)  # steps between held-out evaluations of the argmax
-    # policy (0: none); with them, training draws from the first 900 training specs and the
-    # last 100 are the validation episodes' (validation.py)
-    val_episodes: int = setting(50, low=1)  # episodes per held-out evaluation
 
     def __post_init__(self) -> None:
-        check_fields(self)
+        super().__post_init__()
         if self.mediator.split != "train":  # models are chosen on the training specs only
             raise ValueError(f"mediator.split={self.mediator.split!r} is not allowed: the "
                              "asking policy trains on the training specs")
@@ -98,9 +87,7 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
 
     from when2ask_manip.mediator.policy import POLICY_KWARGS
 
-    out = Path(config.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(out / "run_config.json", asdict(config))
+    out = start_run(config)
     venv = make_training_env(config)
     validate = None
     if config.val_every:  # an engine of its own, sharing the training env's planner
@@ -117,16 +104,8 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
             init_weights(model.policy, config.init_from)
         return model
 
-    model, meta = ppo_loop(venv, new_model, out, config.total_steps, config.checkpoint_every,
-                           config.resume, STAGE_MEASURES,
-                           lambda m: export_policy(m, config, out), f"train {config.method}",
-                           config.mediator.ask_on_termination, validate, config.val_every,
-                           config.mediator.keep_unless_changed,
-                           entropy_schedule(config.ppo, config.total_steps),
-                           decide_every=config.mediator.decide_every)
-    meta = {"config": asdict(config), **meta}
-    write_json_atomic(out / "training.json", meta)
-    return meta
+    return train_run(config, venv, new_model, lambda m: export_policy(m, config, out),
+                     STAGE_MEASURES, f"train {config.method}", validate)
 
 
 def export_policy(model, config: TrainMediatorConfig, out: Path) -> str:
