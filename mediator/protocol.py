@@ -176,3 +176,46 @@ def ask_kind(config: TaskMediatorConfig, info: dict, answer: Hashable,
     """The ASK_KINDS entry of an ask taken on a step whose decision info is `info`."""
     forced = "forced" if forced_decision(config, info) else "free"
     return f"{forced}_{'repeat' if answer == running else 'new'}"
+
+
+class AskingCore:
+    """What every task's core (mdp.MediatorCoreProtocol) does the same, written once: one
+    episode's ask accounting (the count, the asks by kind, the facts watch, the facts the last
+    ask read) with eq. 1's penalty, and the observation keys the protocol adds (status, facts,
+    forced). A core sets `config` and `fact_vocabulary` and has `option` and
+    `decision_info()`."""
+
+    config: TaskMediatorConfig
+    fact_vocabulary: Sequence[str]
+
+    def reset_asks(self) -> None:
+        """A new episode: no ask yet, no facts seen or read."""
+        self.interactions = 0
+        self.ask_kinds = dict.fromkeys(ASK_KINDS, 0)  # this episode's asks by ASK_KINDS
+        self._watch = FactsWatch()  # whether the last step's facts were new
+        self._asked_facts = np.zeros(len(self.fact_vocabulary), np.float32)  # none read yet
+
+    def count_ask(self, planned: Hashable, facts_read) -> float:
+        """An ask answered `planned`: counted, by kind on the step's decision info (nothing has
+        changed yet), the watch told, the facts it read kept where fact_input
+        (`facts_read()`: the vocabulary facts of this state); returns its eq. 1 penalty."""
+        self.ask_kinds[ask_kind(self.config, self.decision_info(), planned, self.option)] += 1
+        self.interactions += 1
+        self._watch.ask()
+        if self.config.fact_input:
+            self._asked_facts = fact_multi_hot(self.fact_vocabulary, facts_read())
+        return ask_penalty(self.config, planned, self.option)
+
+    def protocol_obs(self, obs: dict, done_test: bool, option_steps: int, time_limit: int,
+                     facts_now) -> dict[str, np.ndarray]:
+        """`obs` with the keys the config asks for: "status" (2,) from the running option's
+        test and its steps of `time_limit`; "facts" (2 * len(vocabulary),), `facts_now()`
+        and those at the last ask; "forced" (1,)."""
+        if self.config.option_status:
+            obs["status"] = status_vector(done_test, option_steps, time_limit)
+        if self.config.fact_input:
+            obs["facts"] = np.concatenate(
+                [fact_multi_hot(self.fact_vocabulary, facts_now()), self._asked_facts])
+        if self.config.mark_forced:
+            obs["forced"] = forced_vector(self.config, self.decision_info())
+        return obs

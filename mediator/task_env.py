@@ -17,16 +17,10 @@ from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.lane_slot import LaneSlot, LaneTask, Reset
 from when2ask_manip.mediator.mdp import AskingMDP
 from when2ask_manip.mediator.protocol import (
-    ASK_KINDS,
-    FactsWatch,
+    AskingCore,
     TaskMediatorConfig,
-    ask_kind,
-    ask_penalty,
-    fact_multi_hot,
-    forced_vector,
     option_one_hot,
     starts_option,
-    status_vector,
 )
 from when2ask_manip.mediator.rollout_engine import RolloutEngine
 from when2ask_manip.worker_pool import SlotFactory
@@ -106,7 +100,7 @@ def task_observation_space(task: MediatorTask, config: TaskMediatorConfig) -> sp
     return spaces.Dict(keys)
 
 
-class TaskCore:
+class TaskCore(AskingCore):
     """One env's side of the mediator MDP over a MediatorTask (mdp.MediatorCoreProtocol): the
     task env, the running option's skill and time limit, the frame stack, eq. 1 and the info."""
 
@@ -115,6 +109,7 @@ class TaskCore:
 
     def __init__(self, task: MediatorTask, config: TaskMediatorConfig) -> None:
         self.task, self.config = task, config
+        self.fact_vocabulary = task.fact_vocabulary  # what fact_input's multi-hots are over
         self.env = task.make_env()
         self.option: str | None = None
         self.skill: TaskSkill | None = None
@@ -128,12 +123,10 @@ class TaskCore:
         obs, info = self.env.reset(seed=seed, options=options)
         self.seed = seed
         self.option, self.skill = None, None
-        self.interactions = self.steps = self.option_steps = 0
+        self.reset_asks()
+        self.steps = self.option_steps = 0
         self._done_test = False
-        self._watch = FactsWatch()  # whether the last step's facts were new
         self.trace: list[dict] = []
-        self._asked_facts = np.zeros(len(self.task.fact_vocabulary), np.float32)  # none yet
-        self.ask_kinds = dict.fromkeys(ASK_KINDS, 0)  # this episode's asks by ASK_KINDS
         first = self.task.frame(self.env, obs)
         self._frames = deque([first] * self.config.frames, maxlen=self.config.frames)
         self._see_facts()
@@ -146,15 +139,9 @@ class TaskCore:
     def decide(self, asked: bool, planned: str | None, plan: dict | None = None) -> None:
         """The first half of a step: an ask's count, eq. 1 and the answer's option."""
         self._asked, self._plan, self._reward = asked, None, 0.0
-        if asked:  # (the decision info is still the step's: nothing has changed yet)
-            self.ask_kinds[ask_kind(self.config, self.decision_info(), planned,
-                                    self.option)] += 1
-            self.interactions += 1
-            self._watch.ask()
-            if self.config.fact_input:  # the facts this ask read (self._facts: this state's)
-                self._asked_facts = fact_multi_hot(self.task.fact_vocabulary, self._facts)
+        if asked:  # its count and eq. 1's penalty (self._facts: this state's)
+            self._reward -= self.count_ask(planned, lambda: self._facts)
             self._plan = plan if plan is not None else {"option": planned}
-            self._reward -= ask_penalty(self.config, planned, self.option)  # eq. 1
             # (an ended option named again goes on here: restarting MiniGrid's options at
             # their end cut Hard-coded from 45 to 36 % in ColoredDoorKey, docs/headroom.md)
             if starts_option(planned, self.option, self._done_test,
@@ -202,15 +189,9 @@ class TaskCore:
     def observation(self) -> dict[str, np.ndarray]:
         obs = {"frames": np.concatenate(list(self._frames)).astype(np.float32),
                "option": option_one_hot(self.task.options, self.option)}
-        if self.config.option_status:  # (2,)
-            limit = self.skill.time_limit if self.skill else 1
-            obs["status"] = status_vector(self._done_test, self.option_steps, limit)
-        if self.config.fact_input:  # (2 * len(task.fact_vocabulary),): now, at the last ask
-            obs["facts"] = np.concatenate(
-                [fact_multi_hot(self.task.fact_vocabulary, self._facts), self._asked_facts])
-        if self.config.mark_forced:  # (1,)
-            obs["forced"] = forced_vector(self.config, self.decision_info())
-        return obs
+        limit = self.skill.time_limit if self.skill else 1
+        return self.protocol_obs(obs, self._done_test, self.option_steps, limit,
+                                 lambda: self._facts)
 
     def _see_facts(self) -> None:
         """After a reset or step: whether the translator's facts differ from the last step's."""

@@ -10,15 +10,10 @@ import numpy as np
 
 from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.mediator.protocol import (
-    ASK_KINDS,
+    AskingCore,
     FactsWatch,
-    ask_kind,
-    ask_penalty,
-    fact_multi_hot,
-    forced_vector,
     option_one_hot,
     starts_option,
-    status_vector,
 )
 from when2ask_manip.mediator.tasks.pickplace.asks import AskHistogram, goal_distance
 from when2ask_manip.mediator.tasks.pickplace.translator import (
@@ -39,7 +34,7 @@ if TYPE_CHECKING:  # (mediator.env imports this module)
 OPTIONS = list(Option)
 
 
-class MediatorCore:
+class MediatorCore(AskingCore):
     """One env's side of the mediator MDP, without the planner and without learned-policy
     forwards, so that it can live in a worker process: the PickPlaceEnv, the option executor
     (Reset Arm, termination tests, time limits), the frame stack, the eq. 1 reward, the info.
@@ -48,6 +43,8 @@ class MediatorCore:
     option switch, Reset Arm included) and then `act(action)` (one step of the option; None
     lets a scripted skill act here). `skills` maps each option to a Skill; ExternalSkill
     marks the options whose actions come from outside (the batched learned actor)."""
+
+    fact_vocabulary = FACTS  # what fact_input's multi-hots are over
 
     def __init__(self, config: MediatorConfig, skills: dict[Option, Skill],
                  on_step=None) -> None:
@@ -65,7 +62,7 @@ class MediatorCore:
     def reset(self, seed: int | None = None, options: dict | None = None
               ) -> tuple[dict[str, np.ndarray], dict]:
         _, info = self.executor.reset(seed=seed, options=options)
-        self.interactions = 0
+        self.reset_asks()
         self.steps = 0
         self.seed = seed
         self._pending = None
@@ -76,7 +73,6 @@ class MediatorCore:
         self.trace: list[dict] = []
         self._done = False
         self.ask_hist = AskHistogram()  # where this episode asked (asks.py)
-        self.ask_kinds = dict.fromkeys(ASK_KINDS, 0)  # this episode's asks by kind
         self._episodes += 1
         # The noise draws from the episode alone: its seed, or (training's unseeded resets)
         # its spec and how many episodes this core has run.
@@ -84,8 +80,6 @@ class MediatorCore:
             else (self.env.episode_spec.index, self._episodes, 1)
         self._noise_rng = np.random.default_rng([NOISE_STREAM, *self._episode_key])
         self._noisy: tuple[int, list[str]] | None = None
-        self._asked_facts = np.zeros(len(FACTS), np.float32)  # no ask yet: no facts read
-        self._watch = FactsWatch()  # whether the last step's facts were new
         return self.observation(), self._info(info, asked=False, plan=None, done_test=False)
 
     def get_state(self) -> dict:
@@ -144,9 +138,6 @@ class MediatorCore:
             facts = list(self._noisy[1])
         return facts
 
-    def _fact_vector(self) -> np.ndarray:
-        return fact_multi_hot(FACTS, self._vocabulary_facts())  # (len(FACTS),)
-
     def actor_obs(self) -> dict[str, np.ndarray]:
         """The latest PickPlaceEnv observation (what a skill policy reads)."""
         return self.executor.obs
@@ -163,14 +154,8 @@ class MediatorCore:
         if self.option is not None:  # the decision was taken while this option ran
             self.ask_hist.add(self.option, self.executor.option_steps,
                               goal_distance(self.option, self.env.privileged_state()), asked)
-        if asked:  # (the decision info is still the step's)
-            self.ask_kinds[ask_kind(self.config, self.decision_info(), planned,
-                                    self.option)] += 1
-            self.interactions += 1
-            self._watch.ask()
-            if self.config.fact_input:
-                self._asked_facts = self._fact_vector()
-            seg.reward -= ask_penalty(self.config, planned, self.option)  # eq. 1
+        if asked:  # its count and eq. 1's penalty
+            seg.reward -= self.count_ask(planned, self._vocabulary_facts)
         if starts_option(planned, self.option, self._done_now):
             if self.trace:
                 self.trace[-1]["end"] = "done" if self._done else "switched"
@@ -222,14 +207,9 @@ class MediatorCore:
         obs = {"depth": depth,
                "sensors": np.concatenate([f["sensors"] for f in frames]),
                "option": option_one_hot(OPTIONS, self.option)}
-        if self.config.option_status:
-            limit = self.executor.skills[self.option].time_limit if self.option else 1
-            obs["status"] = status_vector(self._done_now, self.executor.option_steps, limit)
-        if self.config.fact_input:  # (2 * len(FACTS),): the facts now, then at the last ask
-            obs["facts"] = np.concatenate([self._fact_vector(), self._asked_facts])
-        if self.config.mark_forced:  # (1,)
-            obs["forced"] = forced_vector(self.config, self.decision_info())
-        return obs
+        limit = self.executor.skills[self.option].time_limit if self.option else 1
+        return self.protocol_obs(obs, self._done_now, self.executor.option_steps, limit,
+                                 self._vocabulary_facts)
 
     def close(self) -> None:
         self.env.close()
