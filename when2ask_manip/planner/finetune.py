@@ -79,15 +79,20 @@ def build_examples(observations: list[tuple[list[str], Option]], shuffles: int,
 
 
 def train_lora(observations: list[tuple[list[str], Option]], out_dir: Path,
-               config: FinetuneConfig, log=print) -> dict:
-    """Tunes a LoRA adapter on the bundled model; saves it (fp16) with its training facts."""
+               config: FinetuneConfig, log=print,
+               written: list[tuple[list[str], Option]] = ()) -> dict:
+    """Tunes a LoRA adapter on the bundled model; saves it (fp16) with its training facts.
+    `written`: more (facts, answer) examples taken as they are (free-form fact lists, which
+    the vocabulary's augmentation does not apply to)."""
     examples = build_examples(observations, config.shuffles, config.paraphrases, config.seed)
+    examples += [(list(facts), answer) for facts, answer in written]
     lm = LocalModel(dtype="float32")
     template = PromptTemplate.load(config.template)
     rows = prompt_rows(lm, [(template.messages(facts), answer.value)
                             for facts, answer in examples])
     return tune_rows(lm, rows, out_dir, config, [f for f, _ in examples],
-                     {"distinct_observations": len(observations)}, log)
+                     {"distinct_observations": len(observations),
+                      "written_examples": len(written)}, log)
 
 
 def prompt_rows(lm: LocalModel, pairs: list[tuple[list[dict], str]]
