@@ -81,20 +81,22 @@ def best_of(reports: list[dict]) -> dict | None:
     runs = [r for r in reports if r["method"] in BEST_OF_METHODS]
     if len(runs) < 2:
         return None
-    keys = [_episode_key(e) for e in runs[0]["episodes"]]
-    by_run = [{_episode_key(e): e for e in r["episodes"]} for r in runs]
-    keys = [k for k in keys if all(k in m for m in by_run)]
-    episodes = []
-    for k in keys:
-        rec = {"seed": k[0], "spec_index": k[1], "interactions": 0.0, "steps": 0.0,
-               "llm_wall_s": 0.0}
-        for stage in ("stage1", "stage2", "stage3"):
-            rec[stage] = any(bool(m[k][stage]) for m in by_run)
-        episodes.append(rec)
+    episodes = [{**e, "interactions": 0.0, "steps": 0.0, "llm_wall_s": 0.0}
+                for e in union_episodes([r["episodes"] for r in runs],
+                                        ("stage1", "stage2", "stage3"))]
     from when2ask_manip.mediator.evaluate import summarize_episodes
 
     return {"method": "best-of", "episodes": episodes, "summary": summarize_episodes(episodes),
             "of": [r["method"] for r in runs], "skill_rules": runs[0].get("skill_rules")}
+
+
+def union_episodes(runs: list[list[dict]], measures: tuple[str, ...]) -> list[dict]:
+    """The episodes every run ran (by seed and spec, in the first run's order), each
+    measure true where any run's was: the best-of row of either task's table."""
+    by_run = [{_episode_key(e): e for e in episodes} for episodes in runs]
+    keys = [k for k in (_episode_key(e) for e in runs[0]) if all(k in m for m in by_run)]
+    return [{"seed": k[0], "spec_index": k[1],
+             **{m: any(bool(run[k][m]) for run in by_run) for m in measures}} for k in keys]
 
 
 def _episode_key(e: dict) -> tuple:

@@ -9,6 +9,7 @@ import numpy as np
 
 from when2ask_manip.mediator.methods import BASELINES
 from when2ask_manip.mediator.paired_test import paired_test
+from when2ask_manip.mediator.results_table import matched, union_episodes
 from when2ask_manip.minigrid.names import TASK_PREFIX, parse_task_name
 from when2ask_manip.stats import wilson_interval
 
@@ -100,8 +101,8 @@ def best_of(groups: dict[tuple[str, str], list[dict]], room: str
             raise ValueError(f"{room}: the baselines of seed {s} ran different episodes; "
                              "best-of needs the same ones")
         episodes = len(keys[0])
-        per_seed[s] = [any(r["episodes"][i]["success"] for r in chosen)
-                       for i in range(episodes)]
+        per_seed[s] = [e["success"] for e in
+                       union_episodes([r["episodes"] for r in chosen], ("success",))]
     return per_seed, episodes
 
 
@@ -118,11 +119,10 @@ def _largest_p(runs: list[dict], references: list[dict]) -> str:
         ref = _run_of_seed(by_seed, run["seed"])
         if ref is None:
             return "-"
-        episodes = {e["seed"]: e for e in ref["episodes"]}
-        if any(e["seed"] not in episodes for e in run["episodes"]):
+        ours, theirs = matched(run["episodes"], ref["episodes"])
+        if len(ours) < len(run["episodes"]):
             return "-"
-        paired = [episodes[e["seed"]] for e in run["episodes"]]
-        ps.append(paired_test(run["episodes"], paired, key="success")["p_value"])
+        ps.append(paired_test(ours, theirs, key="success")["p_value"])
     p = max(ps)
     return f"{p:.2g}" if p >= 1e-4 else "<1e-4"
 
