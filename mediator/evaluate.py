@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
-from when2ask_manip.engine import Reset, check_episodes, episode_schedule, run_schedule
+from when2ask_manip.engine import Reset, run_schedule
 from when2ask_manip.mediator.baselines import AskingPolicy
 from when2ask_manip.mediator.rollout_engine import RolloutEngine
 from when2ask_manip.stats import wilson_interval
@@ -20,13 +20,9 @@ MEASURES = ("stage1", "stage2", "stage3")  # Pick&Place's; a task's (MiniGrid) i
 
 
 def test_schedule(env: Any, episodes: int, seed: int) -> list[Reset]:
-    """Episode k of an evaluation on `env`: Pick&Place's episode_schedule, or a task's (the
-    MiniGrid rooms') test seed k mod their number; either way its policy is seeded seed + k."""
-    task = getattr(env, "task", None)
-    if task is None:
-        return episode_schedule(episodes, seed, env.config.split)
-    check_episodes(episodes)
-    return [(task.test_seeds[k % len(task.test_seeds)], None) for k in range(episodes)]
+    """Episode k of an evaluation on a mediator env (either kind): its task's test schedule
+    (MediatorTask.test_schedule); its policy is seeded seed + k."""
+    return env.task.test_schedule(episodes, seed, env.config)
 
 
 class _EnvLanes:
@@ -108,12 +104,10 @@ def evaluate(env: gym.Env | RolloutEngine, policy: AskingPolicy,
     bar.close()
     for r in records:
         r.pop("index", None)
-    task = getattr(env, "task", None)
-    report = {"method": policy.name, "split": "test" if task else env.config.split,
-              "seed": seed, "engine": engine, "episodes": records,
-              "summary": summarize_episodes(records, ("success",) if task else MEASURES)}
-    if task is not None:
-        report = {"task": task.name, **report, "penalty": env.config.penalty}
+    task = env.task
+    report = {**task.report_fields(env.config), "method": policy.name,
+              "split": task.split(env.config), "seed": seed, "engine": engine,
+              "episodes": records, "summary": summarize_episodes(records, task.measures)}
     if getattr(policy, "path", None) is not None:  # a learned policy: which file it was
         report["checkpoint"] = str(policy.path)
     return report

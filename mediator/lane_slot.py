@@ -30,7 +30,7 @@ def same_option(value: Any) -> Any:
 class LaneTask:
     """A task as the rollout engine runs it: its options and observations, the worker-side
     object of one lane, and how its planner is asked (slot.pickplace_lanes for Pick&Place,
-    task_env.task_lanes for any MediatorTask)."""
+    task_env.task_lanes for any SkillTask: MediatorTask.lanes)."""
 
     options: tuple  # every option, in the order of mode "options"' actions
     observation_space: spaces.Dict

@@ -27,7 +27,7 @@ class MediatorCoreProtocol(Protocol):
     """One env's side of the mediator MDP, task-specific: the env, the running option, the
     frames, eq. 1's penalty (protocol.ask_penalty) and the info. mediator.core.MediatorCore
     (Pick&Place, also run by the engine's workers) and mediator.task_env.TaskCore (any
-    MediatorTask) are the two."""
+    SkillTask) are the two, each a MediatorTask's make_core."""
 
     env: gym.Env
     interactions: int

@@ -56,7 +56,7 @@ class RolloutEngine(EngineLanes, VecEnv):
     the task's training schedule from `seed`, LaneTask.episodes)."""
 
     render_mode = None  # SB3 asks; the envs render depth for their policies, no RGB
-    task: Any = None  # the MediatorTask its envs run (None: Pick&Place, whose config says all)
+    task: Any = None  # the MediatorTask its envs run (task_env.TaskVecEnv sets it)
 
     def __init__(self, planner: PlanFn | None, config: TaskMediatorConfig, lanes: LaneTask,
                  engine: EngineConfig | None = None, seed: int = 0,

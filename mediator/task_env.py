@@ -1,5 +1,5 @@
-"""A task interface for the mediator (MediatorTask, TaskSkill) and its MDP side over any such
-task (TaskCore; TaskMediatorEnv: mdp.AskingMDP over it; task_lanes: the rollout engine's)."""
+"""The mediator MDP over any MediatorTask (TaskMediatorEnv, TaskVecEnv on the rollout engine) and
+SkillTask, a task of TaskSkills over one gym env, with its core (TaskCore) and lanes."""
 
 from __future__ import annotations
 
@@ -13,9 +13,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from when2ask_manip.engine import EngineConfig
+from when2ask_manip.engine import EngineConfig, check_episodes
 from when2ask_manip.mediator.lane_slot import LaneSlot, LaneTask, Reset
-from when2ask_manip.mediator.mdp import AskingMDP
+from when2ask_manip.mediator.mdp import AskingMDP, PlanFn
 from when2ask_manip.mediator.protocol import (
     AskingCore,
     TaskMediatorConfig,
@@ -23,6 +23,7 @@ from when2ask_manip.mediator.protocol import (
     starts_option,
 )
 from when2ask_manip.mediator.rollout_engine import RolloutEngine
+from when2ask_manip.mediator.task import MediatorTask
 from when2ask_manip.worker_pool import SlotFactory
 
 # A planner maps (facts, current option, the options it may answer) to a result with .option
@@ -46,17 +47,14 @@ class TaskSkill(Protocol):
         """The option's termination test, after a step (what Hard-coded asks on)."""
 
 
-class MediatorTask(abc.ABC):
-    """Everything task-specific the mediator needs; the mediator imports nothing else."""
+class SkillTask(MediatorTask):
+    """A MediatorTask whose options are TaskSkills over one gym env (the MiniGrid rooms): it
+    gives the env, the asking policy's frame, the translator and one skill per option, and
+    TaskCore is its core; its episodes are drawn from reset seeds."""
 
-    name: str  # e.g. "minigrid-colored-door-key"
-    options: tuple[str, ...]  # every option the planner may name, in a fixed order
     frame_shape: tuple[int, ...]  # (C, H, W) of one frame the asking policy sees
     test_seeds: tuple[int, ...]  # reset seeds of the held-out test episodes
     train_seeds: range  # reset seeds training episodes are drawn from
-    # every fact its translator may write, in a fixed order: what fact_input's multi-hot is
-    # over (empty: the task has none, and fact_input is refused)
-    fact_vocabulary: tuple[str, ...] = ()
 
     @abc.abstractmethod
     def make_env(self) -> gym.Env:
@@ -81,8 +79,34 @@ class MediatorTask(abc.ABC):
     def success(self, info: dict) -> bool:
         return bool(info.get("success"))
 
+    def observation_space(self, config: TaskMediatorConfig) -> spaces.Dict:
+        return task_observation_space(self, config)
 
-def task_observation_space(task: MediatorTask, config: TaskMediatorConfig) -> spaces.Dict:
+    def make_core(self, config: TaskMediatorConfig) -> TaskCore:
+        return TaskCore(self, config)
+
+    def lanes(self, config: TaskMediatorConfig) -> LaneTask:
+        return task_lanes(self, config)
+
+    def test_schedule(self, episodes: int, seed: int,
+                      config: TaskMediatorConfig) -> list[Reset]:
+        """Episode k: the test seed k mod their number (whatever `seed`, which seeds the
+        policy)."""
+        check_episodes(episodes)
+        return [(self.test_seeds[k % len(self.test_seeds)], None) for k in range(episodes)]
+
+    def plan_fn(self, planner: TaskPlanFn) -> PlanFn:
+        """The planner asked to choose among the options the facts allow."""
+        return partial(plan_among_candidates, self, planner)
+
+    def episode_seed(self, seed: int | None, rng: np.random.Generator) -> int:
+        """`seed`, or one of the training seeds drawn with `rng`."""
+        if seed is None:
+            seed = int(self.train_seeds[int(rng.integers(len(self.train_seeds)))])
+        return seed
+
+
+def task_observation_space(task: SkillTask, config: TaskMediatorConfig) -> spaces.Dict:
     """The asking policy's observation over a task: its frames, option, status, forced flag."""
     c = config
     channels, height, width = task.frame_shape
@@ -101,13 +125,13 @@ def task_observation_space(task: MediatorTask, config: TaskMediatorConfig) -> sp
 
 
 class TaskCore(AskingCore):
-    """One env's side of the mediator MDP over a MediatorTask (mdp.MediatorCoreProtocol): the
+    """One env's side of the mediator MDP over a SkillTask (mdp.MediatorCoreProtocol): the
     task env, the running option's skill and time limit, the frame stack, eq. 1 and the info."""
 
     # an ended option named again goes on (protocol.starts_option; the engine reads it too)
     restart_ended = False
 
-    def __init__(self, task: MediatorTask, config: TaskMediatorConfig) -> None:
+    def __init__(self, task: SkillTask, config: TaskMediatorConfig) -> None:
         self.task, self.config = task, config
         self.fact_vocabulary = task.fact_vocabulary  # what fact_input's multi-hots are over
         self.env = task.make_env()
@@ -215,52 +239,49 @@ class TaskCore(AskingCore):
 
 
 class TaskMediatorEnv(AskingMDP):
-    """The mediator MDP over a MediatorTask (mdp.AskingMDP over TaskCore). Observation:
-    "frames" (frames * C, H, W), the last `frames` task frames stacked oldest first;
-    "option", the current option one-hot (none + the task's options); with option_status,
-    "status" (2). Action: 0 = keep the option, 1 = ask the planner (forced while no option
-    runs). Reward: the task env's reward - penalty * [ask and the answer is the current
-    option] (paper eq. 1). Episodes end as the task env's do, or when an option passes its
-    time limit.
+    """The mediator MDP over any MediatorTask, one env in this process (mdp.AskingMDP over
+    the task's core). Over a SkillTask: observation "frames" (frames * C, H, W), the last
+    `frames` task frames stacked oldest first; "option", the current option one-hot (none +
+    the task's options); with option_status, "status" (2). Action: 0 = keep the option, 1 =
+    ask the planner (forced while no option runs). Reward: the task env's reward - penalty *
+    [ask and the answer is the current option] (paper eq. 1). Episodes end as the task env's
+    do, or when an option passes its time limit.
 
-    reset(seed=None) draws the episode's reset seed from the task's training seeds (with the
-    env's own generator), so SB3 can auto-reset it; evaluation passes test seeds."""
+    reset(seed=None) lets the task draw the episode's reset seed (a SkillTask: from its
+    training seeds, with the env's own generator), so SB3 can auto-reset it; evaluation
+    passes test seeds."""
 
-    def __init__(self, task: MediatorTask, planner: TaskPlanFn,
+    def __init__(self, task: MediatorTask, planner: Callable | None,
                  config: TaskMediatorConfig | None = None) -> None:
         self.task, self.planner = task, planner
         config = config or TaskMediatorConfig()
-        core = TaskCore(task, config)
-
-        super().__init__(core, partial(plan_among_candidates, task, planner), config,
-                         task.options, core.observation_space())
+        super().__init__(task.make_core(config), None if planner is None else
+                         task.plan_fn(planner), config, task.options,
+                         task.observation_space(config))
 
     @property
     def seed_used(self) -> int | None:
         return self.core.seed
 
-    def episode_seed(self, seed: int | None) -> int:
-        if seed is None:
-            seeds = self.task.train_seeds
-            seed = int(seeds[int(self.np_random.integers(len(seeds)))])
-        return seed
+    def episode_seed(self, seed: int | None) -> int | None:
+        return self.task.episode_seed(seed, self.np_random)
 
 
 class TaskSlot(LaneSlot):
     """One env of a MediatorTask in the rollout engine's worker: its TaskCore."""
 
-    def __init__(self, task: MediatorTask, config: TaskMediatorConfig) -> None:
+    def __init__(self, task: SkillTask, config: TaskMediatorConfig) -> None:
         super().__init__(TaskCore(task, config))
 
 
-def plan_among_candidates(task: MediatorTask, planner: TaskPlanFn, facts: list[str],
+def plan_among_candidates(task: SkillTask, planner: TaskPlanFn, facts: list[str],
                           option: str | None):
     """The task's planner asked to choose among the options these facts allow."""
     return planner(facts, option, task.candidates(facts))
 
 
-def task_lanes(task: MediatorTask, config: TaskMediatorConfig) -> LaneTask:
-    """A MediatorTask as the rollout engine runs it: TaskSlot lanes, the planner choosing
+def task_lanes(task: SkillTask, config: TaskMediatorConfig) -> LaneTask:
+    """A SkillTask as the rollout engine runs it: TaskSlot lanes, the planner choosing
     among the facts' candidates, an ended option named again going on (TaskCore.decide),
     training episodes on the task's training seeds."""
     return LaneTask(tuple(task.options), task_observation_space(task, config),
@@ -270,13 +291,16 @@ def task_lanes(task: MediatorTask, config: TaskMediatorConfig) -> LaneTask:
 
 class TaskVecEnv(RolloutEngine):
     """N TaskMediatorEnvs of `task` on the rollout engine (rollout_engine.RolloutEngine):
-    the same observation, action, reward and info; the task's skills act in its workers (or
-    here, with engine.workers 0: its envs are cheap), the planner here. Default schedule:
-    episode k on the task's training seed (seed + k) mod their number."""
+    the same observation, action, reward and info; the planner here, a SkillTask's skills in
+    its workers (or here, with engine.workers 0: its envs are cheap), an `actor`'s batched
+    skills here (Pick&Place's learned ones). Default schedule: the task's training episodes
+    from `seed` (LaneTask.episodes)."""
 
-    def __init__(self, task: MediatorTask, planner: TaskPlanFn,
+    def __init__(self, task: MediatorTask, planner: Callable | None,
                  config: TaskMediatorConfig | None = None, engine: EngineConfig | None = None,
-                 seed: int = 0, episodes: Iterator[Reset] | None = None) -> None:
+                 seed: int = 0, episodes: Iterator[Reset] | None = None,
+                 plan_many: Callable | None = None, actor: Any = None) -> None:
         config = config or TaskMediatorConfig()
         self.task = task
-        super().__init__(planner, config, task_lanes(task, config), engine, seed, episodes)
+        super().__init__(planner, config, task.lanes(config), engine, seed, episodes,
+                         plan_many, actor)

@@ -9,15 +9,13 @@ from when2ask_manip.config_args import setting
 from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.ppo import make_ppo
 from when2ask_manip.mediator.protocol import TaskMediatorConfig
-from when2ask_manip.mediator.task_env import MediatorTask, TaskVecEnv
+from when2ask_manip.mediator.task_env import SkillTask, TaskVecEnv
 from when2ask_manip.mediator.trainer import TrainConfig, start_run, train_run
 from when2ask_manip.mediator.validation import (
     HeldOutValidation,
     held_in,
     task_validation_schedule,
 )
-
-TASK_MEASURES = ("success", "interactions")
 
 
 @dataclass(frozen=True)
@@ -36,13 +34,13 @@ class TrainTaskConfig(TrainConfig):
     # task's last 100 training seeds)
 
 
-def make_task_env(task: MediatorTask, planner, config: TrainTaskConfig):
+def make_task_env(task: SkillTask, planner, config: TrainTaskConfig):
     """The rollout engine's `engine.num_envs` task mediators sharing one planner; episode k
     on the task's training seed (seed + k) mod their number."""
     return TaskVecEnv(task, planner, config.mediator, engine=config.engine, seed=config.seed)
 
 
-def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) -> dict:
+def train_task_mediator(config: TrainTaskConfig, task: SkillTask, planner) -> dict:
     """Trains (or resumes) the asking policy on `task` with `planner`; writes last.zip,
     asking_policy.pt, curves.json and curves.png under out_dir."""
     import torch
@@ -59,7 +57,7 @@ def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) ->
     if config.val_every:  # an engine of its own on the held-out training seeds
         validate = HeldOutValidation(
             lambda: TaskVecEnv(task, planner, config.mediator, engine=config.engine),
-            task_validation_schedule(task, config.val_episodes), ("success",))
+            task_validation_schedule(task, config.val_episodes))
 
     def new_model():
         return make_ppo(venv, config.ppo, config.seed, GRID_POLICY_KWARGS, out)
@@ -70,5 +68,4 @@ def train_task_mediator(config: TrainTaskConfig, task: MediatorTask, planner) ->
                            int(model.num_timesteps), sha)
         return sha
 
-    return train_run(config, venv, new_model, export, TASK_MEASURES, f"train {config.task}",
-                     validate)
+    return train_run(config, venv, new_model, export, f"train {config.task}", validate)

@@ -51,12 +51,13 @@ def start_run(config: TrainConfig) -> Path:
     return out
 
 
-def train_run(config: TrainConfig, venv, new_model, export, measures: tuple[str, ...],
-              desc: str, validate=None) -> dict:
-    """ppo_loop with the run's settings (its protocol flags say which decisions were forced,
-    its entropy schedule the bonus per update); training.json at the end. Returns its
+def train_run(config: TrainConfig, venv, new_model, export, desc: str, validate=None) -> dict:
+    """ppo_loop on `venv` (a task_env.TaskVecEnv) with the run's settings (its protocol flags
+    say which decisions were forced, its entropy schedule the bonus per update; the curves
+    hold its task's measures and the interactions); training.json at the end. Returns its
     metadata: the config, steps, updates, wall time, git sha and validation rows."""
     m = config.mediator
+    measures = (*venv.task.measures, "interactions")
     _, meta = ppo_loop(venv, new_model, Path(config.out_dir), config.total_steps,
                        config.checkpoint_every, config.resume, measures, export, desc,
                        m.ask_on_termination, validate, config.val_every,

@@ -1,5 +1,6 @@
-"""A new task is one MediatorTask subclass: a toy corridor runs through the mediator MDP, the
-one evaluator and gymnasium's checker with nothing else added (DEVELOPERS.md "Adding a task")."""
+"""A new task is one SkillTask subclass (a MediatorTask of skills over a gym env): a toy corridor
+runs through the mediator MDP, the one evaluator and gymnasium's checker with nothing else added
+(DEVELOPERS.md "Adding a task")."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from when2ask_manip.engine import EngineConfig
 from when2ask_manip.mediator.baselines import AlwaysMediator, HardCodedMediator, RandomMediator
 from when2ask_manip.mediator.evaluate import evaluate
 from when2ask_manip.mediator.protocol import TaskMediatorConfig
-from when2ask_manip.mediator.task_env import MediatorTask, TaskMediatorEnv, TaskVecEnv
+from when2ask_manip.mediator.task_env import SkillTask, TaskMediatorEnv, TaskVecEnv
 
 LENGTH = 6  # cells from the start to the door
 
@@ -61,7 +62,7 @@ class OpenDoor:
 
 
 @dataclass
-class CorridorTask(MediatorTask):
+class CorridorTask(SkillTask):
     name: str = "corridor"
     options: tuple[str, ...] = ("walk", "open door")
     frame_shape: tuple[int, ...] = (1, 1, LENGTH + 1)

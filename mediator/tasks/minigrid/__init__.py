@@ -1,1 +1,1 @@
-"""MiniGrid as a mediator task: the rooms' MediatorTask, options, translator and tables."""
+"""MiniGrid as a mediator task: the rooms' SkillTask, options, translator and tables."""

@@ -8,7 +8,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from when2ask_manip.mediator.task_env import MediatorTask, TaskSkill
+from when2ask_manip.mediator.task_env import SkillTask, TaskSkill
 from when2ask_manip.mediator.tasks.minigrid.options import GridSkill, option_names
 from when2ask_manip.mediator.tasks.minigrid.translator import (
     FACT_VOCABULARY,
@@ -49,7 +49,7 @@ def prompt_name(room: str, tuned: bool) -> str:
 
 
 @dataclass
-class MiniGridTask(MediatorTask):
+class MiniGridTask(SkillTask):
     """One of the five rooms (`room`, a key of minigrid.rooms.TASKS) as a mediator task."""
 
     room: str

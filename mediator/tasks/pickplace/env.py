@@ -1,4 +1,4 @@
-"""The Pick&Place mediator MDP: its config, spaces and the one-process gym env over MediatorCore."""
+"""The Pick&Place mediator MDP: its config, spaces and the one-process gym env (PickPlaceTask's)."""
 
 from __future__ import annotations
 
@@ -10,10 +10,11 @@ import numpy as np
 from gymnasium import spaces
 
 from when2ask_manip.config_args import check_fields, setting
-from when2ask_manip.mediator.mdp import AskingMDP
 from when2ask_manip.mediator.mdp import check_action as check_task_action
 from when2ask_manip.mediator.protocol import TaskMediatorConfig
-from when2ask_manip.mediator.tasks.pickplace.core import OPTIONS, MediatorCore
+from when2ask_manip.mediator.task_env import TaskMediatorEnv
+from when2ask_manip.mediator.tasks.pickplace.core import OPTIONS
+from when2ask_manip.mediator.tasks.pickplace.task import PickPlaceTask
 from when2ask_manip.mediator.tasks.pickplace.translator import TRANSLATOR_PHRASINGS
 from when2ask_manip.options import Option
 from when2ask_manip.planner.vocabulary import FACTS
@@ -95,11 +96,12 @@ def action_space(config: MediatorConfig) -> spaces.Discrete:
     return spaces.Discrete(2 if config.mode == "ask" else len(OPTIONS))
 
 
-class MediatorEnv(AskingMDP):
-    """The Pick&Place mediator MDP (mdp.AskingMDP over MediatorCore). Observation: stacked
-    depth (frames, S, S) and sensors (frames * 24), and the current option one-hot (5: none
-    + 4 options); with option_status, also the option's termination test and elapsed share
-    of its time limit (2). Action: 0 = keep the option, 1 = ask the planner.
+class MediatorEnv(TaskMediatorEnv):
+    """The Pick&Place mediator MDP (task_env.TaskMediatorEnv over PickPlaceTask, whose core
+    is MediatorCore). Observation: stacked depth (frames, S, S) and sensors (frames * 24),
+    and the current option one-hot (5: none + 4 options); with option_status, also the
+    option's termination test and elapsed share of its time limit (2). Action: 0 = keep the
+    option, 1 = ask the planner.
 
     On ask, the translator describes the state, the planner answers; a new option starts after
     Reset Arm. Reward = stage rewards (1, 1, 5) - penalty * [ask and the option did not change]
@@ -108,17 +110,15 @@ class MediatorEnv(AskingMDP):
     In mode "options" (the Never baseline) the action is the option itself (Discrete(4), in
     Option order), no planner is consulted, and the reward is the stage rewards alone.
 
-    One env in this process, skills included; `mediator.vec_env.VecMediatorEnv` runs many
-    (the same MediatorCore in worker processes, the learned actor batched here).
+    One env in this process, skills included; `vec_env.VecMediatorEnv` runs many (the same
+    MediatorCore in worker processes, the learned actor batched here).
     """
 
     def __init__(self, planner: PlanFn | None, config: MediatorConfig | None = None,
                  skills: dict[Option, Skill] | None = None) -> None:
         c = config or MediatorConfig()
-        self.planner = planner
         self.skills = skills or {o: scripted_skill(o, c.skill_definitions) for o in OPTIONS}
-        core = MediatorCore(c, self.skills, on_step=self._on_step)
-        super().__init__(core, planner, c, OPTIONS, observation_space(c))
+        super().__init__(PickPlaceTask(self.skills, on_step=self._on_step), planner, c)
         # Called after every PickPlaceEnv step (Reset Arm steps included) with (env, the
         # option's label, the step's reward, its info), e.g. to record video.
         self.on_env_step: OnStep | None = None

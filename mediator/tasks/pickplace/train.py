@@ -14,7 +14,7 @@ from when2ask_manip.mediator.ppo import make_ppo
 from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
 from when2ask_manip.mediator.tasks.pickplace.shipped import EXPERIMENT_SKILL_RULE
 from when2ask_manip.mediator.tasks.pickplace.validation import TRAIN_SPEC_POOL, validation_schedule
-from when2ask_manip.mediator.trainer import STAGE_MEASURES, TrainConfig, start_run, train_run
+from when2ask_manip.mediator.trainer import TrainConfig, start_run, train_run
 from when2ask_manip.mediator.validation import HeldOutValidation
 from when2ask_manip.paths import git_sha
 from when2ask_manip.skills.names import (
@@ -105,7 +105,7 @@ def train_mediator(config: TrainMediatorConfig) -> dict:
         return model
 
     return train_run(config, venv, new_model, lambda m: export_policy(m, config, out),
-                     STAGE_MEASURES, f"train {config.method}", validate)
+                     f"train {config.method}", validate)
 
 
 def export_policy(model, config: TrainMediatorConfig, out: Path) -> str:

@@ -1,13 +1,14 @@
-"""The rollout engine for Pick&Place: its envs' lanes, the learned skills batched here."""
+"""The rollout engine for Pick&Place (a TaskVecEnv over PickPlaceTask): learned skills batched here."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 
 from when2ask_manip.engine import EngineConfig
-from when2ask_manip.mediator.rollout_engine import Reset, RolloutEngine
+from when2ask_manip.mediator.rollout_engine import Reset
+from when2ask_manip.mediator.task_env import TaskVecEnv
 from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig, PlanFn
-from when2ask_manip.mediator.tasks.pickplace.slot import pickplace_lanes
+from when2ask_manip.mediator.tasks.pickplace.task import PickPlaceTask
 from when2ask_manip.options import Option
 from when2ask_manip.skills.actor import ACTORS, load_learned_policies
 from when2ask_manip.skills.checkpoint import check_render_size
@@ -17,8 +18,8 @@ from when2ask_manip.skills.names import NAV_STOP_GATE, PICK_GRIP_GATE
 __all__ = ["EngineConfig", "Reset", "VecMediatorEnv", "check_depth_sizes"]
 
 
-class VecMediatorEnv(RolloutEngine):
-    """N MediatorEnvs on the rollout engine (rollout_engine.RolloutEngine): the same
+class VecMediatorEnv(TaskVecEnv):
+    """N MediatorEnvs on the rollout engine (task_env.TaskVecEnv over PickPlaceTask): the same
     observation, action, reward and info as MediatorEnv.
 
     `actor` is "scripted" or "learned" (the shipped skill checkpoints, or `checkpoints`:
@@ -53,7 +54,7 @@ class VecMediatorEnv(RolloutEngine):
                                    pick_grip_gate=pick_grip_gate)
         # the options the batched skills act for (the engine derives self.learned from them)
         learned = frozenset(batched.options()) if batched else frozenset()
-        super().__init__(planner, c, pickplace_lanes(c, learned), e, seed, episodes,
+        super().__init__(PickPlaceTask(learned=learned), planner, c, e, seed, episodes,
                          plan_many, batched)
 
 
