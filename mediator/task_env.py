@@ -255,8 +255,7 @@ class TaskMediatorEnv(AskingMDP):
                  config: TaskMediatorConfig | None = None) -> None:
         self.task, self.planner = task, planner
         config = config or TaskMediatorConfig()
-        super().__init__(task.make_core(config), None if planner is None else
-                         task.plan_fn(planner), config, task.options,
+        super().__init__(task.make_core(config), task.plan_fn(planner), config, task.options,
                          task.observation_space(config))
 
     @property

@@ -1,4 +1,4 @@
-"""The rollout engine for Pick&Place (a TaskVecEnv over PickPlaceTask): learned skills batched here."""
+"""Pick&Place on the rollout engine (a TaskVecEnv over PickPlaceTask), learned skills batched."""
 
 from __future__ import annotations
 
