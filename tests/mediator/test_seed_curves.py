@@ -1,4 +1,5 @@
-"""Several runs' training curves plot into one PNG; a folder without curves is named."""
+"""Several runs' training curves plot into one PNG, with each run's held-out validation where it
+has one; a folder without curves is named."""
 
 from __future__ import annotations
 
@@ -20,7 +21,13 @@ def _run(path, stage3: float):
 def test_plot_seed_curves(tmp_path):
     runs = {"seed 0": _run(tmp_path / "a", 0.5), "seed 1": _run(tmp_path / "b", 0.25)}
     png = tmp_path / "seeds.png"
-    plot_seed_curves(runs, png, window=10, title="t")
+    assert plot_seed_curves(runs, png, window=10, title="t") == {}  # no validation.json
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (tmp_path / "b" / "validation.json").write_text(json.dumps([
+        {"step": 0, "train_episodes": 0, "episodes": 50, "stage3": 0.7, "interactions": 400.0},
+        {"step": 3840, "train_episodes": 60, "episodes": 50, "stage3": 0.8,
+         "interactions": 17.0}]))
+    assert plot_seed_curves(runs, png, window=10) == {"seed 1": [(0, 0.7, 400.0),
+                                                                  (60, 0.8, 17.0)]}
     with pytest.raises(FileNotFoundError, match="no curves.json"):
         plot_seed_curves({"x": tmp_path / "missing"}, png)
