@@ -12,10 +12,8 @@ from gymnasium import spaces
 
 from when2ask_manip.engine import Reset
 from when2ask_manip.mediator.lane_slot import LaneTask
+from when2ask_manip.mediator.mdp import PlanFn
 from when2ask_manip.mediator.protocol import TaskMediatorConfig
-
-# (facts, the running option) -> the planner's result (.option, .to_dict()): what the MDP asks
-PlanFn = Callable[[list[str], Any], Any]
 
 
 class MediatorTask(abc.ABC):

@@ -19,7 +19,6 @@ from when2ask_manip.mediator.tasks.pickplace.translator import TRANSLATOR_PHRASI
 from when2ask_manip.options import Option
 from when2ask_manip.planner.vocabulary import FACTS
 from when2ask_manip.skills.base import Skill
-from when2ask_manip.skills.catalog import scripted_skill
 from when2ask_manip.skills.executor import OnStep
 from when2ask_manip.skills.names import SKILL_DEFINITIONS
 from when2ask_manip.specs import SPLIT_SIZES
@@ -116,9 +115,9 @@ class MediatorEnv(TaskMediatorEnv):
 
     def __init__(self, planner: PlanFn | None, config: MediatorConfig | None = None,
                  skills: dict[Option, Skill] | None = None) -> None:
-        c = config or MediatorConfig()
-        self.skills = skills or {o: scripted_skill(o, c.skill_definitions) for o in OPTIONS}
-        super().__init__(PickPlaceTask(self.skills, on_step=self._on_step), planner, c)
+        super().__init__(PickPlaceTask(skills, on_step=self._on_step), planner,
+                         config or MediatorConfig())
+        self.skills = self.core.executor.skills  # each option's Skill (the task's default)
         # Called after every PickPlaceEnv step (Reset Arm steps included) with (env, the
         # option's label, the step's reward, its info), e.g. to record video.
         self.on_env_step: OnStep | None = None
