@@ -58,11 +58,18 @@ class EvaluateConfig:
     # paraphrases, negations and off-task facts (read them with --read-facts free;
     # MediatorConfig.translator_phrasing)
     translator_phrasing: str = setting("vocabulary", choices=TRANSLATOR_PHRASINGS)
+    # Pick&Place: reset seeds whose records keep every env action and ask (record["replay"]),
+    # for a video of exactly this run (scripts/render_handoff.py --left-report/--right-report)
+    replay_seeds: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         check_fields(self)
         if (self.method is None) == (self.policy is None):
             raise ValueError("give one of --method (a built-in method) and --policy (your own)")
+        if self.replay_seeds and (self.task != "pickplace" or self.method == "oracle"):
+            raise ValueError(f"--replay-seeds {','.join(map(str, self.replay_seeds))}: only "
+                             "Pick&Place's evaluations keep replays (task pickplace, not the "
+                             f"oracle); got task {self.task!r}, method {self.method!r}")
 
 
 def add_evaluate_args(p: argparse.ArgumentParser) -> None:
@@ -138,6 +145,7 @@ def _pickplace_run(args: argparse.Namespace) -> tuple:
                                         ask_on_termination=ask_on_termination_for(args),
                                         translator_noise=args.translator_noise,
                                         translator_phrasing=args.translator_phrasing,
+                                        replay_seeds=tuple(args.replay_seeds),
                                         skill_definitions=skill_rule_definitions(
                                             args.skill_rules), **sizes),
                          actor=args.actor, engine=engine,

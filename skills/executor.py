@@ -72,6 +72,9 @@ class OptionExecutor:
         self.option: Option | None = None
         self.option_steps = 0
         self.env_steps = 0  # env steps this episode, Reset Arm's included
+        # (label, action) of every env step when a list (a faithful replay of the episode:
+        # the env is deterministic given its reset and its actions); None keeps nothing
+        self.action_log: list[tuple[str, np.ndarray]] | None = None
 
     @property
     def obs(self) -> dict[str, np.ndarray]:
@@ -163,6 +166,8 @@ class OptionExecutor:
                 return seg
 
     def _advance(self, action: np.ndarray, label: str, seg: Segment) -> None:
+        if self.action_log is not None:
+            self.action_log.append((label, np.array(action, dtype=np.float64)))
         obs, reward, terminated, truncated, info = self.env.step(action)
         self.frames.append(obs)
         self.env_steps += 1

@@ -1,5 +1,6 @@
 """Where an asking policy asks: per option, its ask rate against the option's step and against
-the distance to the option's goal, counted in each episode and summed over episodes."""
+the distance to the option's goal, counted in each episode and summed over episodes; what
+one ask did (ask_label)."""
 
 from __future__ import annotations
 
@@ -96,3 +97,20 @@ def plot_ask_rates(reports: dict[str, list[dict]], path: Path, min_steps: int = 
     axes[0][1].legend(fontsize=8)
     fig.tight_layout()
     save_figure_atomic(fig, path)
+
+
+def ask_label(before: Option | None, after: Option | None, decision: dict,
+              ask_on_termination: bool) -> str:
+    """What an ask did, for the overlay: the option it switched from and to (or kept, or
+    restarted), and whose ask it was: forced (no option yet, or the option's termination
+    test passed, with asks at termination) or the policy's own. `decision` is the ask's
+    decision_info(), read before the step's own test updates it."""
+    forced = before is None or (ask_on_termination and bool(decision["option_done"]))
+    name = lambda o: o.value if o else "-"  # noqa: E731
+    if after is not before:
+        what = f"{name(before)} -> {name(after)}"
+    elif decision["option_done"]:
+        what = f"restarts {name(after)}"
+    else:
+        what = f"keeps {name(after)}"
+    return f">> ASK: {what} " + ("(forced)" if forced else "(policy)")

@@ -15,7 +15,7 @@ from when2ask_manip.mediator.protocol import (
     option_one_hot,
     starts_option,
 )
-from when2ask_manip.mediator.tasks.pickplace.asks import AskHistogram, goal_distance
+from when2ask_manip.mediator.tasks.pickplace.asks import AskHistogram, ask_label, goal_distance
 from when2ask_manip.mediator.tasks.pickplace.translator import (
     NOISE_STREAM,
     noisy_facts,
@@ -54,6 +54,7 @@ class MediatorCore(AskingCore):
         self.executor = OptionExecutor(self.env, skills, on_step, keep_frames=c.frames)
         self._pending: Segment | None = None
         self._episodes = -1  # resets so far, for the noise of unseeded (training) episodes
+        self._ask_log: list[list] | None = None  # a replay seed's asks (reset)
 
     @property
     def option(self) -> Option | None:
@@ -80,6 +81,10 @@ class MediatorCore(AskingCore):
             else (self.env.episode_spec.index, self._episodes, 1)
         self._noise_rng = np.random.default_rng([NOISE_STREAM, *self._episode_key])
         self._noisy: tuple[int, list[str]] | None = None
+        # A replay seed's record keeps its env actions and its asks ([env step, label]).
+        replayed = seed is not None and seed in self.config.replay_seeds
+        self.executor.action_log = [] if replayed else None
+        self._ask_log: list[list] | None = [] if replayed else None
         return self.observation(), self._info(info, asked=False, plan=None, done_test=False)
 
     def get_state(self) -> dict:
@@ -151,6 +156,8 @@ class MediatorCore(AskingCore):
         seg = Segment()
         self._plan = plan
         self._asked = asked
+        logged = (self.executor.env_steps, self.option, self.decision_info()) \
+            if asked and self._ask_log is not None else None
         if self.option is not None:  # the decision was taken while this option ran
             self.ask_hist.add(self.option, self.executor.option_steps,
                               goal_distance(self.option, self.env.privileged_state()), asked)
@@ -166,9 +173,18 @@ class MediatorCore(AskingCore):
             seg.reward += switch.reward
             seg.info = switch.info
             if switch.ended is not None:
+                self._log_ask(logged)
                 return self._finish(seg.reward, seg.info, switch.ended, done_test=False)
+        self._log_ask(logged)
         self._pending = seg
         return None
+
+    def _log_ask(self, logged: tuple | None) -> None:
+        """A replay seed's ask: the env step it came before and what it did (ask_label)."""
+        if logged is not None:
+            at, before, decision = logged
+            self._ask_log.append([at, ask_label(before, self.option, decision,
+                                                self.config.ask_on_termination)])
 
     def act(self, action: np.ndarray | None = None) -> tuple:
         """The second half: one control step of the running option."""
@@ -195,7 +211,27 @@ class MediatorCore(AskingCore):
                 "stage3": bool(info.get("stage3")), "interactions": self.interactions,
                 "steps": self.steps, "env_steps": self.executor.env_steps,
                 "end": end, "options": [dict(t) for t in self.trace],
-                "asks": dict(self.ask_kinds), "ask_hist": self.ask_hist.counts}
+                "asks": dict(self.ask_kinds), "ask_hist": self.ask_hist.counts,
+                **self._replay_record()}
+
+    def _replay_record(self) -> dict:
+        """{"replay": every env step's action, its label run-length coded ([label, steps]),
+        the asks ([env step, label]), the apple's and the base's final poses} for a replay
+        seed's episode, else {}."""
+        log = self.executor.action_log
+        if log is None:
+            return {}
+        runs: list[list] = []
+        for label, _ in log:
+            if runs and runs[-1][0] == label:
+                runs[-1][1] += 1
+            else:
+                runs.append([label, 1])
+        state = self.env.privileged_state()  # where the replay must end
+        return {"replay": {"actions": [a.tolist() for _, a in log], "labels": runs,
+                           "asks": [list(a) for a in self._ask_log],
+                           "final": {"apple_pos": state.apple_pos.tolist(),
+                                     "base_pose": state.base_pose.tolist()}}}
 
     def observation(self) -> dict[str, np.ndarray]:
         frames = self.executor.frames

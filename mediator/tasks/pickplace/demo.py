@@ -12,25 +12,28 @@ from pathlib import Path
 from when2ask_manip.atomic import save_figure_atomic, write_json_atomic
 from when2ask_manip.config_args import check_fields, setting
 from when2ask_manip.engine import EngineConfig
-from when2ask_manip.mediator.checkpoint import WhenToAskMediator, mediator_sizes
+from when2ask_manip.mediator.checkpoint import mediator_sizes
 from when2ask_manip.mediator.evaluate import evaluate
 from when2ask_manip.mediator.methods import ASK_ON_TERMINATION, LEARNED, METHODS, make_policy
 from when2ask_manip.mediator.results_table import results_table
-from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig, MediatorEnv
+from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
 from when2ask_manip.mediator.tasks.pickplace.handoff_video import (
     pick_handoff_failure,
+    strip_replays,
     write_handoff_video,
 )
 from when2ask_manip.mediator.tasks.pickplace.shipped import EXPERIMENT_SKILL_RULE, shipped_policy
 from when2ask_manip.mediator.tasks.pickplace.vec_env import VecMediatorEnv
 from when2ask_manip.mediator.trainer import plot_curves
-from when2ask_manip.skills.actor import ACTORS, make_actor
+from when2ask_manip.skills.actor import ACTORS
 from when2ask_manip.skills.names import (
     SKILL_RULES,
     regime_label,
     skill_rule_definitions,
     skill_rule_gates,
 )
+
+VIDEO_METHODS = ("hardcoded", "when2ask")  # the hand-off video's left and right
 
 
 @dataclass(frozen=True)
@@ -84,10 +87,14 @@ def run_demo(config: DemoConfig) -> dict:
         policy = make_policy(method, config.seed, shipped_policy(
             method, config.actor, config.skill_rules) if method in LEARNED else None)
         sizes = mediator_sizes(policy.meta) if method in LEARNED else {}
+        # The video's two methods keep every episode's actions: it replays this very run.
+        replayed = tuple(range(config.seed, config.seed + config.episodes)) \
+            if config.video and method in VIDEO_METHODS else ()
         env = VecMediatorEnv(None if never else planner.plan,
                              MediatorConfig(split="test", mode="options" if never else "ask",
                                             ask_on_termination=method in ASK_ON_TERMINATION,
-                                            skill_definitions=definitions, **sizes),
+                                            skill_definitions=definitions,
+                                            replay_seeds=replayed, **sizes),
                              actor=config.actor, engine=config.engine_for_episodes(),
                              plan_many=None if never else planner.plan_many,
                              nav_stop_gate=nav_gate, pick_grip_gate=pick_gate)
@@ -98,8 +105,9 @@ def run_demo(config: DemoConfig) -> dict:
         report["actor"] = config.actor
         report["skill_rules"] = rules
         report["ask_on_termination"] = env.config.ask_on_termination
-        write_json_atomic(out / f"{method}.json", report)
         reports[method] = report
+        write_json_atomic(out / f"{method}.json",
+                          {**report, "episodes": strip_replays(report["episodes"])})
     markdown, csv_text = results_table(list(reports.values()))
     (out / "table.md").write_text(markdown + "\n")
     (out / "table.csv").write_text(csv_text)
@@ -114,8 +122,8 @@ def run_demo(config: DemoConfig) -> dict:
             f"training of the shipped asking policy ({meta.get('actor', '?')}, "
             f"{meta.get('steps', 0):,} steps): its curves, not this demo's episodes"))
     video = None
-    if config.video and {"hardcoded", "when2ask"} <= set(reports):
-        video = _handoff_video(out, reports, config, planner)
+    if config.video and set(VIDEO_METHODS) <= set(reports):
+        video = _handoff_video(out, reports, MediatorConfig(split="test"))
     summary = {"actor": config.actor, "skill_rules": rules, "episodes": config.episodes,
                "table": markdown,
                "wall_time_s": time.perf_counter() - start, "machine": platform.platform(),
@@ -159,25 +167,17 @@ def plot_results(reports: dict[str, dict], path: Path) -> None:
     save_figure_atomic(fig, path)
 
 
-def _handoff_video(out: Path, reports: dict, config: DemoConfig, planner) -> dict:
+def _handoff_video(out: Path, reports: dict, config: MediatorConfig) -> dict:
+    """Hard-coded and When2Ask side by side, replayed from this run's records."""
     chosen = pick_handoff_failure(reports["hardcoded"]["episodes"],
                                   reports["when2ask"]["episodes"])
     h = chosen or reports["hardcoded"]["episodes"][0]
-    when2ask = WhenToAskMediator(shipped_policy("when2ask", config.actor, config.skill_rules),
-                                 deterministic=True)  # as the table ran it: the argmax
-    nav_gate, pick_gate = skill_rule_gates(config.skill_rules)
-    definitions = skill_rule_definitions(config.skill_rules)
-    env = MediatorEnv(planner.plan, MediatorConfig(split="test", ask_on_termination=True,
-                                                   skill_definitions=definitions,
-                                                   **mediator_sizes(when2ask.meta)),
-                      skills=make_actor(config.actor, nav_stop_gate=nav_gate,
-                                        pick_grip_gate=pick_gate, definitions=definitions))
-    label = f"hardcoded ({h['end']})"
-    info = write_handoff_video(out / "handoff.mp4", env, make_policy("hardcoded"), when2ask,
-                               h["seed"], h["spec_index"], left_title=label)
-    env.close()
+    w = next(r for r in reports["when2ask"]["episodes"] if r["seed"] == h["seed"])
+    info = write_handoff_video(out / "handoff.mp4", h, w, config, (
+        f"hardcoded ({h['end']})", reports["when2ask"]["method"]))
     return {"path": info["video"], "seed": h["seed"], "spec_index": h["spec_index"],
             "handoff_failure": chosen is not None, "hardcoded_end": h["end"],
-            # what each ask did, as the video's overlay shows it (handoff_video.ask_label)
-            "ask_labels": {"hardcoded": info["hardcoded"]["ask_labels"],
-                           "when2ask": info[when2ask.name]["ask_labels"]}}
+            "replayed": True,  # from the table's own episodes (their recorded env actions)
+            # what each ask did, as the video's overlay shows it (asks.ask_label)
+            "ask_labels": {"hardcoded": info["left"]["ask_labels"],
+                           "when2ask": info["right"]["ask_labels"]}}

@@ -52,6 +52,9 @@ class MediatorConfig(TaskMediatorConfig):
     # how the translator words the facts: "vocabulary" (its own phrasings) or a free-form set
     # of free_phrasings.TEMPLATES (translator.py: paraphrased_facts; after the noise)
     translator_phrasing: str = setting("vocabulary", choices=TRANSLATOR_PHRASINGS)
+    # reset seeds of the episodes whose record keeps every env step's action and each ask
+    # (record["replay"]): a faithful video of the run that made it (replay.py)
+    replay_seeds: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         check_fields(self)

@@ -1,11 +1,14 @@
-"""The hand-off video's overlay: each ask labelled with what it did and whose it was."""
+"""The hand-off video: each ask labelled with what it did and whose, replayed from records."""
 
 from __future__ import annotations
 
 from when2ask_manip.mediator.baselines import AlwaysMediator, HardCodedMediator
-from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig, MediatorEnv
-from when2ask_manip.mediator.tasks.pickplace.handoff_video import ask_label, record_episode
+from when2ask_manip.mediator.evaluate import evaluate
+from when2ask_manip.mediator.tasks.pickplace.asks import ask_label
+from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
+from when2ask_manip.mediator.tasks.pickplace.handoff_video import ask_labels, write_handoff_video
 from when2ask_manip.mediator.tasks.pickplace.rules import rule_planner
+from when2ask_manip.mediator.tasks.pickplace.vec_env import EngineConfig, VecMediatorEnv
 from when2ask_manip.options import Option
 
 NAV, PICK = Option.NAVIGATE_TABLE, Option.PICK
@@ -23,19 +26,25 @@ def test_ask_label_names_the_switch_and_whose_ask_it_was():
     assert ask_label(NAV, NAV, ended, False).endswith("(policy)")  # no asks at termination
 
 
-def test_recorded_episode_labels_every_ask():
+def test_replayed_records_label_every_ask(tmp_path):
     """Hard-coded asks only where its option ended (each forced); Always's asks in between
-    are its own and mostly keep the option."""
-    env = MediatorEnv(rule_planner, MediatorConfig(depth_size=32, split="test",
-                                                   ask_on_termination=True))
+    are its own and mostly keep the option; the two replay side by side into one video."""
+    config = MediatorConfig(depth_size=32, split="test", ask_on_termination=True,
+                            replay_seeds=(2,))
+    venv = VecMediatorEnv(rule_planner, config, engine=EngineConfig(num_envs=1, workers=0))
     try:
-        _, hard = record_episode(env, HardCodedMediator(), 2, 2, stride=400, hold=1)
-        _, always = record_episode(env, AlwaysMediator(), 2, 2, stride=400, hold=1)
+        hard, always = (evaluate(venv, p, 1, 2, progress=False)["episodes"][0]
+                        for p in (HardCodedMediator(), AlwaysMediator()))
     finally:
-        env.close()
-    assert len(hard["ask_labels"]) == hard["interactions"] >= 4
-    assert all(label.endswith("(forced)") for label in hard["ask_labels"])
-    assert sum(" -> " in label for label in hard["ask_labels"]) >= 4  # the four options
-    assert len(always["ask_labels"]) == always["interactions"]
-    own = [label for label in always["ask_labels"] if label.endswith("(policy)")]
+        venv.close()
+    labels = ask_labels(hard)
+    assert len(labels) == hard["interactions"] >= 4
+    assert all(label.endswith("(forced)") for label in labels)
+    assert sum(" -> " in label for label in labels) >= 4  # the four options
+    assert len(ask_labels(always)) == always["interactions"]
+    own = [label for label in ask_labels(always) if label.endswith("(policy)")]
     assert own and sum("keeps" in label for label in own) > len(own) / 2
+    info = write_handoff_video(tmp_path / "v.mp4", hard, always, config, ("a", "b"),
+                               stride=400)
+    assert (tmp_path / "v.mp4").stat().st_size > 0 and info["seed"] == 2
+    assert "replay" not in info["left"] and info["left"]["ask_labels"] == labels
