@@ -106,8 +106,9 @@ def replay_pair(left: dict, right: dict, seed: int | None, stride: int, out: Pat
     if left["split"] != right["split"]:
         raise SystemExit(f"the reports are on different splits: {left['split']!r}, "
                          f"{right['split']!r}")
-    pairs = [(a, b) for a, b in zip(left["episodes"], right["episodes"], strict=False)
-             if "replay" in a and "replay" in b and a["seed"] == b["seed"]]
+    by_seed = {b["seed"]: b for b in right["episodes"] if "replay" in b}
+    pairs = [(a, by_seed[a["seed"]]) for a in left["episodes"]
+             if "replay" in a and a["seed"] in by_seed]  # the episodes both replayed
     if seed is not None:
         pairs = [(a, b) for a, b in pairs if a["seed"] == seed]
     if not pairs:
