@@ -172,18 +172,19 @@ class MediatorCore(AskingCore):
             switch = self.executor.start(planned)
             seg.reward += switch.reward
             seg.info = switch.info
-            if switch.ended is not None:
-                self._log_ask(logged)
+            if switch.ended is not None:  # (the episode ended in the switch's Reset Arm)
+                self._log_ask(logged, planned)
                 return self._finish(seg.reward, seg.info, switch.ended, done_test=False)
-        self._log_ask(logged)
+        self._log_ask(logged, self.option)
         self._pending = seg
         return None
 
-    def _log_ask(self, logged: tuple | None) -> None:
-        """A replay seed's ask: the env step it came before and what it did (ask_label)."""
+    def _log_ask(self, logged: tuple | None, after: Option | None) -> None:
+        """A replay seed's ask: the env step it came before and what it did (ask_label;
+        `after`: the option it started, or the one running on)."""
         if logged is not None:
             at, before, decision = logged
-            self._ask_log.append([at, ask_label(before, self.option, decision,
+            self._ask_log.append([at, ask_label(before, after, decision,
                                                 self.config.ask_on_termination)])
 
     def act(self, action: np.ndarray | None = None) -> tuple:

@@ -74,3 +74,29 @@ def test_a_learned_skills_engine_episode_replays_to_its_record():
     record = records[1]
     assert record["stage1"]  # an episode with hand-offs to replay
     replay_episode(record, replace(CONFIG, replay_seeds=()), stride=1000, hold=1)
+
+
+def test_an_ask_whose_switch_ends_the_episode_is_labelled_with_its_switch():
+    """The horizon falls inside the Reset Arm before a new option: the ask still switched."""
+    from when2ask_manip.mediator.tasks.pickplace.core import OPTIONS, MediatorCore
+    from when2ask_manip.options import Option
+    from when2ask_manip.skills.catalog import scripted_skill
+
+    config = replace(CONFIG, max_episode_steps=11)
+    core = MediatorCore(config, {o: scripted_skill(o, config.skill_definitions)
+                                 for o in OPTIONS})
+    try:
+        core.reset(seed=5, options={"spec_index": 5})
+        assert core.decide(True, Option.PICK) is None
+        for _ in range(10):  # the arm leaves its rest pose
+            core.act()
+            assert core.decide(False, Option.PICK) is None
+        out = core.decide(True, Option.NAVIGATE_TABLE)  # Reset Arm hits the horizon
+        assert out is not None and out[3]  # truncated in the switch
+        record = core.record(out[4], terminated=False)
+    finally:
+        core.close()
+    assert record["end"] == "horizon" and record["options"][-1]["steps"] == 0
+    assert record["replay"]["labels"][-1] == ["Reset Arm", 1]
+    assert record["replay"]["asks"][-1] == [
+        10, f">> ASK: {Option.PICK.value} -> {Option.NAVIGATE_TABLE.value} (policy)"]
