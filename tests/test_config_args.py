@@ -14,6 +14,7 @@ from when2ask_manip.config_args import (
     check_fields,
     config_flags,
     config_from_args,
+    config_from_dict,
     setting,
 )
 from when2ask_manip.planner import PlannerConfig
@@ -303,3 +304,18 @@ def test_a_list_setting_is_one_comma_separated_flag_with_its_items_checked(capsy
         assert message in capsys.readouterr().err
     with pytest.raises(ValueError, match=r"rooms=\('d',\) is not allowed \(\['d'\]\)"):
         Listed(rooms=("d",))
+
+
+def test_config_flags_read_a_json_tuple_as_its_default_or_as_comma_items():
+    """A tuple setting comes back from run_config.json as a list: the default gives no flag,
+    anything else the comma-separated flag that parses back to it."""
+    import json
+    from dataclasses import asdict
+
+    from when2ask_manip.mediator.tasks.pickplace.train import TrainMediatorConfig
+
+    as_json = json.loads(json.dumps(asdict(TrainMediatorConfig())))
+    assert not [f for f in config_flags(TrainMediatorConfig, as_json) if "replay" in f]
+    as_json["mediator"]["replay_seeds"] = [222, 236]
+    assert "--mediator.replay-seeds 222,236" in config_flags(TrainMediatorConfig, as_json)
+    assert config_from_dict(TrainMediatorConfig, as_json).mediator.replay_seeds == (222, 236)

@@ -348,11 +348,14 @@ def config_flags(cls: type, config: Mapping[str, Any], skip: Iterable[str] = ())
                           getattr(defaults, f.name)))
     flags = []
     for name, value, default in items:
+        value = tuple(value) if isinstance(value, list) else value  # (a JSON-read tuple)
         if name in skip or value == default:
             continue
         flag = name.replace("_", "-")
         if isinstance(value, bool):
             flags.append(f"--{flag}" if value else f"--no-{flag}")
+        elif isinstance(value, tuple):  # a list setting's flag: comma-separated items
+            flags.append(f"--{flag} {shlex.quote(','.join(map(str, value)))}")
         else:
             flags.append(f"--{flag} {shlex.quote(str(value))}")
     return flags

@@ -57,7 +57,14 @@ class MediatorConfig(TaskMediatorConfig):
     replay_seeds: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
+        # a tuple whatever it came as (a JSON-read config gives a list), so that it compares
+        # and hashes as the default does
+        object.__setattr__(self, "replay_seeds", tuple(self.replay_seeds))
         check_fields(self)
+        bad = [s for s in self.replay_seeds if not isinstance(s, int) or s < 0]
+        if bad:
+            raise ValueError(f"replay_seeds={self.replay_seeds!r} is not allowed: {bad!r} are "
+                             "not reset seeds; give integers >= 0")
         if self.spec_pool > SPLIT_SIZES[self.split]:
             raise ValueError(f"spec_pool={self.spec_pool!r} is not allowed for split "
                              f"{self.split!r}; use 0 (all) or at most "

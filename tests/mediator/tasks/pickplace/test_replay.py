@@ -100,3 +100,9 @@ def test_an_ask_whose_switch_ends_the_episode_is_labelled_with_its_switch():
     assert record["replay"]["labels"][-1] == ["Reset Arm", 1]
     assert record["replay"]["asks"][-1] == [
         10, f">> ASK: {Option.PICK.value} -> {Option.NAVIGATE_TABLE.value} (policy)"]
+
+
+def test_bad_replay_seeds_are_refused_by_value():
+    with pytest.raises(ValueError, match=r"\[-1\] are not reset seeds"):
+        MediatorConfig(replay_seeds=(3, -1))
+    assert MediatorConfig(replay_seeds=[3]).replay_seeds == (3,)  # a JSON list: a tuple
