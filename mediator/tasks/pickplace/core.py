@@ -8,7 +8,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from when2ask_manip.env import PickPlaceEnv
 from when2ask_manip.mediator.protocol import (
     AskingCore,
     FactsWatch,
@@ -16,6 +15,7 @@ from when2ask_manip.mediator.protocol import (
     starts_option,
 )
 from when2ask_manip.mediator.tasks.pickplace.asks import AskHistogram, ask_label, goal_distance
+from when2ask_manip.mediator.tasks.pickplace.replay import core_env
 from when2ask_manip.mediator.tasks.pickplace.translator import (
     NOISE_STREAM,
     noisy_facts,
@@ -49,8 +49,7 @@ class MediatorCore(AskingCore):
     def __init__(self, config: MediatorConfig, skills: dict[Option, Skill],
                  on_step=None) -> None:
         self.config = c = config
-        self.env = PickPlaceEnv(split=c.split, depth_size=c.render, spec_pool=c.spec_pool,
-                                max_episode_steps=c.max_episode_steps)
+        self.env = core_env(c)
         self.executor = OptionExecutor(self.env, skills, on_step, keep_frames=c.frames)
         self._pending: Segment | None = None
         self._episodes = -1  # resets so far, for the noise of unseeded (training) episodes

@@ -46,8 +46,9 @@ def end_lines(title: str, record: dict) -> list[str]:
             stage_line([record["stage1"], record["stage2"], record["stage3"]])]
 
 
-def replay_env(config: MediatorConfig) -> PickPlaceEnv:
-    """The env a MediatorCore of `config` steps (core.MediatorCore builds the same)."""
+def core_env(config: MediatorConfig) -> PickPlaceEnv:
+    """The env a MediatorCore of `config` steps (MediatorCore builds its own with this), so
+    that a replay steps the same one."""
     return PickPlaceEnv(split=config.split, depth_size=config.render,
                         spec_pool=config.spec_pool, max_episode_steps=config.max_episode_steps)
 
@@ -68,7 +69,7 @@ def replay_episode(record: dict, config: MediatorConfig, stride: int = 2,
     if len(labels) != len(actions):
         raise ValueError(f"record['replay'] has {len(actions)} actions and {len(labels)} "
                          "labels; they must be one per env step")
-    env = replay_env(config)
+    env = core_env(config)
     try:
         env.reset(seed=record["seed"], options={"spec_index": record["spec_index"]})
         frames: list[np.ndarray] = []
