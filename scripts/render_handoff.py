@@ -28,7 +28,7 @@ from when2ask_manip.mediator.evaluate import evaluate
 from when2ask_manip.mediator.results_table import load_report
 from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
 from when2ask_manip.mediator.tasks.pickplace.handoff_video import (
-    pick_handoff_failure,
+    replayed_pair,
     write_handoff_video,
 )
 from when2ask_manip.mediator.tasks.pickplace.shipped import shipped_policy
@@ -106,19 +106,14 @@ def replay_pair(left: dict, right: dict, seed: int | None, stride: int, out: Pat
     if left["split"] != right["split"]:
         raise SystemExit(f"the reports are on different splits: {left['split']!r}, "
                          f"{right['split']!r}")
-    by_seed = {b["seed"]: b for b in right["episodes"] if "replay" in b}
-    pairs = [(a, by_seed[a["seed"]]) for a in left["episodes"]
-             if "replay" in a and a["seed"] in by_seed]  # the episodes both replayed
-    if seed is not None:
-        pairs = [(a, b) for a, b in pairs if a["seed"] == seed]
-    if not pairs:
+    chosen = replayed_pair(left["episodes"], right["episodes"], seed)
+    if chosen is None:
         raise SystemExit(f"no episode{'' if seed is None else f' of seed {seed}'} has replay "
                          "records in both reports: evaluate both with --replay-seeds S")
-    found = pick_handoff_failure([a for a, _ in pairs], [b for _, b in pairs])
-    a, b = next(((x, y) for x, y in pairs if x is found), pairs[0])
+    a, b, failure = chosen
     info = write_handoff_video(out, a, b, MediatorConfig(split=left["split"]),
                                (f"{left['method']} ({a['end']})", right["method"]), stride)
-    return {**info, "handoff_failure": found is not None,
+    return {**info, "handoff_failure": failure,
             "methods": [left["method"], right["method"]]}
 
 

@@ -83,7 +83,7 @@ class MediatorCore(AskingCore):
         # A replay seed's record keeps its env actions and its asks ([env step, label]).
         replayed = seed is not None and seed in self.config.replay_seeds
         self.executor.action_log = [] if replayed else None
-        self._ask_log: list[list] | None = [] if replayed else None
+        self._ask_log = [] if replayed else None
         return self.observation(), self._info(info, asked=False, plan=None, done_test=False)
 
     def get_state(self) -> dict:

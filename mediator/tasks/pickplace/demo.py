@@ -18,7 +18,7 @@ from when2ask_manip.mediator.methods import ASK_ON_TERMINATION, LEARNED, METHODS
 from when2ask_manip.mediator.results_table import results_table
 from when2ask_manip.mediator.tasks.pickplace.env import MediatorConfig
 from when2ask_manip.mediator.tasks.pickplace.handoff_video import (
-    pick_handoff_failure,
+    replayed_pair,
     strip_replays,
     write_handoff_video,
 )
@@ -169,14 +169,12 @@ def plot_results(reports: dict[str, dict], path: Path) -> None:
 
 def _handoff_video(out: Path, reports: dict, config: MediatorConfig) -> dict:
     """Hard-coded and When2Ask side by side, replayed from this run's records."""
-    chosen = pick_handoff_failure(reports["hardcoded"]["episodes"],
+    h, w, failure = replayed_pair(reports["hardcoded"]["episodes"],
                                   reports["when2ask"]["episodes"])
-    h = chosen or reports["hardcoded"]["episodes"][0]
-    w = next(r for r in reports["when2ask"]["episodes"] if r["seed"] == h["seed"])
     info = write_handoff_video(out / "handoff.mp4", h, w, config, (
         f"hardcoded ({h['end']})", reports["when2ask"]["method"]))
     return {"path": info["video"], "seed": h["seed"], "spec_index": h["spec_index"],
-            "handoff_failure": chosen is not None, "hardcoded_end": h["end"],
+            "handoff_failure": failure, "hardcoded_end": h["end"],
             "replayed": True,  # from the table's own episodes (their recorded env actions)
             # what each ask did, as the video's overlay shows it (asks.ask_label)
             "ask_labels": {"hardcoded": info["left"]["ask_labels"],

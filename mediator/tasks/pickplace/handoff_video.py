@@ -11,8 +11,8 @@ from when2ask_manip.config import PickPlaceConfig
 from when2ask_manip.mediator.tasks.pickplace.replay import replay_episode
 from when2ask_manip.mediator.video import write_mp4
 
-__all__ = ["ask_labels", "pick_handoff_failure", "side_by_side", "strip_replays",
-           "write_handoff_video"]
+__all__ = ["ask_labels", "pick_handoff_failure", "replayed_pair", "side_by_side",
+           "strip_replays", "write_handoff_video"]
 
 
 def side_by_side(left: list[np.ndarray], right: list[np.ndarray]) -> list[np.ndarray]:
@@ -41,6 +41,22 @@ def pick_handoff_failure(baseline: list[dict], candidate: list[dict]) -> dict | 
         if later is None and not b["stage3"] and stage(c) > stage(b):
             later = b
     return later
+
+
+def replayed_pair(left: list[dict], right: list[dict], seed: int | None = None
+                  ) -> tuple[dict, dict, bool] | None:
+    """Two methods' records of the episode to film, among those both replayed (paired by
+    seed, whatever episodes each covers): `seed`'s, or the first where the left fails and the
+    right gets further (pick_handoff_failure), else the first; and whether it was such a
+    failure. None if no episode was replayed in both."""
+    by_seed = {r["seed"]: r for r in right if "replay" in r}
+    pairs = [(a, by_seed[a["seed"]]) for a in left
+             if "replay" in a and a["seed"] in by_seed and seed in (None, a["seed"])]
+    if not pairs:
+        return None
+    found = pick_handoff_failure([a for a, _ in pairs], [b for _, b in pairs])
+    a, b = next(((x, y) for x, y in pairs if x is found), pairs[0])
+    return a, b, found is not None
 
 
 def strip_replays(records: list[dict]) -> list[dict]:
