@@ -27,11 +27,13 @@ def _recorded(path: Path) -> list[dict]:
 
 @pytest.mark.parametrize("record, flags", [
     ("headroom/network_hardcoded.json.gz", ["--method", "hardcoded"]),
-    ("headroom/network_when2ask_retrained.json.gz", ["--method", "when2ask", "--deterministic"]),
+    ("table2/network/cells/network_when2ask-pen0.03-t0_s0_e0-249.json.gz",
+     ["--method", "when2ask", "--deterministic"]),
 ])
 def test_a_pickplace_episode_replays_its_record(tmp_path, record, flags):
     """Test episode 1 (reset seed 1, spec 1) of the headroom record, in the network regime
-    with the learned skills; the When2Ask record's run is the shipped network policy."""
+    with the learned skills; the When2Ask record is Table 2's seed-0 cell, whose policy is the
+    shipped network one."""
     out = tmp_path / "r.json"
     assert main(["evaluate", "--actor", "learned", "--skill-rules", "network", *flags,
                  "--episodes", "1", "--seed", "1", "--num-envs", "1", "--workers", "0",
